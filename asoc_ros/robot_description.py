@@ -1,0 +1,160 @@
+"""The robot description shared by every node: geometry and mass of an ASOC robot.
+
+Pure Python (no rclpy).  The defaults are the paper's §VI robot; the values live in
+``config/robot.yaml``, which is also a ROS 2 parameter file (``/**: ros__parameters:``),
+so a node started with ``--params-file robot.yaml`` and a headless tool reading the
+file with :func:`load_robot_description` see the same robot.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+PACKAGE = 'asoc_ros'
+#: Prefix of the robot parameters inside ``ros__parameters``.
+PARAM_PREFIX = 'robot'
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotDescription:
+    """Geometry of an N-module ASOC robot (paper Table I and §VI).
+
+    Attributes:
+        num_modules: N, the number of ASOC modules (at least 2, paper §II).
+        body_length: Longest side of the body in m; the isotropy figures normalise
+            l_split and l_offset by it.
+        body_radius: r, body centre to each module's alpha axis, in m.
+        h: Vertical distance from the alpha-joint base on the body down to the axle
+            plane, in m (Table I, d of joint 2).
+        l_offset: Horizontal distance from the alpha axis to the axle midpoint, in m.
+        l_split: Distance between the two wheels of a module, in m.
+        wheel_radius: R, in m.
+        wheel_width: Tyre width in m (used only by the simulation).
+        mass: Total robot mass in kg.
+    """
+
+    num_modules: int = 4
+    body_length: float = 1.0
+    body_radius: float = 0.5
+    h: float = 0.10
+    l_offset: float = 0.10
+    l_split: float = 0.20
+    wheel_radius: float = 0.10
+    wheel_width: float = 0.04
+    mass: float = 22.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.num_modules, bool) or not isinstance(self.num_modules, int):
+            raise ValueError(f'num_modules must be an integer, got {self.num_modules!r}')
+        if self.num_modules < 2:
+            raise ValueError(
+                f'num_modules must be >= 2 (one ASOC cannot control body yaw), '
+                f'got {self.num_modules}')
+        positive = ('body_length', 'body_radius', 'l_offset', 'l_split', 'wheel_radius',
+                    'wheel_width', 'mass')
+        for name in positive + ('h',):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f'{name} must be a number, got {value!r}')
+            if not math.isfinite(value):
+                raise ValueError(f'{name} must be finite, got {value!r}')
+            if name in positive and value <= 0.0:
+                raise ValueError(f'{name} must be > 0, got {value!r}')
+        if self.h < 0.0:
+            raise ValueError(f'h must be >= 0, got {self.h!r}')
+
+    @property
+    def num_wheels(self) -> int:
+        """Two driven wheels per module."""
+        return 2 * self.num_modules
+
+    @property
+    def split_offset_ratio(self) -> float:
+        """l_split / l_offset: the ratio that alone sets isotropy (paper Fig. 4)."""
+        return self.l_split / self.l_offset
+
+    def to_parameters(self) -> dict[str, Any]:
+        """Flat ``robot.<field>`` dict, the form ROS parameters take."""
+        return {f'{PARAM_PREFIX}.{f.name}': getattr(self, f.name)
+                for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'RobotDescription':
+        """Builds a description from a mapping of field names (unknown keys rejected).
+
+        Raises:
+            ValueError: on an unknown key or an invalid value (the message names it).
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f'unknown robot description field(s): {", ".join(unknown)}')
+        kwargs = dict(values)
+        # YAML writes 1.0 as float but users write `mass: 22`; accept ints for floats.
+        for f in dataclasses.fields(cls):
+            if f.name in kwargs and f.type in ('float', float) and isinstance(kwargs[f.name], int) \
+                    and not isinstance(kwargs[f.name], bool):
+                kwargs[f.name] = float(kwargs[f.name])
+        return cls(**kwargs)
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, Any]) -> 'RobotDescription':
+        """Builds a description from flat ``robot.<field>`` parameters (others ignored)."""
+        prefix = PARAM_PREFIX + '.'
+        return cls.from_mapping({k[len(prefix):]: v for k, v in params.items()
+                                 if k.startswith(prefix)})
+
+
+def default_robot_yaml() -> Path:
+    """Path of the package's ``config/robot.yaml``.
+
+    The source tree's copy wins (a developer running from a checkout); otherwise the
+    installed share directory found through the ament index.
+    """
+    source = Path(__file__).resolve().parent.parent / 'config' / 'robot.yaml'
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory(PACKAGE)) / 'config' / 'robot.yaml'
+    except Exception as exc:  # PackageNotFoundError, or no ament index at all
+        raise FileNotFoundError(
+            'config/robot.yaml not found next to the sources nor in the ament index '
+            f'(AMENT_PREFIX_PATH={os.environ.get("AMENT_PREFIX_PATH", "")!r})') from exc
+
+
+def load_robot_description(path: str | os.PathLike | None = None) -> RobotDescription:
+    """Reads the robot description from a ROS 2 parameter file.
+
+    Args:
+        path: The YAML file; the package's ``config/robot.yaml`` when None.  Any node
+            section (``/**``, ``controller``, ...) holding ``ros__parameters.robot``
+            is accepted; the first one found wins.
+
+    Returns:
+        The validated description.
+
+    Raises:
+        FileNotFoundError: when the file does not exist.
+        ValueError: when it holds no robot section or an invalid value.
+    """
+    path = Path(path) if path is not None else default_robot_yaml()
+    with open(path, encoding='utf-8') as stream:
+        document = yaml.safe_load(stream) or {}
+    if not isinstance(document, dict):
+        raise ValueError(f'{path}: expected a mapping at the top level')
+    for section in document.values():
+        if isinstance(section, dict):
+            params = section.get('ros__parameters')
+            if isinstance(params, dict) and isinstance(params.get(PARAM_PREFIX), dict):
+                try:
+                    return RobotDescription.from_mapping(params[PARAM_PREFIX])
+                except TypeError as exc:  # pragma: no cover - from_mapping checks keys
+                    raise ValueError(f'{path}: {exc}') from exc
+    raise ValueError(f'{path}: no "<node>: ros__parameters: {PARAM_PREFIX}:" section')

@@ -1,0 +1,34 @@
+"""ament_python build of asoc_ros: `colcon build` installs the console scripts below into
+lib/asoc_ros/, which is where `ros2 run asoc_ros <exe>` looks for them."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'asoc_ros'
+
+# Every executable `ros2 run asoc_ros <exe>` can start.  The tests read this dict to check
+# that colcon installed each one, so add new executables here only.
+CONSOLE_SCRIPTS = {
+    'isotropy': 'asoc_ros.isotropy:main',
+}
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'bench']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='asoc_ros maintainers',
+    maintainer_email='asoc_ros@example.com',
+    description='ASOC omnidirectional robot kinematics, control and MuJoCo emulation',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [f'{name} = {target}' for name, target in CONSOLE_SCRIPTS.items()],
+    },
+)
