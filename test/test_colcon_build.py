@@ -1,0 +1,77 @@
+"""The package builds with colcon as on a Jazzy install, and `ros2 run` would find every
+executable: `ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE."""
+import ast
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config')
+
+
+def console_scripts():
+    tree = ast.parse((REPO / 'setup.py').read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(
+                isinstance(t, ast.Name) and t.id == 'CONSOLE_SCRIPTS' for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError('setup.py has no CONSOLE_SCRIPTS dict')
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory):
+    if shutil.which('colcon') is None and subprocess.run(
+            [sys.executable, '-m', 'colcon', '--help'], capture_output=True).returncode != 0:
+        pytest.fail('colcon is not installed: pip install colcon-common-extensions')
+    ws = tmp_path_factory.mktemp('colcon_ws')
+    src = ws / 'src' / 'asoc_ros'
+    src.mkdir(parents=True)
+    # Copy only what the package ships: proves it is self-contained.
+    for name in PACKAGE_FILES:
+        (shutil.copytree if (REPO / name).is_dir() else shutil.copy2)(
+            REPO / name, src / name, **({'ignore': shutil.ignore_patterns('__pycache__')}
+                                        if (REPO / name).is_dir() else {}))
+    result = subprocess.run(
+        [sys.executable, '-m', 'colcon', 'build', '--packages-select', 'asoc_ros'],
+        cwd=ws, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return ws
+
+
+def run_sourced(ws, command, cwd):
+    """Runs `command` after `source install/setup.bash`, as a Jazzy user's shell would."""
+    env = {k: v for k, v in os.environ.items() if k not in ('PYTHONPATH',)}
+    script = f'source {ws}/install/setup.bash && {command}'
+    return subprocess.run(['bash', '-c', script], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_every_console_script_is_installed_where_ros2_run_looks(workspace):
+    scripts = console_scripts()
+    assert 'isotropy' in scripts
+    lib = workspace / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros'
+    for exe in scripts:
+        assert (lib / exe).is_file(), f'{exe} missing from {lib}'
+        assert os.access(lib / exe, os.X_OK)
+    share = workspace / 'install' / 'asoc_ros' / 'share'
+    assert (share / 'asoc_ros' / 'package.xml').is_file()
+    assert (share / 'asoc_ros' / 'config' / 'robot.yaml').is_file()
+    assert (share / 'ament_index' / 'resource_index' / 'packages' / 'asoc_ros').is_file()
+
+
+def test_installed_isotropy_runs(workspace, tmp_path):
+    exe = workspace / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'isotropy'
+    result = run_sourced(workspace, f'{exe} --help', tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert '--json' in result.stdout
+    # Run from an unrelated folder: the robot description must come from the install
+    # (ament index), not from the source tree.
+    result = run_sourced(workspace, f'{exe} --json --samples 200', tmp_path)
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert rows[0] == {'terrain_deg_max': 0.0, 'max_isotropy': 1.0, 'optimum_ratio': 2.0}
