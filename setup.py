@@ -10,6 +10,7 @@ PACKAGE = 'asoc_ros'
 # that colcon installed each one, so add new executables here only.
 CONSOLE_SCRIPTS = {
     'isotropy': 'asoc_ros.isotropy:main',
+    'sim': 'asoc_ros.sim.node:main',
 }
 
 setup(

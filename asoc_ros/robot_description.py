@@ -37,6 +37,13 @@ class RobotDescription:
         wheel_radius: R, in m.
         wheel_width: Tyre width in m (used only by the simulation).
         mass: Total robot mass in kg.
+        wheel_mass: Mass of one wheel, kg.
+        axle_mass: Mass of one axle (between the beta joint and the wheels), kg.
+        link_mass: Mass of one offset link with its suspension carriage, kg.  The body
+            gets ``mass - N * (2 wheel_mass + axle_mass + link_mass)``.
+        suspension_stiffness: Spring rate of each module's vertical travel, N/m.
+        suspension_damping: Damping of that travel, N s/m.
+        suspension_travel: Half range of the travel, m; 0 makes the modules rigid.
     """
 
     num_modules: int = 4
@@ -48,6 +55,12 @@ class RobotDescription:
     wheel_radius: float = 0.10
     wheel_width: float = 0.04
     mass: float = 22.0
+    wheel_mass: float = 0.4
+    axle_mass: float = 0.3
+    link_mass: float = 0.3
+    suspension_stiffness: float = 1000.0
+    suspension_damping: float = 60.0
+    suspension_travel: float = 0.10
 
     def __post_init__(self) -> None:
         if isinstance(self.num_modules, bool) or not isinstance(self.num_modules, int):
@@ -58,7 +71,9 @@ class RobotDescription:
                 f'got {self.num_modules}')
         positive = ('body_length', 'body_radius', 'l_offset', 'l_split', 'wheel_radius',
                     'wheel_width', 'mass')
-        for name in positive + ('h',):
+        nonnegative = ('h', 'suspension_stiffness', 'suspension_damping', 'suspension_travel')
+        positive += ('wheel_mass', 'axle_mass', 'link_mass')
+        for name in positive + nonnegative:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f'{name} must be a number, got {value!r}')
@@ -66,8 +81,24 @@ class RobotDescription:
                 raise ValueError(f'{name} must be finite, got {value!r}')
             if name in positive and value <= 0.0:
                 raise ValueError(f'{name} must be > 0, got {value!r}')
-        if self.h < 0.0:
-            raise ValueError(f'h must be >= 0, got {self.h!r}')
+            if name in nonnegative and value < 0.0:
+                raise ValueError(f'{name} must be >= 0, got {value!r}')
+        if self.body_mass <= 0.0:
+            raise ValueError(f'mass {self.mass} kg leaves nothing for the body after the '
+                             f'modules ({self.mass - self.body_mass:.2f} kg)')
+        if self.suspension_travel > 0.0 and self.suspension_stiffness <= 0.0:
+            raise ValueError('suspension_stiffness must be > 0 when suspension_travel > 0')
+
+    @property
+    def body_mass(self) -> float:
+        """Mass of the body alone: total minus every module."""
+        return self.mass - self.num_modules * (
+            2.0 * self.wheel_mass + self.axle_mass + self.link_mass)
+
+    @property
+    def unsprung_mass_per_module(self) -> float:
+        """Mass below each axle force sensor (axle and its two wheels)."""
+        return self.axle_mass + 2.0 * self.wheel_mass
 
     @property
     def num_wheels(self) -> int:

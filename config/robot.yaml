@@ -14,3 +14,9 @@
       wheel_radius: 0.10      # m, R
       wheel_width: 0.04       # m, tyre width (simulation only)
       mass: 22.0              # kg, total robot mass
+      wheel_mass: 0.4         # kg, each wheel
+      axle_mass: 0.3          # kg, each axle (below the axle force sensor, with its wheels)
+      link_mass: 0.3          # kg, each offset link and suspension carriage
+      suspension_stiffness: 1000.0   # N/m, vertical travel of each module
+      suspension_damping: 60.0      # N s/m
+      suspension_travel: 0.10        # m, half range; 0.0 makes the modules rigid

@@ -16,3 +16,88 @@ if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
 REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
+
+import shutil  # noqa: E402
+import subprocess  # noqa: E402
+import threading  # noqa: E402
+import time  # noqa: E402
+
+import pytest  # noqa: E402
+
+PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config')
+
+
+def wait_for(predicate, timeout=10.0, interval=0.01):
+    """Polls ``predicate`` until it is truthy or ``timeout`` s pass; returns its last value."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value or time.monotonic() > deadline:
+            return value
+        time.sleep(interval)
+
+
+@pytest.fixture(scope='session')
+def colcon_ws(tmp_path_factory):
+    """The package built by colcon from a copy of only what it ships."""
+    if subprocess.run([sys.executable, '-m', 'colcon', '--help'],
+                      capture_output=True).returncode != 0:
+        pytest.fail('colcon is not installed: pip install colcon-common-extensions')
+    ws = tmp_path_factory.mktemp('colcon_ws')
+    src = ws / 'src' / 'asoc_ros'
+    src.mkdir(parents=True)
+    for name in PACKAGE_FILES:
+        if (REPO / name).is_dir():
+            shutil.copytree(REPO / name, src / name,
+                            ignore=shutil.ignore_patterns('__pycache__'))
+        else:
+            shutil.copy2(REPO / name, src / name)
+    result = subprocess.run(
+        [sys.executable, '-m', 'colcon', 'build', '--packages-select', 'asoc_ros'],
+        cwd=ws, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return ws
+
+
+def sourced_env(ws):
+    """The environment `source install/setup.bash` gives, as a dict."""
+    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    out = subprocess.run(['bash', '-c', f'source {ws}/install/setup.bash && env -0'],
+                         env=env, capture_output=True, check=True).stdout
+    return dict(item.split('=', 1) for item in out.decode().split('\0') if '=' in item)
+
+
+@pytest.fixture
+def ros_context():
+    """A private rclpy Context (tier-2 tests): init, yield, shut down."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context)
+    yield context
+    context.try_shutdown()
+
+
+class Spinner:
+    """Spins nodes in a background executor thread; stop() joins it."""
+
+    def __init__(self, context, *nodes):
+        from rclpy.executors import MultiThreadedExecutor
+        self.executor = MultiThreadedExecutor(num_threads=2, context=context)
+        self.nodes = nodes
+        for node in nodes:
+            self.executor.add_node(node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown races end the spin
+            pass
+
+    def stop(self):
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
+        for node in self.nodes:
+            node.destroy_node()

@@ -3,15 +3,12 @@ executable: `ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE."""
 import ast
 import json
 import os
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config')
 
 
 def console_scripts():
@@ -24,23 +21,8 @@ def console_scripts():
 
 
 @pytest.fixture(scope='module')
-def workspace(tmp_path_factory):
-    if shutil.which('colcon') is None and subprocess.run(
-            [sys.executable, '-m', 'colcon', '--help'], capture_output=True).returncode != 0:
-        pytest.fail('colcon is not installed: pip install colcon-common-extensions')
-    ws = tmp_path_factory.mktemp('colcon_ws')
-    src = ws / 'src' / 'asoc_ros'
-    src.mkdir(parents=True)
-    # Copy only what the package ships: proves it is self-contained.
-    for name in PACKAGE_FILES:
-        (shutil.copytree if (REPO / name).is_dir() else shutil.copy2)(
-            REPO / name, src / name, **({'ignore': shutil.ignore_patterns('__pycache__')}
-                                        if (REPO / name).is_dir() else {}))
-    result = subprocess.run(
-        [sys.executable, '-m', 'colcon', 'build', '--packages-select', 'asoc_ros'],
-        cwd=ws, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return ws
+def workspace(colcon_ws):
+    return colcon_ws
 
 
 def run_sourced(ws, command, cwd):

@@ -1,0 +1,178 @@
+"""Shared ROS plumbing for the nodes: typed, range-checked parameters, the robot
+description as parameters, the labelled terrain-inclination array, and the Jazzy
+``main`` pattern.  Everything that needs rclpy lives here or in the node modules; the
+core modules never import it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from asoc_ros.robot_description import RobotDescription, load_robot_description
+
+# --------------------------------------------------------------------------- parameters
+
+_ROBOT_FIELD_DOC = {
+    'num_modules': 'number of ASOC modules N',
+    'body_length': 'longest side of the body, m',
+    'body_radius': 'r: body centre to each alpha axis, m',
+    'h': 'alpha-joint base to the axle plane, m',
+    'l_offset': 'alpha axis to axle midpoint, m',
+    'l_split': 'distance between the two wheels of a module, m',
+    'wheel_radius': 'R, m',
+    'wheel_width': 'tyre width, m',
+    'mass': 'total robot mass, kg',
+    'wheel_mass': 'mass of one wheel, kg',
+    'axle_mass': 'mass of one axle, kg',
+    'link_mass': 'mass of one offset link and carriage, kg',
+    'suspension_stiffness': 'module suspension spring rate, N/m',
+    'suspension_damping': 'module suspension damping, N s/m',
+    'suspension_travel': 'module suspension half range, m (0 = rigid)',
+}
+
+
+def declare(node: Node, name: str, default: Any, description: str,
+            low: Optional[float] = None, high: Optional[float] = None,
+            read_only: bool = False) -> Any:
+    """Declares one typed parameter with an optional inclusive range; returns its value.
+
+    Ranges are enforced by rcl on every later set; a value from a parameter file or an
+    override outside the range makes the declaration raise, so a node never starts with
+    an invalid configuration.
+    """
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if low is not None or high is not None:
+        if isinstance(default, bool):
+            raise TypeError('a bool parameter has no range')
+        if isinstance(default, int):
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(low if low is not None else -2 ** 31),
+                to_value=int(high if high is not None else 2 ** 31 - 1), step=0)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(low if low is not None else -math.inf),
+                to_value=float(high if high is not None else math.inf), step=0.0)]
+    return node.declare_parameter(name, default, descriptor).value
+
+
+def declare_robot(node: Node) -> RobotDescription:
+    """Declares ``robot.*`` (defaults from ``config/robot.yaml``) and returns the robot.
+
+    The parameters are read-only: every node must see the one robot it was started with.
+
+    Raises:
+        ValueError: if the resulting description is invalid (the message names the field).
+    """
+    defaults = load_robot_description()
+    values = {}
+    for field in dataclasses.fields(RobotDescription):
+        default = getattr(defaults, field.name)
+        values[field.name] = declare(node, f'robot.{field.name}', default,
+                                     _ROBOT_FIELD_DOC.get(field.name, field.name),
+                                     read_only=True)
+    return RobotDescription.from_mapping(values)
+
+
+def reject_changes(node: Node, checks: dict[str, Callable[[Any], Optional[str]]]) -> None:
+    """Installs a set-parameters callback that runs cross-checks per parameter name.
+
+    Args:
+        node: The node.
+        checks: name -> function returning an error string (rejects) or None (accepts).
+    """
+    def callback(params):
+        for param in params:
+            check = checks.get(param.name)
+            if check is not None:
+                error = check(param.value)
+                if error:
+                    return SetParametersResult(successful=False, reason=f'{param.name}: {error}')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(callback)
+
+
+# --------------------------------------------------------------------------- messages
+
+INCLINATION_LABELS = ('beta', 'gamma')
+
+
+def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray:
+    """Terrain angles as a labelled ``std_msgs/Float64MultiArray``.
+
+    Layout: ``dim[0]`` is ``beta`` (size N: one per module), ``dim[1]`` is ``gamma``
+    (size 2N: module by module, wheel 1 first).  ``data`` is beta followed by gamma,
+    3N values in radians.
+    """
+    beta = np.asarray(beta, dtype=float).reshape(-1)
+    gamma = np.asarray(gamma, dtype=float).reshape(-1)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
+                      MultiArrayDimension(label='gamma', size=gamma.size, stride=gamma.size)]
+    msg.data = np.concatenate([beta, gamma]).tolist()
+    return msg
+
+
+def inclination_from_msg(msg: Float64MultiArray, num_modules: int) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`inclination_to_msg`, validating layout, sizes and values.
+
+    Raises:
+        ValueError: naming what is wrong.
+    """
+    labels = tuple(d.label for d in msg.layout.dim)
+    if labels != INCLINATION_LABELS:
+        raise ValueError(f'terrain inclination layout labels must be {INCLINATION_LABELS}, '
+                         f'got {labels}')
+    sizes = tuple(d.size for d in msg.layout.dim)
+    if sizes != (num_modules, 2 * num_modules) or len(msg.data) != 3 * num_modules:
+        raise ValueError(f'terrain inclination must hold {num_modules} beta and '
+                         f'{2 * num_modules} gamma values, got sizes {sizes} and '
+                         f'{len(msg.data)} values')
+    data = np.asarray(msg.data, dtype=float)
+    if not np.all(np.isfinite(data)):
+        raise ValueError('terrain inclination holds non-finite values')
+    return data[:num_modules], data[num_modules:].reshape(num_modules, 2)
+
+
+def stamp_to_msg(seconds: float):
+    """``builtin_interfaces/Time`` from float seconds."""
+    from builtin_interfaces.msg import Time
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+
+
+# --------------------------------------------------------------------------- main
+
+
+def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = None) -> int:
+    """Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C or external shutdown.
+
+    A node that fails to start (an invalid parameter, say) logs one clear error and the
+    process exits with status 1 instead of a traceback.
+    """
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
+        rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {exc}')
+        status = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status

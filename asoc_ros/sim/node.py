@@ -1,0 +1,405 @@
+"""``ros2 run asoc_ros sim``: the MuJoCo robot behind the topics a real robot exposes.
+
+Topics follow ros2_control's controllers and broadcasters, so a real robot can take its
+place without the controller noticing:
+
+* subscribes ``/wheel_velocity_controller/commands`` (std_msgs/Float64MultiArray, 2N
+  wheel angular velocities in rad/s ordered by the ``wheel_joints`` parameter: the
+  JointGroupVelocityController convention);
+* publishes ``/joint_states``, ``/asoc_<n>/axle_wrench`` (axle frame), ``/imu/data``,
+  ``/ground_truth/odom`` (odom -> base_link), ``/ground_truth/terrain_inclination``,
+  ``/position_fix`` (at ``fix_rate``) and ``/clock``;
+* services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
+
+Physics runs in its own thread, paced to ``real_time_factor`` (0 = as fast as possible);
+the executor thread only handles commands, services and parameters.  All stamps are
+physics time, which ``/clock`` publishes.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Optional
+
+import numpy as np
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, reject_changes,
+                                 run_node, stamp_to_msg)
+from asoc_ros.sim.model import SimConfig, joint_names
+from asoc_ros.sim.world import Reading, World
+from asoc_ros.terrain import TerrainConfig
+
+
+def _quat_to_matrix(q):
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _small_rotation(q, angles):
+    """Quaternion q (w x y z) perturbed by a small rotation vector."""
+    half = 0.5 * np.asarray(angles)
+    dq = np.array([1.0, *half])
+    dq /= np.linalg.norm(dq)
+    w1, x1, y1, z1 = q
+    w2, x2, y2, z2 = dq
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+class SensorNoise:
+    """Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
+
+    Args:
+        enabled: False returns every reading unchanged.
+        seed: Generator seed.
+        encoder_ticks: Encoder counts per revolution (positions are quantised).
+        wheel_velocity: Std of wheel velocity noise, rad/s.
+        force: Std of axle force noise, N.
+        torque: Std of axle torque noise, N m.
+        gyro: Std of IMU angular velocity noise, rad/s.
+        accel: Std of IMU acceleration noise, m/s^2.
+        orientation: Std of IMU orientation noise, rad.
+    """
+
+    def __init__(self, enabled: bool, seed: int, encoder_ticks: int, wheel_velocity: float,
+                 force: float, torque: float, gyro: float, accel: float,
+                 orientation: float) -> None:
+        self.enabled = enabled
+        self.rng = np.random.default_rng(seed)
+        self.tick = 2.0 * math.pi / encoder_ticks
+        self.std = dict(wheel_velocity=wheel_velocity, force=force, torque=torque, gyro=gyro,
+                        accel=accel, orientation=orientation)
+
+    def __call__(self, r: Reading) -> Reading:
+        if not self.enabled:
+            return r
+        g, s, tick = self.rng, self.std, self.tick
+        return Reading(
+            stamp=r.stamp,
+            wheel_position=np.round(r.wheel_position / tick) * tick,
+            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'], r.wheel_velocity.shape),
+            wheel_effort=r.wheel_effort,
+            alpha=np.round(r.alpha / tick) * tick, alpha_rate=r.alpha_rate,
+            beta=np.round(r.beta / tick) * tick, beta_rate=r.beta_rate,
+            suspension=r.suspension, suspension_rate=r.suspension_rate,
+            axle_force=r.axle_force + g.normal(0, s['force'], r.axle_force.shape),
+            axle_torque=r.axle_torque + g.normal(0, s['torque'], r.axle_torque.shape),
+            imu_orientation=_small_rotation(r.imu_orientation, g.normal(0, s['orientation'], 3)),
+            imu_angular_velocity=r.imu_angular_velocity + g.normal(0, s['gyro'], 3),
+            imu_linear_acceleration=r.imu_linear_acceleration + g.normal(0, s['accel'], 3),
+            base_position=r.base_position, base_orientation=r.base_orientation,
+            base_linear_velocity=r.base_linear_velocity,
+            base_angular_velocity=r.base_angular_velocity)
+
+
+class SimNode(Node):
+    """The hardware-emulation node.  Keyword arguments go to ``rclpy.node.Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('sim', **kwargs)
+        self.robot = declare_robot(self)
+        n = self.robot.num_modules
+        self.names = joint_names(n)
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        config = SimConfig(
+            timestep=p('timestep', 0.002, 'physics timestep, s', 1e-4, 0.01, read_only=True),
+            control_period=p('control_period', 0.01, 'setpoint hold period, s (a multiple '
+                             'of timestep)', 1e-4, 0.1, read_only=True),
+            friction=p('friction', 1.0, 'Coulomb friction mu', 0.05, 3.0, read_only=True),
+            kp=p('kp', 7.3, 'wheel PD velocity loop Kp, N m s/rad', 0.01, 1000.0, read_only=True),
+            kd=p('kd', 0.02, 'wheel PD velocity loop Kd, N m s^2/rad', 0.0, 10.0, read_only=True),
+            torque_limit=p('torque_limit', 10.0, 'wheel torque limit, N m', 0.01, 1000.0,
+                           read_only=True))
+        self.terrain_config = TerrainConfig(
+            sigma=p('terrain.sigma', 0.0, 'terrain elevation std, m (applied on ~/reset)',
+                    0.0, 0.5),
+            spacing=p('terrain.spacing', 0.28, 'terrain grid spacing, m', 0.02, 2.0),
+            size=p('terrain.size', 10.08, 'terrain side, m', 1.0, 200.0),
+            seed=p('terrain.seed', 0, 'terrain seed', 0, 2 ** 31 - 1))
+        self.start = (p('start_x', 0.0, 'start x, m'), p('start_y', 0.0, 'start y, m'),
+                      p('start_yaw', 0.0, 'start yaw, rad', -math.pi, math.pi))
+        self.real_time_factor = p('real_time_factor', 1.0,
+                                  'sim time per wall time; 0 = as fast as possible', 0.0, 1000.0)
+        publish_rate = p('publish_rate', 100.0, 'sensor publish rate, Hz', 0.1, 1000.0,
+                         read_only=True)
+        self.command_timeout = p('command_timeout', 0.5, 'hold the last command this long '
+                                 '(sim time, s), then brake every wheel', 0.01, 60.0)
+        wheel_joints = p('wheel_joints', list(self.names['wheel']),
+                         'order of the 2N values in a command', read_only=True)
+        self.fix_rate = p('fix_rate', 0.5, 'absolute position fix rate, Hz (0 = off)', 0.0, 100.0)
+        self.fix_noise = (p('fix_position_noise', 0.02, 'position fix std, m', 0.0, 10.0),
+                          p('fix_yaw_noise', 0.01, 'position fix yaw std, rad', 0.0, 3.0))
+        noise_on = p('noise', True, 'add sensor noise (false: exact sensors)')
+        self.noise_seed = p('noise_seed', 0, 'sensor noise seed', 0, 2 ** 31 - 1)
+        self.noise_args = dict(
+            encoder_ticks=p('encoder_ticks', 4096, 'encoder counts per revolution', 16, 2 ** 24),
+            wheel_velocity=p('wheel_velocity_noise', 0.01, 'wheel velocity std, rad/s', 0.0, 10.0),
+            force=p('force_noise', 0.5, 'axle force std, N', 0.0, 100.0),
+            torque=p('torque_noise', 0.02, 'axle torque std, N m', 0.0, 10.0),
+            gyro=p('gyro_noise', 0.002, 'IMU angular velocity std, rad/s', 0.0, 1.0),
+            accel=p('accel_noise', 0.02, 'IMU acceleration std, m/s^2', 0.0, 10.0),
+            orientation=p('orientation_noise', 0.001, 'IMU orientation std, rad', 0.0, 1.0))
+        self.frame_odom = p('odom_frame', 'odom', 'world-fixed frame', read_only=True)
+        self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
+
+        if sorted(wheel_joints) != sorted(self.names['wheel']):
+            raise ValueError(f'wheel_joints must name each of {self.names["wheel"]} once, '
+                             f'got {wheel_joints}')
+        # command[i] drives model wheel order[i]
+        self._order = np.array([self.names['wheel'].index(j) for j in wheel_joints])
+        steps = (1.0 / publish_rate) / config.control_period
+        if abs(steps - round(steps)) > 1e-6 * steps or round(steps) < 1:
+            raise ValueError(f'1/publish_rate ({1.0 / publish_rate} s) must be a whole multiple '
+                             f'of control_period ({config.control_period} s)')
+        self._publish_every = int(round(steps))
+        reject_changes(self, {
+            'real_time_factor': self._set_rtf,
+            'command_timeout': lambda v: self._set_attr('command_timeout', v),
+            'fix_rate': lambda v: self._set_attr('fix_rate', v),
+        })
+
+        self.noise = SensorNoise(noise_on, self.noise_seed, **self.noise_args)
+        self.fix_rng = np.random.default_rng(self.noise_seed + 1)
+        self._lock = threading.Lock()
+        self.world = World(self.robot, config, self.terrain_config)
+        self.world.reset(x=self.start[0], y=self.start[1], yaw=self.start[2])
+        self._command = np.zeros(self.robot.num_wheels)
+        self._command_time: Optional[float] = None
+        self._commands_rejected = 0
+        self._paused = False
+        self._next_fix = 0.0
+        self._steps = 0
+
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
+                                 self._on_command, reliable)
+        self.pub_joints = self.create_publisher(JointState, '/joint_states', reliable)
+        self.pub_wrench = [self.create_publisher(WrenchStamped, f'/asoc_{k}/axle_wrench', reliable)
+                           for k in range(1, n + 1)]
+        self.pub_imu = self.create_publisher(Imu, '/imu/data', reliable)
+        self.pub_odom = self.create_publisher(Odometry, '/ground_truth/odom', reliable)
+        self.pub_incl = self.create_publisher(Float64MultiArray,
+                                              '/ground_truth/terrain_inclination', reliable)
+        self.pub_fix = self.create_publisher(PoseWithCovarianceStamped, '/position_fix', reliable)
+        self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=1))
+        self.create_service(Trigger, '~/reset', self._on_reset)
+        self.create_service(SetBool, '~/pause', self._on_pause)
+
+        self._joint_msg = JointState()
+        self._joint_msg.name = list(wheel_joints) + self.names['alpha'] + self.names['beta']
+        self._running = True
+        self._thread = threading.Thread(target=self._loop, name='sim_physics', daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f'ASOC robot, {n} modules, terrain sigma {self.terrain_config.sigma * 100:.1f} cm '
+            f'seed {self.terrain_config.seed}, real-time factor {self.real_time_factor} '
+            f'({"free-running" if self.real_time_factor == 0 else "paced"}), '
+            f'publishing at {publish_rate} Hz')
+
+    # ------------------------------------------------------------------ parameters
+
+    def _set_attr(self, name, value):
+        setattr(self, name, value)
+        return None
+
+    def _set_rtf(self, value):
+        self.real_time_factor = value
+        self._pace_reset = True
+        return None
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        values = np.asarray(msg.data, dtype=float)
+        if values.size != self.robot.num_wheels:
+            self._reject(f'wrong length: {values.size} values, expected {self.robot.num_wheels} '
+                         f'(order: wheel_joints)')
+            return
+        if not np.all(np.isfinite(values)):
+            self._reject(f'non-finite values at indices {np.nonzero(~np.isfinite(values))[0].tolist()}')
+            return
+        command = np.empty_like(values)
+        command[self._order] = values
+        with self._lock:
+            self._command = command
+            self._command_time = self.world.time
+
+    def _reject(self, why: str) -> None:
+        self._commands_rejected += 1
+        self.get_logger().error(f'rejected wheel command ({why}); holding the last good one',
+                                throttle_duration_sec=1.0)
+
+    def _on_reset(self, request, response):
+        try:
+            sigma = self.get_parameter('terrain.sigma').value
+            seed = self.get_parameter('terrain.seed').value
+            start = [self.get_parameter(k).value for k in ('start_x', 'start_y', 'start_yaw')]
+            with self._lock:
+                self.world.reset(seed=seed, sigma=sigma, x=start[0], y=start[1], yaw=start[2])
+                self._command[:] = 0.0
+                self._command_time = None
+                self._next_fix = 0.0
+                self._pace_reset = True
+            response.success = True
+            response.message = f'reset on terrain sigma {sigma} m seed {seed}'
+        except ValueError as exc:
+            response.success = False
+            response.message = str(exc)
+        return response
+
+    def _on_pause(self, request, response):
+        self._paused = bool(request.data)
+        self._pace_reset = True
+        response.success = True
+        response.message = 'paused' if self._paused else 'running'
+        return response
+
+    # ------------------------------------------------------------------ physics loop
+
+    def _loop(self) -> None:
+        self._pace_reset = True
+        wall0 = sim0 = 0.0
+        while self._running:
+            if self._paused:
+                time.sleep(0.01)
+                continue
+            with self._lock:
+                world = self.world
+                if self._command_time is not None and \
+                        world.time - self._command_time > self.command_timeout:
+                    self._command[:] = 0.0  # brake every wheel: command timed out
+                    self._command_time = None
+                    self.get_logger().warning(
+                        f'no wheel command for {self.command_timeout} s: braking',
+                        throttle_duration_sec=5.0)
+                world.step(self._command)
+                self._steps += 1
+                if self._steps % self._publish_every == 0:
+                    try:
+                        self._publish(world)
+                    except Exception as exc:  # noqa: BLE001 - the loop must survive
+                        if not self.context.ok():
+                            return  # shutting down (Ctrl-C): the context is gone
+                        self.get_logger().error(f'publishing failed: {exc}',
+                                                throttle_duration_sec=1.0)
+            if self.real_time_factor > 0.0:
+                if self._pace_reset:
+                    wall0, sim0, self._pace_reset = time.monotonic(), self.world.time, False
+                ahead = (self.world.time - sim0) / self.real_time_factor - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+                elif ahead < -0.5:  # cannot keep up: don't try to catch up in a burst
+                    self._pace_reset = True
+
+    def _publish(self, world: World) -> None:
+        raw = world.read()
+        r = self.noise(raw)
+        stamp = stamp_to_msg(r.stamp)
+        n = self.robot.num_modules
+        clock = Clock()
+        clock.clock = stamp
+        self.pub_clock.publish(clock)
+
+        js = self._joint_msg
+        js.header.stamp = stamp
+        zeros = [0.0] * (2 * n)
+        order = self._order
+        js.position = r.wheel_position[order].tolist() + r.alpha.tolist() + r.beta.tolist()
+        js.velocity = r.wheel_velocity[order].tolist() + r.alpha_rate.tolist() + r.beta_rate.tolist()
+        js.effort = r.wheel_effort[order].tolist() + zeros
+        self.pub_joints.publish(js)
+
+        for k in range(n):
+            w = WrenchStamped()
+            w.header.stamp = stamp
+            w.header.frame_id = f'asoc_{k + 1}_axle'
+            w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = r.axle_force[k].tolist()
+            w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = r.axle_torque[k].tolist()
+            self.pub_wrench[k].publish(w)
+
+        imu = Imu()
+        imu.header.stamp = stamp
+        imu.header.frame_id = self.frame_base
+        q = r.imu_orientation
+        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = q.tolist()
+        g = r.imu_angular_velocity
+        a = r.imu_linear_acceleration
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
+        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
+        s = self.noise.std if self.noise.enabled else dict(orientation=1e-6, gyro=1e-6, accel=1e-6)
+        imu.orientation_covariance = np.diag([s['orientation'] ** 2] * 3).ravel().tolist()
+        imu.angular_velocity_covariance = np.diag([s['gyro'] ** 2] * 3).ravel().tolist()
+        imu.linear_acceleration_covariance = np.diag([s['accel'] ** 2] * 3).ravel().tolist()
+        self.pub_imu.publish(imu)
+
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = self.frame_odom
+        odom.child_frame_id = self.frame_base
+        pos, quat = raw.base_position, raw.base_orientation
+        pose = odom.pose.pose
+        pose.position.x, pose.position.y, pose.position.z = pos.tolist()
+        pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = quat.tolist()
+        rot = _quat_to_matrix(quat)
+        lin, ang = rot.T @ raw.base_linear_velocity, rot.T @ raw.base_angular_velocity
+        tw = odom.twist.twist
+        tw.linear.x, tw.linear.y, tw.linear.z = lin.tolist()
+        tw.angular.x, tw.angular.y, tw.angular.z = ang.tolist()
+        odom.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+        odom.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+        self.pub_odom.publish(odom)
+
+        beta, gamma = world.terrain_inclination()
+        self.pub_incl.publish(inclination_to_msg(beta, gamma))
+
+        if self.fix_rate > 0.0 and r.stamp >= self._next_fix:
+            self._next_fix = r.stamp + 1.0 / self.fix_rate
+            fix = PoseWithCovarianceStamped()
+            fix.header.stamp = stamp
+            fix.header.frame_id = self.frame_odom
+            sp, sy = self.fix_noise
+            xy = pos[:2] + self.fix_rng.normal(0.0, sp, 2)
+            yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]),
+                             1 - 2 * (quat[2] ** 2 + quat[3] ** 2)) + self.fix_rng.normal(0.0, sy)
+            fix.pose.pose.position.x, fix.pose.pose.position.y = float(xy[0]), float(xy[1])
+            fix.pose.pose.position.z = float(pos[2])
+            fix.pose.pose.orientation.w = math.cos(yaw / 2)
+            fix.pose.pose.orientation.z = math.sin(yaw / 2)
+            cov = np.diag([max(sp, 1e-3) ** 2] * 2 + [1e2] * 3 + [max(sy, 1e-3) ** 2])
+            fix.pose.covariance = cov.ravel().tolist()
+            self.pub_fix.publish(fix)
+
+    # ------------------------------------------------------------------ teardown
+
+    @property
+    def commands_rejected(self) -> int:
+        """How many wheel commands were rejected so far."""
+        return self._commands_rejected
+
+    def destroy_node(self) -> None:
+        self._running = False
+        if self._thread.is_alive():
+            self._thread.join(timeout=5.0)
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run asoc_ros sim``."""
+    return run_node(SimNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,305 @@
+"""Headless MuJoCo world of the ASOC robot: the API the sim node and experiments share.
+
+``World.reset(seed, sigma)`` builds (or reuses) the model for a terrain, places the robot
+and lets it settle; ``World.step(setpoints)`` holds wheel velocity setpoints for one
+control period.  Everything is read through MuJoCo's named accessors
+(``data.joint(name)``, ``data.sensor(name)``); the names are resolved to index arrays once
+per model so a read is a handful of numpy takes.
+
+Timing: ``mj_step`` computes sensors during its forward pass, before integrating, so
+sensor data read after a step belongs to the *pre-step* time.  :class:`Reading` carries
+that time as ``stamp``; every value in it is a sensor value, so the whole reading is
+consistent at one instant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import mujoco
+import numpy as np
+
+from asoc_ros.robot_description import RobotDescription
+from asoc_ros.sim.model import SimConfig, build_mjcf, hfield_data, joint_names
+from asoc_ros.terrain import Terrain, TerrainConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class Reading:
+    """One consistent set of sensor values (see the module docstring for ``stamp``).
+
+    Arrays are ordered module by module; wheels with wheel 1 first.
+    """
+
+    stamp: float
+    wheel_position: np.ndarray      # (2N,) rad
+    wheel_velocity: np.ndarray      # (2N,) rad/s
+    wheel_effort: np.ndarray        # (2N,) N m
+    alpha: np.ndarray               # (N,) rad, caster heading in the body frame
+    alpha_rate: np.ndarray          # (N,)
+    beta: np.ndarray                # (N,) rad, axle roll
+    beta_rate: np.ndarray           # (N,)
+    suspension: np.ndarray          # (N,) m (zeros when rigid)
+    suspension_rate: np.ndarray     # (N,)
+    axle_force: np.ndarray          # (N, 3) N, in the axle frame, load on the axle > 0 in z
+    axle_torque: np.ndarray         # (N, 3) N m, in the axle frame
+    imu_orientation: np.ndarray     # (4,) w x y z
+    imu_angular_velocity: np.ndarray  # (3,) rad/s, body frame
+    imu_linear_acceleration: np.ndarray  # (3,) m/s^2, body frame (specific force)
+    base_position: np.ndarray       # (3,) ground truth, world
+    base_orientation: np.ndarray    # (4,) w x y z, ground truth
+    base_linear_velocity: np.ndarray  # (3,) ground truth, world frame
+    base_angular_velocity: np.ndarray  # (3,) ground truth, world frame
+
+
+def yaw_of(quat_wxyz: np.ndarray) -> float:
+    """Yaw (rad) of a w-x-y-z quaternion."""
+    w, x, y, z = quat_wxyz
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class World:
+    """The robot on a rough terrain, stepped at the control period.
+
+    Args:
+        robot: The robot description (``config/robot.yaml`` by default).
+        config: Physics parameters.
+        terrain: Terrain parameters (its sigma and seed are what ``reset`` changes).
+        settle_time: Seconds of physics with the wheels braked after placing the robot.
+    """
+
+    def __init__(self, robot: Optional[RobotDescription] = None,
+                 config: SimConfig = SimConfig(),
+                 terrain: TerrainConfig = TerrainConfig(),
+                 settle_time: float = 1.0) -> None:
+        if robot is None:
+            from asoc_ros.robot_description import load_robot_description
+            robot = load_robot_description()
+        if not math.isfinite(settle_time) or settle_time < 0.0:
+            raise ValueError(f'settle_time must be >= 0, got {settle_time}')
+        self.robot = robot
+        self.config = config
+        self.settle_time = settle_time
+        self.names = joint_names(robot.num_modules)
+        self._terrain_config = terrain
+        self.terrain: Optional[Terrain] = None
+        self.model: Optional[mujoco.MjModel] = None
+        self.data: Optional[mujoco.MjData] = None
+        self._setpoints = np.zeros(robot.num_wheels)
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+
+    def _build(self, terrain_config: TerrainConfig) -> None:
+        terrain = Terrain(terrain_config)
+        model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, self.config, terrain))
+        model.hfield_data[:] = hfield_data(terrain)
+        self.terrain, self.model = terrain, model
+        self.data = mujoco.MjData(model)
+        self._index_sensors()
+        n = self.robot.num_modules
+        self._wheel_geoms = np.array([model.geom(f'asoc_{k}_wheel_{m}').id
+                                      for k in range(1, n + 1) for m in (1, 2)])
+        self._axle_bodies = np.array([model.body(f'asoc_{k}_axle').id for k in range(1, n + 1)])
+        self._wheel_bodies = np.array([model.body(f'asoc_{k}_wheel_{m}').id
+                                       for k in range(1, n + 1) for m in (1, 2)])
+        self._chassis = model.body('chassis').id
+        self._free_qpos = model.joint('base').qposadr[0]
+        self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names['wheel']])
+
+    def _sensor_index(self, names: list[str]) -> np.ndarray:
+        idx = []
+        for name in names:
+            sensor = self.model.sensor(name)
+            idx.extend(range(sensor.adr[0], sensor.adr[0] + sensor.dim[0]))
+        return np.array(idx, dtype=int)
+
+    def _index_sensors(self) -> None:
+        n = self.robot.num_modules
+        names = self.names
+        suspension = self.robot.suspension_travel > 0.0
+        self._idx = {
+            'wheel_position': [f'{j}_pos' for j in names['wheel']],
+            'wheel_velocity': [f'{j}_vel' for j in names['wheel']],
+            'wheel_effort': [f'{j}_effort' for j in names['wheel']],
+            'alpha': [f'{j}_pos' for j in names['alpha']],
+            'alpha_rate': [f'{j}_vel' for j in names['alpha']],
+            'beta': [f'{j}_pos' for j in names['beta']],
+            'beta_rate': [f'{j}_vel' for j in names['beta']],
+            'suspension': [f'{j}_pos' for j in names['suspension']] if suspension else [],
+            'suspension_rate': [f'{j}_vel' for j in names['suspension']] if suspension else [],
+            'axle_force': [f'asoc_{k}_axle_force' for k in range(1, n + 1)],
+            'axle_torque': [f'asoc_{k}_axle_torque' for k in range(1, n + 1)],
+            'imu_orientation': ['imu_quat'], 'imu_angular_velocity': ['imu_gyro'],
+            'imu_linear_acceleration': ['imu_accel'], 'base_position': ['base_pos'],
+            'base_orientation': ['base_quat'], 'base_linear_velocity': ['base_linvel'],
+            'base_angular_velocity': ['base_angvel'],
+        }
+        self._idx = {key: self._sensor_index(value) for key, value in self._idx.items()}
+
+    def reset(self, seed: Optional[int] = None, sigma: Optional[float] = None,
+              x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> Reading:
+        """Puts the robot at (x, y, yaw) on a (possibly new) terrain and lets it settle.
+
+        Args:
+            seed: Terrain seed (unchanged when None).
+            sigma: Terrain elevation standard deviation in m (unchanged when None).
+            x: Start position, m.
+            y: Start position, m.
+            yaw: Start heading, rad.  The casters start aligned with the body x axis.
+
+        Returns:
+            The reading after settling, at time 0.
+        """
+        for name, value in (('x', x), ('y', y), ('yaw', yaw)):
+            if not math.isfinite(value):
+                raise ValueError(f'{name} must be finite, got {value}')
+        changes = {}
+        if seed is not None:
+            changes['seed'] = seed
+        if sigma is not None:
+            changes['sigma'] = sigma
+        terrain_config = dataclasses.replace(self._terrain_config, **changes)
+        if self.model is None or terrain_config != self._terrain_config:
+            self._terrain_config = terrain_config
+            self._build(terrain_config)
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        # Clear the highest point under the footprint so no wheel starts inside the ground.
+        reach = self.robot.body_radius + self.robot.l_offset + self.robot.wheel_radius
+        gx, gy = np.meshgrid(np.linspace(x - reach, x + reach, 25),
+                             np.linspace(y - reach, y + reach, 25))
+        ground = float(self.terrain.height(gx, gy).max())
+        q = self._free_qpos
+        data.qpos[q:q + 3] = (x, y, ground + self.robot.wheel_radius + self.robot.h + 0.01)
+        data.qpos[q + 3:q + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        self._setpoints = np.zeros(self.robot.num_wheels)
+        data.ctrl[self._actuators] = 0.0
+        settle_steps = int(round(self.settle_time / self.config.timestep))
+        if settle_steps:
+            mujoco.mj_step(model, data, nstep=settle_steps)
+        data.time = 0.0
+        mujoco.mj_forward(model, data)
+        return self.read()
+
+    # ------------------------------------------------------------------ stepping
+
+    @property
+    def time(self) -> float:
+        """Physics time of the current state, s."""
+        return float(self.data.time)
+
+    @property
+    def setpoints(self) -> np.ndarray:
+        """Wheel velocity setpoints now applied, rad/s (copy)."""
+        return self._setpoints.copy()
+
+    def step(self, wheel_setpoints: Optional[np.ndarray] = None) -> float:
+        """Holds wheel velocity setpoints (rad/s, 2N, module by module) for one period.
+
+        Args:
+            wheel_setpoints: New setpoints, or None to keep the current ones.
+
+        Returns:
+            The physics time after the step.
+
+        Raises:
+            ValueError: on a wrong length or a non-finite value (nothing is applied).
+        """
+        if wheel_setpoints is not None:
+            values = np.asarray(wheel_setpoints, dtype=float).reshape(-1)
+            if values.size != self.robot.num_wheels:
+                raise ValueError(f'expected {self.robot.num_wheels} wheel setpoints, '
+                                 f'got {values.size}')
+            if not np.all(np.isfinite(values)):
+                raise ValueError('wheel setpoints must be finite')
+            self._setpoints = values.copy()
+            self.data.ctrl[self._actuators] = values
+        mujoco.mj_step(self.model, self.data, nstep=self.config.substeps)
+        return self.time
+
+    # ------------------------------------------------------------------ reading
+
+    def joint(self, name: str):
+        """MuJoCo's named joint accessor (``.qpos``, ``.qvel``)."""
+        return self.data.joint(name)
+
+    def sensor(self, name: str):
+        """MuJoCo's named sensor accessor (``.data``)."""
+        return self.data.sensor(name)
+
+    def read(self) -> Reading:
+        """All sensors, stamped with the time they belong to (the pre-step time)."""
+        sd = self.data.sensordata
+        n = self.robot.num_modules
+        values = {key: sd[idx] for key, idx in self._idx.items()}
+        if values['suspension'].size == 0:
+            values['suspension'] = np.zeros(n)
+            values['suspension_rate'] = np.zeros(n)
+        # MuJoCo's force/torque sensors give the child's (axle's) interaction with its
+        # parent (the link) pointing from child to parent; we report the load the axle
+        # carries, which at rest points up (+z) in the axle frame.
+        values['axle_force'] = -values['axle_force'].reshape(n, 3)
+        values['axle_torque'] = -values['axle_torque'].reshape(n, 3)
+        stamp = max(0.0, self.time - self.config.timestep) if self.time > 0 else 0.0
+        return Reading(stamp=stamp, **values)
+
+    def wheel_normal_forces(self) -> np.ndarray:
+        """Ground truth: normal contact force on each wheel, N, shape (N, 2)."""
+        forces = np.zeros(self.robot.num_wheels)
+        data, model = self.data, self.model
+        wrench = np.zeros(6)
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            for geom in (contact.geom1, contact.geom2):
+                hit = np.nonzero(self._wheel_geoms == geom)[0]
+                if hit.size:
+                    mujoco.mj_contactForce(model, data, i, wrench)
+                    forces[hit[0]] += wrench[0]
+        return forces.reshape(self.robot.num_modules, 2)
+
+    def wheel_contact_normals(self) -> np.ndarray:
+        """Ground truth: unit terrain normal under each wheel (world), shape (N, 2, 3).
+
+        The normal of the contact when the wheel touches, else the terrain triangle
+        below the wheel centre.
+        """
+        data = self.data
+        centres = data.xpos[self._wheel_bodies]
+        normals = self.terrain.normal(centres[:, 0], centres[:, 1])
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            for geom, sign in ((contact.geom1, -1.0), (contact.geom2, 1.0)):
+                hit = np.nonzero(self._wheel_geoms == geom)[0]
+                if hit.size:
+                    # The contact frame's first row points from geom1 to geom2.
+                    normal = -sign * np.array(contact.frame[:3])
+                    normals[hit[0]] = normal if normal[2] > 0 else -normal
+        return normals.reshape(self.robot.num_modules, 2, 3)
+
+    def terrain_inclination(self) -> tuple[np.ndarray, np.ndarray]:
+        """Ground-truth terrain angles the controller's eq 9 needs.
+
+        Returns:
+            ``beta`` (N,): each axle's roll relative to the body (the beta joint), and
+            ``gamma`` (N, 2): the angle between each wheel's forward motion on the terrain
+            (perpendicular to its axle and to the terrain normal) and the body x-y plane,
+            positive when the wheel climbs.
+        """
+        data = self.data
+        beta = np.array([data.joint(j).qpos[0] for j in self.names['beta']])
+        normals = self.wheel_contact_normals().reshape(-1, 3)
+        axles = data.xmat[self._wheel_bodies].reshape(-1, 3, 3)[:, :, 1]  # wheel y = axle
+        forward = np.cross(axles, normals)
+        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+        body_z = data.xmat[self._chassis].reshape(3, 3)[:, 2]
+        gamma = np.arcsin(np.clip(forward @ body_z, -1.0, 1.0))
+        return beta, gamma.reshape(self.robot.num_modules, 2)
+
+    def base_pose(self) -> tuple[float, float, float]:
+        """Ground truth (x, y, yaw) of the body now."""
+        q = self._free_qpos
+        qpos = self.data.qpos
+        return float(qpos[q]), float(qpos[q + 1]), yaw_of(qpos[q + 3:q + 7])

@@ -1,0 +1,161 @@
+"""The headless MuJoCo world (tier 1: no rclpy)."""
+import mujoco
+import numpy as np
+import pytest
+
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.robot_description import RobotDescription
+from asoc_ros.sim.model import SimConfig
+from asoc_ros.sim.world import World, yaw_of
+from asoc_ros.terrain import Terrain, TerrainConfig
+
+G = 9.81
+
+
+@pytest.fixture(scope='module')
+def flat_world():
+    return World(RobotDescription())
+
+
+@pytest.mark.parametrize('num_modules', [2, 3, 4, 5, 6])
+def test_robot_settles_on_flat_ground_with_every_wheel_loaded(num_modules):
+    robot = RobotDescription(num_modules=num_modules)
+    world = World(robot)
+    for _ in range(50):
+        world.step(np.zeros(robot.num_wheels))
+    normal = world.wheel_normal_forces()
+    assert normal.shape == (num_modules, 2)
+    assert np.all(normal > 1.0), normal
+    assert normal.sum() == pytest.approx(robot.mass * G, rel=0.05)
+    reading = world.read()
+    # The axle sensors carry everything but the mass below them (axle and wheels).
+    axle_load = reading.axle_force[:, 2].sum() + num_modules * robot.unsprung_mass_per_module * G
+    assert axle_load == pytest.approx(robot.mass * G, rel=0.05)
+    assert np.all(reading.axle_force[:, 2] > 0)  # load points up in the axle frame
+    x, y, yaw = world.base_pose()
+    assert abs(x) < 0.02 and abs(y) < 0.02 and abs(yaw) < 0.01
+
+
+def test_equal_wheel_speeds_move_the_body_as_eq7_predicts(flat_world):
+    world = flat_world
+    world.reset()
+    robot = world.robot
+    omega = 6.0
+    for _ in range(150):  # 1.5 s: spin-up, then steady rolling
+        world.step(np.full(robot.num_wheels, omega))
+    start = world.base_pose()
+    t0 = world.time
+    for _ in range(100):
+        world.step()
+    end = world.base_pose()
+    reading = world.read()
+    speed = np.hypot(end[0] - start[0], end[1] - start[1]) / (world.time - t0)
+    heading = np.arctan2(np.sin(reading.alpha).mean(), np.cos(reading.alpha).mean())
+    # Eq 7 with V1 = V2 = R omega: the link, hence the body, moves at R omega along alpha.
+    assert speed == pytest.approx(robot.wheel_radius * omega, rel=0.10)
+    assert abs(heading) < 0.05
+    assert abs(end[1] - start[1]) < 0.05 * abs(end[0] - start[0])
+
+
+def test_inverse_kinematics_strafes_the_body(flat_world):
+    world = flat_world
+    world.reset()
+    kin = AsocKinematics(world.robot)
+    for _ in range(300):
+        r = world.read()
+        world.step(kin.wheel_speeds([0.0, 0.4, 0.0], r.alpha).ravel())
+    x, y, yaw = world.base_pose()
+    assert y == pytest.approx(0.4 * world.time, rel=0.15)
+    assert abs(x) < 0.1 and abs(yaw) < np.radians(5)
+
+
+@pytest.mark.parametrize('sigma', [0.015, 0.022, 0.03, 0.045])
+def test_generated_terrain_reproduces_sigma(sigma):
+    for seed in range(3):
+        stats = Terrain(TerrainConfig(sigma=sigma, seed=seed)).statistics()
+        assert stats['sigma_m'] == pytest.approx(sigma, rel=0.10)
+
+
+def test_hfield_matches_the_terrain_model():
+    world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.045, seed=3))
+    rng = np.random.default_rng(0)
+    model, data = world.model, world.data
+    geom = np.zeros(1, np.int32)
+    terrain_group = np.array([1, 0, 0, 0, 0, 0], np.uint8)  # hit group 0 geoms only
+    for x, y in rng.uniform(-2.0, 6.5, (50, 2)):
+        dist = mujoco.mj_ray(model, data, np.array([x, y, 3.0]), np.array([0.0, 0.0, -1.0]),
+                             terrain_group, 1, -1, geom)
+        if geom[0] == model.geom('terrain').id:
+            assert 3.0 - dist == pytest.approx(float(world.terrain.height(x, y)), abs=1e-6)
+    n = world.terrain.normal(1.0, 1.0)
+    assert n[2] > 0 and np.linalg.norm(n) == pytest.approx(1.0)
+
+
+def test_maximum_inclination_grows_with_sigma():
+    incl = [Terrain(TerrainConfig(sigma=s, seed=0)).statistics()['max_inclination_deg']
+            for s in (0.0, 0.015, 0.03, 0.045)]
+    assert incl[0] == 0.0
+    assert incl == sorted(incl)
+    assert 10 < incl[1] < 30 and 25 < incl[2] < 45 and 35 < incl[3] < 60
+
+
+def test_same_seed_gives_a_bit_identical_run():
+    def run(seed):
+        world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.03, seed=seed))
+        kin = AsocKinematics(world.robot)
+        for _ in range(100):
+            r = world.read()
+            world.step(kin.wheel_speeds([0.8, 0.3, 0.2], r.alpha).ravel())
+        return world.data.qpos.copy(), world.read().axle_force
+
+    a, b, c = run(5), run(5), run(6)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_control_period_must_be_a_whole_multiple_of_the_timestep():
+    with pytest.raises(ValueError, match='whole multiple'):
+        SimConfig(timestep=0.003, control_period=0.01)
+    assert SimConfig(timestep=0.001, control_period=0.01).substeps == 10
+
+
+def test_bad_setpoints_raise_and_change_nothing(flat_world):
+    world = flat_world
+    world.reset()
+    world.step(np.full(8, 1.0))
+    for bad in (np.zeros(7), [np.nan] * 8, [np.inf] * 8):
+        with pytest.raises(ValueError):
+            world.step(bad)
+    np.testing.assert_array_equal(world.setpoints, np.full(8, 1.0))
+
+
+def test_readings_are_stamped_with_the_pre_step_time(flat_world):
+    world = flat_world
+    world.reset()
+    world.step()
+    world.step()
+    assert world.read().stamp == pytest.approx(world.time - world.config.timestep)
+
+
+def test_ground_truth_terrain_angles():
+    flat = World(RobotDescription())
+    beta, gamma = flat.terrain_inclination()
+    assert np.all(np.abs(beta) < 1e-3)
+    # On flat ground gamma is the body's own pitch seen from the wheels rolling along +x
+    # (the casters start aligned with x): sin(gamma) = x-component of the body z axis.
+    body_z = flat.data.body('chassis').xmat.reshape(3, 3)[:, 2]
+    np.testing.assert_allclose(np.sin(gamma), body_z[0], atol=1e-3)
+    rough = World(RobotDescription(), terrain=TerrainConfig(sigma=0.045, seed=1))
+    beta, gamma = rough.terrain_inclination()
+    assert gamma.shape == (4, 2) and beta.shape == (4,)
+    assert np.all(np.abs(gamma) < np.radians(70)) and np.any(np.abs(gamma) > np.radians(2))
+    # beta is the axle roll relative to the body: the wheels' height difference in the
+    # body frame over the split (beta > 0 lowers wheel 1).
+    chassis = rough.data.body('chassis')
+    rot, origin = chassis.xmat.reshape(3, 3), chassis.xpos
+    in_body = [[rot.T @ (rough.data.body(f'asoc_{n}_wheel_{m}').xpos - origin) for m in (1, 2)]
+               for n in range(1, 5)]
+    drop = np.array([w2[2] - w1[2] for w1, w2 in in_body])
+    np.testing.assert_allclose(np.sin(beta) * rough.robot.l_split, drop, atol=1e-6)
+    assert np.any(np.abs(beta) > np.radians(1))
