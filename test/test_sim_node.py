@@ -1,0 +1,177 @@
+"""The sim node in-process on a private Context (tier 2), and the installed `sim`
+executable in its own process (tier 3)."""
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+from conftest import Spinner, sourced_env, wait_for
+
+pytest.importorskip('rclpy')
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from std_srvs.srv import SetBool, Trigger  # noqa: E402
+
+from asoc_ros.ros_common import inclination_from_msg  # noqa: E402
+
+
+class Probe:
+    """A node that records the latest message (and a count) of every sim topic."""
+
+    TOPICS = {'/joint_states': JointState, '/asoc_1/axle_wrench': WrenchStamped,
+              '/asoc_4/axle_wrench': WrenchStamped, '/imu/data': Imu,
+              '/ground_truth/odom': Odometry, '/position_fix': PoseWithCovarianceStamped,
+              '/ground_truth/terrain_inclination': Float64MultiArray, '/clock': Clock}
+
+    def __init__(self, context):
+        import rclpy
+        self.node = rclpy.create_node('probe', context=context)
+        self.lock = threading.Lock()
+        self.last, self.count = {}, {t: 0 for t in self.TOPICS}
+        for topic, kind in self.TOPICS.items():
+            self.node.create_subscription(kind, topic, self._keeper(topic), 50)
+        self.commands = self.node.create_publisher(
+            Float64MultiArray, '/wheel_velocity_controller/commands', 10)
+
+    def _keeper(self, topic):
+        def keep(msg):
+            with self.lock:
+                self.last[topic] = msg
+                self.count[topic] += 1
+        return keep
+
+    def clock(self):
+        msg = self.last.get('/clock')
+        return None if msg is None else msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def send(self, values):
+        self.commands.publish(Float64MultiArray(data=[float(v) for v in values]))
+
+
+@pytest.fixture
+def sim(ros_context):
+    from asoc_ros.sim.node import SimNode
+    node = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('real_time_factor', value=0.0), Parameter('fix_rate', value=2.0),
+        Parameter('terrain.sigma', value=0.015)])
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, node, probe.node)
+    yield node, probe
+    spinner.stop()
+
+
+def test_publishes_every_topic_a_real_robot_would(sim):
+    node, probe = sim
+    assert wait_for(lambda: all(probe.count[t] > 2 for t in probe.TOPICS), 20.0), probe.count
+    js = probe.last['/joint_states']
+    assert js.name[:2] == ['asoc_1_wheel_1', 'asoc_1_wheel_2']
+    assert 'asoc_4_alpha' in js.name and 'asoc_4_beta' in js.name
+    assert len(js.position) == len(js.velocity) == len(js.effort) == len(js.name) == 16
+    wrench = probe.last['/asoc_1/axle_wrench']
+    assert wrench.header.frame_id == 'asoc_1_axle'
+    assert 20.0 < wrench.wrench.force.z < 120.0  # carries a share of 22 kg
+    odom = probe.last['/ground_truth/odom']
+    assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+    beta, gamma = inclination_from_msg(probe.last['/ground_truth/terrain_inclination'], 4)
+    assert beta.shape == (4,) and gamma.shape == (4, 2)
+    imu = probe.last['/imu/data']
+    assert imu.linear_acceleration.z == pytest.approx(9.81, abs=1.0)
+    assert probe.last['/position_fix'].header.frame_id == 'odom'
+    # Stamps are physics time, the time /clock publishes.
+    stamp = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
+    assert stamp > 0 and probe.clock() >= stamp - 0.05
+
+
+def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
+    node, probe = sim
+    assert wait_for(lambda: probe.clock() is not None, 10.0)
+
+    def x():
+        return probe.last['/ground_truth/odom'].pose.pose.position.x
+
+    x0 = x()
+    t_end = probe.clock() + 2.0
+    while probe.clock() < t_end:  # keep commanding (faster than command_timeout)
+        probe.send([5.0] * 8)
+        wait_for(lambda: False, 0.02)
+    assert x() - x0 > 0.3
+    np.testing.assert_allclose(node.world.setpoints, 5.0)
+    # Stop commanding: after command_timeout (0.5 s sim time) every wheel is braked.
+    t_stop = probe.clock()
+    assert wait_for(lambda: probe.clock() > t_stop + 1.0, 10.0)
+    np.testing.assert_array_equal(node.world.setpoints, 0.0)
+
+
+def test_bad_commands_are_rejected_while_publishing_continues(sim):
+    node, probe = sim
+    assert wait_for(lambda: probe.count['/joint_states'] > 0, 10.0)
+    probe.send([2.0] * 8)
+    assert wait_for(lambda: np.all(node.world.setpoints == 2.0), 10.0)
+    before = probe.count['/joint_states']
+    for bad in ([1.0] * 7, [float('nan')] + [1.0] * 7, [float('inf')] * 8, []):
+        probe.send(bad)
+    assert wait_for(lambda: node.commands_rejected >= 4, 10.0)
+    assert wait_for(lambda: probe.count['/joint_states'] > before + 20, 10.0)
+    assert np.all(node.world.setpoints == 2.0) or np.all(node.world.setpoints == 0.0)
+
+
+def test_reset_and_pause_services(sim):
+    node, probe = sim
+    client_node = probe.node
+    reset = client_node.create_client(Trigger, '/sim/reset')
+    pause = client_node.create_client(SetBool, '/sim/pause')
+    assert reset.wait_for_service(timeout_sec=10.0) and pause.wait_for_service(timeout_sec=10.0)
+    assert wait_for(lambda: (probe.clock() or 0.0) > 1.0, 20.0)
+    result = pause.call(SetBool.Request(data=True), timeout_sec=10.0)
+    assert result.success
+    paused_at = node.world.time
+    wait_for(lambda: False, 0.3)
+    assert node.world.time == paused_at
+    # Once the queued messages are through, /clock stands still too.
+    wait_for(lambda: False, 0.5)
+    seen = probe.clock()
+    wait_for(lambda: False, 0.3)
+    assert probe.clock() == seen <= paused_at
+    assert pause.call(SetBool.Request(data=False), timeout_sec=10.0).success
+    assert wait_for(lambda: probe.clock() > paused_at + 0.5, 10.0)
+    result = reset.call(Trigger.Request(), timeout_sec=20.0)
+    assert result.success, result.message
+    assert wait_for(lambda: probe.clock() < paused_at, 10.0)
+
+
+def test_invalid_parameters_refuse_to_start(ros_context):
+    from asoc_ros.sim.node import SimNode
+    from rclpy.exceptions import InvalidParameterValueException
+    with pytest.raises(InvalidParameterValueException):
+        SimNode(context=ros_context, parameter_overrides=[Parameter('friction', value=-1.0)])
+    with pytest.raises(ValueError, match='wheel_joints'):
+        SimNode(context=ros_context, parameter_overrides=[
+            Parameter('wheel_joints', value=['a', 'b'])])
+    with pytest.raises(ValueError, match='whole multiple'):
+        SimNode(context=ros_context, parameter_overrides=[
+            Parameter('timestep', value=0.003)])
+
+
+def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context):
+    """Tier 3: `ros2 run asoc_ros sim` is install/asoc_ros/lib/asoc_ros/sim."""
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'sim'
+    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=2.0'],
+                            env=sourced_env(colcon_ws), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, probe.node)
+    try:
+        assert wait_for(lambda: probe.count['/joint_states'] > 10 and probe.clock(), 30.0), \
+            probe.count
+        t0 = probe.clock()
+        assert wait_for(lambda: probe.clock() > t0 + 1.0, 10.0)
+    finally:
+        spinner.stop()
+        proc.terminate()
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert 'Traceback' not in out, out
