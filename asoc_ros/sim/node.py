@@ -36,73 +36,9 @@ from std_srvs.srv import SetBool, Trigger
 from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, reject_changes,
                                  run_node, stamp_to_msg)
 from asoc_ros.sim.model import SimConfig, joint_names
+from asoc_ros.sim.noise import PositionFixSource, SensorNoise, quat_to_matrix
 from asoc_ros.sim.world import Reading, World
 from asoc_ros.terrain import TerrainConfig
-
-
-def _quat_to_matrix(q):
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def _small_rotation(q, angles):
-    """Quaternion q (w x y z) perturbed by a small rotation vector."""
-    half = 0.5 * np.asarray(angles)
-    dq = np.array([1.0, *half])
-    dq /= np.linalg.norm(dq)
-    w1, x1, y1, z1 = q
-    w2, x2, y2, z2 = dq
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-class SensorNoise:
-    """Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
-
-    Args:
-        enabled: False returns every reading unchanged.
-        seed: Generator seed.
-        encoder_ticks: Encoder counts per revolution (positions are quantised).
-        wheel_velocity: Std of wheel velocity noise, rad/s.
-        force: Std of axle force noise, N.
-        torque: Std of axle torque noise, N m.
-        gyro: Std of IMU angular velocity noise, rad/s.
-        accel: Std of IMU acceleration noise, m/s^2.
-        orientation: Std of IMU orientation noise, rad.
-    """
-
-    def __init__(self, enabled: bool, seed: int, encoder_ticks: int, wheel_velocity: float,
-                 force: float, torque: float, gyro: float, accel: float,
-                 orientation: float) -> None:
-        self.enabled = enabled
-        self.rng = np.random.default_rng(seed)
-        self.tick = 2.0 * math.pi / encoder_ticks
-        self.std = dict(wheel_velocity=wheel_velocity, force=force, torque=torque, gyro=gyro,
-                        accel=accel, orientation=orientation)
-
-    def __call__(self, r: Reading) -> Reading:
-        if not self.enabled:
-            return r
-        g, s, tick = self.rng, self.std, self.tick
-        return Reading(
-            stamp=r.stamp,
-            wheel_position=np.round(r.wheel_position / tick) * tick,
-            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'], r.wheel_velocity.shape),
-            wheel_effort=r.wheel_effort,
-            alpha=np.round(r.alpha / tick) * tick, alpha_rate=r.alpha_rate,
-            beta=np.round(r.beta / tick) * tick, beta_rate=r.beta_rate,
-            suspension=r.suspension, suspension_rate=r.suspension_rate,
-            axle_force=r.axle_force + g.normal(0, s['force'], r.axle_force.shape),
-            axle_torque=r.axle_torque + g.normal(0, s['torque'], r.axle_torque.shape),
-            imu_orientation=_small_rotation(r.imu_orientation, g.normal(0, s['orientation'], 3)),
-            imu_angular_velocity=r.imu_angular_velocity + g.normal(0, s['gyro'], 3),
-            imu_linear_acceleration=r.imu_linear_acceleration + g.normal(0, s['accel'], 3),
-            base_position=r.base_position, base_orientation=r.base_orientation,
-            base_linear_velocity=r.base_linear_velocity,
-            base_angular_velocity=r.base_angular_velocity)
 
 
 class SimNode(Node):
@@ -168,11 +104,11 @@ class SimNode(Node):
         reject_changes(self, {
             'real_time_factor': self._set_rtf,
             'command_timeout': lambda v: self._set_attr('command_timeout', v),
-            'fix_rate': lambda v: self._set_attr('fix_rate', v),
+            'fix_rate': self._set_fix_rate,
         })
 
         self.noise = SensorNoise(noise_on, self.noise_seed, **self.noise_args)
-        self.fix_rng = np.random.default_rng(self.noise_seed + 1)
+        self.fixes = PositionFixSource(self.fix_rate, *self.fix_noise, seed=self.noise_seed + 1)
         self._lock = threading.Lock()
         self.world = World(self.robot, config, self.terrain_config)
         self.world.reset(x=self.start[0], y=self.start[1], yaw=self.start[2])
@@ -180,7 +116,6 @@ class SimNode(Node):
         self._command_time: Optional[float] = None
         self._commands_rejected = 0
         self._paused = False
-        self._next_fix = 0.0
         self._steps = 0
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -213,6 +148,10 @@ class SimNode(Node):
 
     def _set_attr(self, name, value):
         setattr(self, name, value)
+        return None
+
+    def _set_fix_rate(self, value):
+        self.fixes.rate = value
         return None
 
     def _set_rtf(self, value):
@@ -251,7 +190,7 @@ class SimNode(Node):
                 self.world.reset(seed=seed, sigma=sigma, x=start[0], y=start[1], yaw=start[2])
                 self._command[:] = 0.0
                 self._command_time = None
-                self._next_fix = 0.0
+                self.fixes.reset()
                 self._pace_reset = True
             response.success = True
             response.message = f'reset on terrain sigma {sigma} m seed {seed}'
@@ -353,7 +292,7 @@ class SimNode(Node):
         pose = odom.pose.pose
         pose.position.x, pose.position.y, pose.position.z = pos.tolist()
         pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = quat.tolist()
-        rot = _quat_to_matrix(quat)
+        rot = quat_to_matrix(quat)
         lin, ang = rot.T @ raw.base_linear_velocity, rot.T @ raw.base_angular_velocity
         tw = odom.twist.twist
         tw.linear.x, tw.linear.y, tw.linear.z = lin.tolist()
@@ -365,21 +304,20 @@ class SimNode(Node):
         beta, gamma = world.terrain_inclination()
         self.pub_incl.publish(inclination_to_msg(beta, gamma))
 
-        if self.fix_rate > 0.0 and r.stamp >= self._next_fix:
-            self._next_fix = r.stamp + 1.0 / self.fix_rate
+        yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]),
+                         1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
+        sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]), yaw)
+        if sample is not None:
+            fx, fy, fyaw, cov = sample
             fix = PoseWithCovarianceStamped()
             fix.header.stamp = stamp
             fix.header.frame_id = self.frame_odom
-            sp, sy = self.fix_noise
-            xy = pos[:2] + self.fix_rng.normal(0.0, sp, 2)
-            yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]),
-                             1 - 2 * (quat[2] ** 2 + quat[3] ** 2)) + self.fix_rng.normal(0.0, sy)
-            fix.pose.pose.position.x, fix.pose.pose.position.y = float(xy[0]), float(xy[1])
+            fix.pose.pose.position.x, fix.pose.pose.position.y = fx, fy
             fix.pose.pose.position.z = float(pos[2])
-            fix.pose.pose.orientation.w = math.cos(yaw / 2)
-            fix.pose.pose.orientation.z = math.sin(yaw / 2)
-            cov = np.diag([max(sp, 1e-3) ** 2] * 2 + [1e2] * 3 + [max(sy, 1e-3) ** 2])
-            fix.pose.covariance = cov.ravel().tolist()
+            fix.pose.pose.orientation.w = math.cos(fyaw / 2)
+            fix.pose.pose.orientation.z = math.sin(fyaw / 2)
+            full = np.diag([cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]])
+            fix.pose.covariance = full.ravel().tolist()
             self.pub_fix.publish(fix)
 
     # ------------------------------------------------------------------ teardown

@@ -1,0 +1,154 @@
+"""The rough-terrain control law of the paper's Fig. 8 (pure numpy, no rclpy).
+
+desired velocity (inertial or body frame) -> body twist (odometry yaw) -> velocity and
+acceleration limits -> eq 6 -> eq 9 with measured alpha and terrain angles -> wheel
+speed saturation that scales all 2N setpoints together (the twist direction is kept).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import numpy as np
+
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.robot_description import RobotDescription
+
+
+@dataclasses.dataclass(frozen=True)
+class AxisLimits:
+    """ros2_controllers-style limits of one twist axis (``max_velocity``, ``max_acceleration``)."""
+
+    max_velocity: float = math.inf
+    max_acceleration: float = math.inf
+
+    def __post_init__(self) -> None:
+        for name in ('max_velocity', 'max_acceleration'):
+            value = getattr(self, name)
+            if math.isnan(value) or value <= 0.0:
+                raise ValueError(f'{name} must be > 0, got {value}')
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of :class:`AsocController`.
+
+    Attributes:
+        linear_x: Limits on vx (m/s, m/s^2).
+        linear_y: Limits on vy.
+        angular_z: Limits on omega (rad/s, rad/s^2).
+        max_wheel_speed: Wheel angular speed saturation, rad/s.
+        terrain_compensation: Use beta and gamma in eq 9 (False: the flat eq 8).
+        max_tilt: Terrain angles beyond this (rad) are clipped before eq 9, which is
+            singular at 90 degrees.
+    """
+
+    linear_x: AxisLimits = AxisLimits(3.0, 5.0)
+    linear_y: AxisLimits = AxisLimits(3.0, 5.0)
+    angular_z: AxisLimits = AxisLimits(3.0, 6.0)
+    max_wheel_speed: float = 40.0
+    terrain_compensation: bool = True
+    max_tilt: float = math.radians(60.0)
+
+    def __post_init__(self) -> None:
+        if not (self.max_wheel_speed > 0.0):
+            raise ValueError(f'max_wheel_speed must be > 0, got {self.max_wheel_speed}')
+        if not (0.0 < self.max_tilt < math.radians(85.0)):
+            raise ValueError('max_tilt must be in (0, 85) degrees')
+
+
+def inertial_to_body(velocity_xy: np.ndarray, yaw: float) -> np.ndarray:
+    """Rotates an inertial-frame planar velocity into the body frame (Fig. 8's first block)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    vx, vy = float(velocity_xy[0]), float(velocity_xy[1])
+    return np.array([c * vx + s * vy, -s * vx + c * vy])
+
+
+def body_to_inertial(velocity_xy: np.ndarray, yaw: float) -> np.ndarray:
+    """Rotates a body-frame planar velocity into the inertial frame."""
+    return inertial_to_body(velocity_xy, -yaw)
+
+
+@dataclasses.dataclass(frozen=True)
+class ControlOutput:
+    """One controller update.
+
+    Attributes:
+        wheel_speeds: Setpoints, rad/s, shape (2N,), module by module, wheel 1 first.
+        twist: The limited body twist actually commanded (after saturation scaling).
+        saturation: Factor (<= 1) all wheel speeds were scaled by.
+    """
+
+    wheel_speeds: np.ndarray
+    twist: np.ndarray
+    saturation: float
+
+
+class AsocController:
+    """Stateful controller: keeps the last commanded twist for acceleration limiting.
+
+    Args:
+        robot: The robot description.
+        config: Limits and options.
+    """
+
+    def __init__(self, robot: RobotDescription, config: ControllerConfig = ControllerConfig()):
+        self.robot = robot
+        self.config = config
+        self.kinematics = AsocKinematics(robot)
+        self._last = np.zeros(3)
+        self._limits = (config.linear_x, config.linear_y, config.angular_z)
+
+    def reset(self) -> None:
+        """Forgets the last command (the robot is at rest)."""
+        self._last = np.zeros(3)
+
+    def limit(self, twist: np.ndarray, dt: float) -> np.ndarray:
+        """Velocity then acceleration limits per axis, as ros2_controllers' speed limiter.
+
+        Raises:
+            ValueError: on a non-finite twist or dt <= 0.
+        """
+        twist = np.asarray(twist, dtype=float)
+        if twist.shape != (3,) or not np.all(np.isfinite(twist)):
+            raise ValueError(f'twist must be 3 finite values, got {twist!r}')
+        if not dt > 0.0:
+            raise ValueError(f'dt must be > 0, got {dt}')
+        out = np.empty(3)
+        for i, lim in enumerate(self._limits):
+            v = min(max(twist[i], -lim.max_velocity), lim.max_velocity)
+            dv = lim.max_acceleration * dt
+            out[i] = min(max(v, self._last[i] - dv), self._last[i] + dv)
+        return out
+
+    def update(self, twist: np.ndarray, alpha: np.ndarray, dt: float,
+               beta: Optional[np.ndarray] = None,
+               gamma: Optional[np.ndarray] = None) -> ControlOutput:
+        """Fig. 8 from the body twist on: limits, eq 6, eq 9, saturation.
+
+        Args:
+            twist: Desired body twist (vx, vy, omega).
+            alpha: Measured caster headings, shape (N,).
+            dt: Time since the last update, s (for the acceleration limits).
+            beta: Axle roll per module, or None (flat).
+            gamma: Wheel inclination, shape (N, 2), or None (flat).
+
+        Returns:
+            The setpoints and the twist they realise.
+        """
+        limited = self.limit(twist, dt)
+        if self.config.terrain_compensation:
+            tilt = self.config.max_tilt
+            beta = None if beta is None else np.clip(beta, -tilt, tilt)
+            gamma = None if gamma is None else np.clip(gamma, -tilt, tilt)
+        else:
+            beta = gamma = None
+        wheels = self.kinematics.wheel_speeds(limited, alpha, beta, gamma).reshape(-1)
+        peak = float(np.max(np.abs(wheels))) if wheels.size else 0.0
+        scale = 1.0 if peak <= self.config.max_wheel_speed else self.config.max_wheel_speed / peak
+        # Scaling every wheel by the same factor scales the twist: direction kept (eqs linear).
+        commanded = limited * scale
+        self._last = commanded
+        return ControlOutput(wheels * scale, commanded, scale)

@@ -1,0 +1,319 @@
+"""The paper's simulation study (§VI, Tables III and IV), headless: no DDS.
+
+Each trial composes the same core objects the ROS nodes use, in the order the ROS graph
+runs them every control period: sensors (with the sim node's noise model) ->
+terrain angles (ground truth, or the force-sensor estimator) -> odometry (dead
+reckoning, fused with 0.5 Hz fixes when absolute position is on) -> path follower
+(feed-forward + feedback on the odometry estimate) -> controller (Fig. 8: inertial to
+body with the odometry yaw, eq 6, eq 9) -> MuJoCo.
+
+Executable ``experiments``: ``experiments --table 3 --seeds 3 --json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from asoc_ros.control import AsocController, ControllerConfig, inertial_to_body
+from asoc_ros.odometry import OdometryConfig, OdometryEstimator
+from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.robot_description import RobotDescription, load_robot_description
+from asoc_ros.sim.model import SimConfig
+from asoc_ros.sim.noise import PositionFixSource, SensorNoise
+from asoc_ros.sim.world import World, yaw_of
+from asoc_ros.terrain import TerrainConfig
+from asoc_ros.terrain_estimation import TerrainEstimator
+
+PAPER_TABLE_III = {0.0: 8.67, 1.5: 8.89, 3.0: 10.48, 4.5: 11.59}
+PAPER_TABLE_IV = {(True, True): 6.96, (True, False): 17.71, (False, True): 21.28,
+                  (False, False): 86.31}
+TABLE_III_SIGMAS_CM = (0.0, 1.5, 3.0, 4.5)
+TABLE_IV_SIGMA_CM = 4.5
+#: Time after the path ends that is still simulated (the robot settles on the goal).
+TAIL_S = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialConfig:
+    """One closed-loop run.
+
+    Attributes:
+        sigma_cm: Terrain roughness, cm.
+        seed: Terrain seed (sensor noise and fixes are seeded from it too).
+        absolute_position: Fuse 0.5 Hz position fixes into the odometry.
+        terrain: Controller and odometry use terrain angles (False: flat assumption).
+        terrain_source: ``'ground_truth'`` (the paper's perfect knowledge) or
+            ``'estimated'`` (the force-sensor estimator).
+        noise: Sensor noise on.
+        fix_rate: Absolute position rate, Hz.
+    """
+
+    sigma_cm: float = 0.0
+    seed: int = 0
+    absolute_position: bool = True
+    terrain: bool = True
+    terrain_source: str = 'ground_truth'
+    noise: bool = True
+    fix_rate: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.terrain_source not in ('ground_truth', 'estimated'):
+            raise ValueError(f'terrain_source must be ground_truth or estimated, '
+                             f'got {self.terrain_source!r}')
+
+
+@dataclasses.dataclass
+class TrialResult:
+    """Metrics and the logged trace of one run."""
+
+    config: TrialConfig
+    metrics: dict
+    times: np.ndarray
+    true_xy: np.ndarray
+    estimated_xy: np.ndarray
+    desired_xy: np.ndarray
+    gamma_error_deg: float
+
+
+def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
+              trajectory: Optional[Trajectory] = None,
+              sim_config: SimConfig = SimConfig()) -> TrialResult:
+    """Runs one closed-loop trial of the square (or ``trajectory``) and scores it."""
+    robot = robot or load_robot_description()
+    trajectory = trajectory or square()
+    world = World(robot, sim_config, TerrainConfig(sigma=config.sigma_cm / 100.0,
+                                                   seed=config.seed))
+    world.reset(x=float(trajectory.points[0, 0]), y=float(trajectory.points[0, 1]))
+    noise = SensorNoise(config.noise, seed=1000 + config.seed, encoder_ticks=4096,
+                        wheel_velocity=0.01, force=0.5, torque=0.02, gyro=0.002,
+                        accel=0.02, orientation=0.001)
+    fixes = PositionFixSource(config.fix_rate if config.absolute_position else 0.0,
+                              0.02, 0.01, seed=2000 + config.seed)
+    start = world.base_pose()
+    odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain),
+                                 pose=start)
+    controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
+    estimator = TerrainEstimator(robot)
+    follower = PathFollower(trajectory, FollowerConfig())
+    dt = sim_config.control_period
+    steps = int(round((trajectory.duration + TAIL_S) / dt))
+    times, true_xy, est_xy, gamma_err = [], [], [], []
+    for _ in range(steps):
+        reading = noise(world.read())
+        t = reading.stamp
+        true_beta, true_gamma = world.terrain_inclination()
+        if config.terrain_source == 'estimated':
+            gamma = estimator.update(reading.axle_force, reading.wheel_effort, reading.alpha,
+                                     reading.beta, reading.imu_orientation, dt)
+        else:
+            gamma = true_gamma
+        gamma_err.append(np.abs(gamma - true_gamma).mean())
+        beta = reading.beta  # the axle roll joint's encoder
+        if t > 0.0:
+            odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma)
+        pose = reading.base_position
+        fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
+        if fix is not None:
+            odometry.correct(fix[0], fix[1], fix[2], fix[3])
+        velocity, omega = follower.command(t, odometry.pose)
+        body = inertial_to_body(velocity, odometry.pose[2])
+        out = controller.update(np.array([body[0], body[1], omega]), reading.alpha, dt,
+                                beta, gamma)
+        world.step(out.wheel_speeds)
+        times.append(t)
+        true_xy.append(pose[:2].copy())
+        est_xy.append(odometry.pose[:2].copy())
+    times, true_xy, est_xy = np.array(times), np.array(true_xy), np.array(est_xy)
+    metrics = tracking_errors(times, true_xy, trajectory, robot.body_length)
+    desired, _ = trajectory.sample(times)
+    return TrialResult(config, metrics, times, true_xy, est_xy, desired,
+                       float(np.degrees(np.mean(gamma_err))))
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _run(config: TrialConfig) -> TrialResult:
+    return run_trial(config)
+
+
+def run_many(configs: Sequence[TrialConfig], workers: int = 0,
+             progress: bool = True) -> list[TrialResult]:
+    """Runs trials in worker processes (``workers`` 0 = one per core) with a progress bar."""
+    workers = workers or max(1, min(len(configs), os.cpu_count() or 1))
+    results: list[Optional[TrialResult]] = [None] * len(configs)
+    start = time.monotonic()
+
+    def show(done):
+        if progress:
+            width = 30
+            filled = int(width * done / len(configs))
+            sys.stderr.write(f'\r[{"#" * filled}{"." * (width - filled)}] {done}/{len(configs)} '
+                             f'trials, {time.monotonic() - start:5.1f} s')
+            sys.stderr.flush()
+
+    show(0)
+    if workers == 1:
+        for i, config in enumerate(configs):
+            results[i] = _run(config)
+            show(i + 1)
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(_run, c): i for i, c in enumerate(configs)}
+            done = 0
+            from concurrent.futures import as_completed
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                done += 1
+                show(done)
+    if progress:
+        sys.stderr.write('\n')
+    return results  # type: ignore[return-value]
+
+
+def table_three(seeds: int, workers: int = 0, progress: bool = True):
+    """Table III: RMS error per sigma (absolute position on, perfect terrain knowledge)."""
+    configs = [TrialConfig(sigma_cm=s, seed=k) for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
+    results = run_many(configs, workers, progress)
+    rows = []
+    for s in TABLE_III_SIGMAS_CM:
+        runs = [r for r in results if r.config.sigma_cm == s]
+        rms = np.array([r.metrics['rms_pct_body'] for r in runs])
+        contour = np.array([r.metrics['contour_rms_pct_body'] for r in runs])
+        rows.append({'sigma_cm': s, 'rms_pct_body': round(float(rms.mean()), 3),
+                     'rms_std': round(float(rms.std()), 3),
+                     'contour_rms_pct_body': round(float(contour.mean()), 3),
+                     'paper_rms_pct_body': PAPER_TABLE_III[s]})
+    return rows, results
+
+
+def table_four(seeds: int, workers: int = 0, progress: bool = True,
+               sigma_cm: float = TABLE_IV_SIGMA_CM):
+    """Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma."""
+    combos = [(True, True), (True, False), (False, True), (False, False)]
+    configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t)
+               for a, t in combos for k in range(seeds)]
+    results = run_many(configs, workers, progress)
+    rows = []
+    for a, t in combos:
+        runs = [r for r in results if (r.config.absolute_position, r.config.terrain) == (a, t)]
+        rms = np.array([r.metrics['rms_pct_body'] for r in runs])
+        rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
+                     'rms_pct_body': round(float(rms.mean()), 3),
+                     'rms_std': round(float(rms.std()), 3),
+                     'contour_rms_pct_body': round(float(np.mean(
+                         [r.metrics['contour_rms_pct_body'] for r in runs])), 3),
+                     'paper_rms_pct_body': PAPER_TABLE_IV[(a, t)]})
+    return rows, results
+
+
+def plot_paths(results: Sequence[TrialResult], labels: Sequence[str], path: Path,
+               title: str) -> Path:
+    """Top view of desired vs actual paths (like Figs. 10 and 11)."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.plot(*results[0].desired_xy.T, 'k--', lw=1.5, label='desired')
+    for result, label in zip(results, labels):
+        ax.plot(*result.true_xy.T, lw=1.2,
+                label=f'{label} (RMS {result.metrics["rms_pct_body"]:.1f} % body)')
+    ax.set_aspect('equal'), ax.grid(alpha=0.3)
+    ax.set_xlabel('x (m)'), ax.set_ylabel('y (m)'), ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc='center')
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _print_table_three(rows):
+    print('Table III: RMS path tracking error (% body), absolute position at 0.5 Hz, '
+          'perfect terrain knowledge')
+    print(f'{"sigma (cm)":>10} | {"ours: mean ± std":>17} | {"contour RMS":>11} | {"paper":>6}')
+    for r in rows:
+        print(f'{r["sigma_cm"]:>10.1f} | {r["rms_pct_body"]:>8.2f} ± {r["rms_std"]:<6.2f} | '
+              f'{r["contour_rms_pct_body"]:>11.2f} | {r["paper_rms_pct_body"]:>6.2f}')
+
+
+def _print_table_four(rows):
+    print(f'Table IV: RMS path tracking error (% body) by controller knowledge, '
+          f'sigma = {rows[0]["sigma_cm"]} cm')
+    print(f'{"controller":>38} | {"ours: mean ± std":>17} | {"contour RMS":>11} | {"paper":>6}')
+    for r in rows:
+        name = (f'{"Absolute position" if r["absolute_position"] else "No absolute position"}'
+                f' {"w/" if r["terrain"] else "w/o"} terrain')
+        print(f'{name:>38} | {r["rms_pct_body"]:>8.2f} ± {r["rms_std"]:<6.2f} | '
+              f'{r["contour_rms_pct_body"]:>11.2f} | {r["paper_rms_pct_body"]:>6.2f}')
+    by = {(r['absolute_position'], r['terrain']): r['rms_pct_body'] for r in rows}
+    for absolute, paper in ((False, 75.3), (True, 60.7)):
+        ours = 100.0 * (1.0 - by[(absolute, True)] / by[(absolute, False)])
+        print(f'terrain knowledge {"with" if absolute else "without"} absolute position: '
+              f'{ours:+.1f} % reduction (paper {paper} %)')
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros experiments``."""
+    parser = argparse.ArgumentParser(prog='experiments', description=__doc__.split('\n')[0])
+    parser.add_argument('--table', choices=('3', '4', 'all'), default='all')
+    parser.add_argument('--seeds', type=int, default=3, help='terrain seeds per cell')
+    parser.add_argument('--json', action='store_true', help='print the table(s) as JSON only')
+    parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
+    parser.add_argument('--out-dir', type=Path, default=Path('out/experiments'),
+                        help='where the Fig. 10 / 11 PNGs go')
+    parser.add_argument('--no-plots', action='store_true')
+    args = parser.parse_args(argv)
+    if args.seeds < 1:
+        parser.error('--seeds must be >= 1')
+    start = time.monotonic()
+    output = {}
+    progress = not args.json or sys.stderr.isatty()
+    if args.table in ('3', 'all'):
+        rows, results = table_three(args.seeds, args.workers, progress)
+        output['table_3'] = rows
+        if not args.no_plots:
+            firsts = [next(r for r in results if r.config.sigma_cm == s)
+                      for s in TABLE_III_SIGMAS_CM]
+            plot_paths(firsts, [f'sigma {s} cm' for s in TABLE_III_SIGMAS_CM],
+                       args.out_dir / 'fig10_square_by_sigma.png',
+                       'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
+    if args.table in ('4', 'all'):
+        rows, results = table_four(args.seeds, args.workers, progress)
+        output['table_4'] = rows
+        if not args.no_plots:
+            firsts = [next(r for r in results if (r.config.absolute_position, r.config.terrain) == k)
+                      for k in PAPER_TABLE_IV]
+            labels = [f'{"abs" if a else "no abs"}, {"w/" if t else "w/o"} terrain'
+                      for a, t in PAPER_TABLE_IV]
+            plot_paths(firsts, labels, args.out_dir / 'fig11_knowledge.png',
+                       f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
+    if args.json:
+        if args.table == 'all':
+            print(json.dumps(output))
+        else:
+            print(json.dumps(next(iter(output.values()))))
+        return 0
+    if 'table_3' in output:
+        _print_table_three(output['table_3'])
+        print()
+    if 'table_4' in output:
+        _print_table_four(output['table_4'])
+    if not args.no_plots:
+        print(f'\nFigures in {args.out_dir}/')
+    print(f'({time.monotonic() - start:.1f} s, {args.seeds} seed(s) per cell)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

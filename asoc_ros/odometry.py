@@ -1,0 +1,144 @@
+"""Odometry: dead reckoning from wheel encoders and alpha, fused with absolute position
+fixes by a small extended Kalman filter (pure numpy, no rclpy).
+
+The paper (§VI): "Simple dead reckoning was used to estimate vehicle position when in
+simulations without absolute position information and to interpolate between updates
+for simulations with the information."  Fixes are *fused* (weighted by both
+covariances), not copied over the estimate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Optional
+
+import numpy as np
+
+from asoc_ros.kinematics import AsocKinematics, OdometrySolution
+from asoc_ros.robot_description import RobotDescription
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometryConfig:
+    """Parameters of :class:`OdometryEstimator`.
+
+    Attributes:
+        terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
+        use_gyro: Take the yaw rate from the IMU instead of the wheels.
+        distance_noise: Std of position drift per metre travelled, m/m.
+        yaw_noise: Std of yaw drift per radian turned plus per metre travelled, rad.
+        slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
+    """
+
+    terrain_compensation: bool = True
+    use_gyro: bool = False
+    distance_noise: float = 0.03
+    yaw_noise: float = 0.02
+    slip_noise_gain: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ('distance_noise', 'yaw_noise', 'slip_noise_gain'):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise ValueError(f'{name} must be a finite number >= 0, got {value}')
+
+
+class OdometryEstimator:
+    """Planar pose (x, y, yaw) in the odom frame with its covariance.
+
+    Args:
+        robot: The robot description.
+        config: Options and noise model.
+        pose: Initial (x, y, yaw).
+    """
+
+    def __init__(self, robot: RobotDescription, config: OdometryConfig = OdometryConfig(),
+                 pose=(0.0, 0.0, 0.0)) -> None:
+        self.kinematics = AsocKinematics(robot)
+        self.config = config
+        self.reset(pose)
+
+    def reset(self, pose=(0.0, 0.0, 0.0)) -> None:
+        """Restarts at a known pose with a small covariance."""
+        self.pose = np.array(pose, dtype=float)
+        self.covariance = np.diag([1e-6, 1e-6, 1e-6])
+        self.twist = np.zeros(3)
+        self.slip = 0.0
+
+    def predict(self, wheel_speeds: np.ndarray, alpha: np.ndarray, dt: float,
+                beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
+                yaw_rate: Optional[float] = None) -> OdometrySolution:
+        """Dead-reckons one interval (midpoint rule) and grows the covariance.
+
+        Args:
+            wheel_speeds: Measured wheel angular speeds (2N,), rad/s.
+            alpha: Measured caster headings (N,).
+            dt: Interval, s (> 0).
+            beta: Axle roll (N,), used only with terrain compensation.
+            gamma: Wheel inclination (N, 2), used only with terrain compensation.
+            yaw_rate: IMU yaw rate, used when ``use_gyro``.
+
+        Returns:
+            The least-squares body twist and slip residual of this interval.
+
+        Raises:
+            ValueError: on bad input (nothing is changed).
+        """
+        if not (dt > 0.0 and math.isfinite(dt)):
+            raise ValueError(f'dt must be finite and > 0, got {dt}')
+        if not self.config.terrain_compensation:
+            beta = gamma = None
+        solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma)
+        vx, vy, omega = solution.twist
+        if self.config.use_gyro and yaw_rate is not None:
+            if not math.isfinite(yaw_rate):
+                raise ValueError(f'yaw_rate must be finite, got {yaw_rate}')
+            omega = float(yaw_rate)
+        x, y, yaw = self.pose
+        mid = yaw + 0.5 * omega * dt
+        c, s = math.cos(mid), math.sin(mid)
+        dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
+        self.pose = np.array([x + dx, y + dy, wrap_angle(yaw + omega * dt)])
+        jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
+        dist = math.hypot(dx, dy)
+        cfg = self.config
+        q_xy = (cfg.distance_noise * dist) ** 2 + (cfg.slip_noise_gain * solution.slip * dt) ** 2
+        q_yaw = (cfg.yaw_noise * (abs(omega) * dt + dist)) ** 2
+        self.covariance = jac @ self.covariance @ jac.T + np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
+        self.twist = np.array([vx, vy, omega])
+        self.slip = solution.slip
+        return solution
+
+    def correct(self, x: float, y: float, yaw: float, covariance: np.ndarray) -> None:
+        """Fuses an absolute pose fix (Kalman update with H = I, yaw innovation wrapped).
+
+        Args:
+            x: Fix position, m.
+            y: Fix position, m.
+            yaw: Fix heading, rad.
+            covariance: 3 x 3 covariance of (x, y, yaw).
+
+        Raises:
+            ValueError: on non-finite values or a covariance that is not positive definite.
+        """
+        z = np.array([x, y, yaw], dtype=float)
+        r = np.asarray(covariance, dtype=float)
+        if not np.all(np.isfinite(z)) or r.shape != (3, 3) or not np.all(np.isfinite(r)):
+            raise ValueError('fix must be finite with a 3x3 covariance')
+        r = 0.5 * (r + r.T)
+        if np.any(np.linalg.eigvalsh(r) <= 0.0):
+            raise ValueError('fix covariance must be positive definite')
+        innovation = z - self.pose
+        innovation[2] = wrap_angle(innovation[2])
+        s = self.covariance + r
+        gain = self.covariance @ np.linalg.inv(s)
+        self.pose = self.pose + gain @ innovation
+        self.pose[2] = wrap_angle(self.pose[2])
+        ikh = np.eye(3) - gain
+        self.covariance = ikh @ self.covariance @ ikh.T + gain @ r @ gain.T

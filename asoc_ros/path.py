@@ -1,0 +1,138 @@
+"""Desired paths, the path follower, and tracking-error metrics (pure numpy, no rclpy).
+
+The paper's experiment (§VI): "a desired 4.5 m square path was commanded at a constant
+speed of 1.5 m/s".  The robot is omnidirectional, so it translates round the square
+with a constant heading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Sequence
+
+import numpy as np
+
+from asoc_ros.odometry import wrap_angle
+
+
+class Trajectory:
+    """A polyline traversed at constant speed from t = 0, then held at its last point.
+
+    Args:
+        waypoints: (K, 2) points, K >= 2, in the inertial (odom) frame.
+        speed: m/s along the path.
+        yaw: Desired constant heading, rad.
+    """
+
+    def __init__(self, waypoints: Sequence[Sequence[float]], speed: float, yaw: float = 0.0):
+        points = np.asarray(waypoints, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
+            raise ValueError(f'waypoints must be (K >= 2, 2), got shape {points.shape}')
+        if not np.all(np.isfinite(points)):
+            raise ValueError('waypoints must be finite')
+        if not (speed > 0.0 and math.isfinite(speed)):
+            raise ValueError(f'speed must be > 0, got {speed}')
+        seg = np.diff(points, axis=0)
+        length = np.linalg.norm(seg, axis=1)
+        if np.any(length <= 0.0):
+            raise ValueError('consecutive waypoints must differ')
+        self.points, self.speed, self.yaw = points, float(speed), float(yaw)
+        self._seg, self._len = seg, length
+        self._cum = np.concatenate([[0.0], np.cumsum(length)])
+        self.length = float(self._cum[-1])
+        self.duration = self.length / self.speed
+
+    def sample(self, t):
+        """Desired position (…, 2) and velocity (…, 2) at time(s) t."""
+        t = np.asarray(t, dtype=float)
+        s = np.clip(t * self.speed, 0.0, self.length)
+        i = np.clip(np.searchsorted(self._cum, s, side='right') - 1, 0, len(self._len) - 1)
+        frac = (s - self._cum[i]) / self._len[i]
+        position = self.points[i] + frac[..., None] * self._seg[i]
+        moving = (t >= 0.0) & (t < self.duration)
+        velocity = np.where(moving[..., None], self._seg[i] / self._len[i, None] * self.speed, 0.0)
+        return position, velocity
+
+    def contour_distance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance from each point (…, 2) to the nearest point of the polyline."""
+        xy = np.asarray(xy, dtype=float)[..., None, :]
+        rel = xy - self.points[:-1]
+        u = np.clip(np.sum(rel * self._seg, -1) / self._len ** 2, 0.0, 1.0)
+        nearest = self.points[:-1] + u[..., None] * self._seg
+        return np.min(np.linalg.norm(xy - nearest, axis=-1), axis=-1)
+
+
+def square(side: float = 4.5, speed: float = 1.5, origin=(0.0, 0.0)) -> Trajectory:
+    """The paper's square: +x, +y, -x, -y from ``origin``, counter-clockwise."""
+    x0, y0 = origin
+    return Trajectory([(x0, y0), (x0 + side, y0), (x0 + side, y0 + side), (x0, y0 + side),
+                       (x0, y0)], speed)
+
+
+@dataclasses.dataclass(frozen=True)
+class FollowerConfig:
+    """Attributes:
+        position_gain: Feedback gain on the position error, 1/s.
+        yaw_gain: Feedback gain on the heading error, 1/s.
+        lead_time: The velocity feed-forward is taken this far ahead, s.  At a corner
+            the path's velocity jumps; an acceleration-limited robot needs ``v / a`` to
+            follow, so starting half of that before the corner centres the manoeuvre on
+            the corner instead of overshooting it by ``v^2 / 2a``.  The position
+            feedback stays on the reference at t.
+    """
+
+    position_gain: float = 3.0
+    yaw_gain: float = 2.0
+    lead_time: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not (self.position_gain >= 0.0 and self.yaw_gain >= 0.0 and self.lead_time >= 0.0):
+            raise ValueError('gains and lead_time must be >= 0')
+
+
+class PathFollower:
+    """Feed-forward of the path velocity plus proportional feedback on the estimate.
+
+    Args:
+        trajectory: The path.
+        config: Gains.
+    """
+
+    def __init__(self, trajectory: Trajectory, config: FollowerConfig = FollowerConfig()):
+        self.trajectory = trajectory
+        self.config = config
+
+    def command(self, t: float, pose: np.ndarray):
+        """Inertial-frame velocity (2,) and yaw rate for estimated pose (x, y, yaw) at t."""
+        p_d, _ = self.trajectory.sample(t)
+        _, v_d = self.trajectory.sample(t + self.config.lead_time)
+        pose = np.asarray(pose, dtype=float)
+        v = v_d + self.config.position_gain * (p_d - pose[:2])
+        omega = self.config.yaw_gain * wrap_angle(self.trajectory.yaw - pose[2])
+        return v, omega
+
+    def done(self, t: float) -> bool:
+        return t >= self.trajectory.duration
+
+
+def tracking_errors(times: np.ndarray, xy: np.ndarray, trajectory: Trajectory,
+                    body_length: float) -> dict:
+    """Tracking metrics of a run (definitions in the README).
+
+    * ``rms_pct_body``: RMS over the run's samples (uniform in time, t in [0, duration])
+      of the distance between the true position at t and the desired position at t, in
+      percent of the body length: the paper's "RMS path tracking error (% body)".
+    * ``contour_rms_pct_body``: RMS distance to the nearest point of the path (no timing).
+    * ``max_pct_body``: the largest time-indexed error.
+    """
+    times = np.asarray(times, dtype=float)
+    xy = np.asarray(xy, dtype=float)
+    keep = (times >= 0.0) & (times <= trajectory.duration)
+    desired, _ = trajectory.sample(times[keep])
+    err = np.linalg.norm(xy[keep] - desired, axis=1)
+    contour = trajectory.contour_distance(xy[keep])
+    scale = 100.0 / body_length
+    return {'rms_pct_body': float(np.sqrt(np.mean(err ** 2)) * scale),
+            'contour_rms_pct_body': float(np.sqrt(np.mean(contour ** 2)) * scale),
+            'max_pct_body': float(err.max() * scale), 'samples': int(keep.sum())}

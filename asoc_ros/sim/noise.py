@@ -1,0 +1,111 @@
+"""Seeded sensor noise for the emulated robot (pure numpy; MuJoCo has none of its own).
+
+Shared by the ``sim`` node and the headless experiments, so both see the same sensors.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from asoc_ros.sim.world import Reading
+
+
+def quat_to_matrix(q):
+    """Rotation matrix of a w-x-y-z unit quaternion."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def _small_rotation(q, angles):
+    """Quaternion q (w x y z) perturbed by a small rotation vector."""
+    half = 0.5 * np.asarray(angles)
+    dq = np.array([1.0, *half])
+    dq /= np.linalg.norm(dq)
+    w1, x1, y1, z1 = q
+    w2, x2, y2, z2 = dq
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+class SensorNoise:
+    """Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
+
+    Args:
+        enabled: False returns every reading unchanged.
+        seed: Generator seed.
+        encoder_ticks: Encoder counts per revolution (positions are quantised).
+        wheel_velocity: Std of wheel velocity noise, rad/s.
+        force: Std of axle force noise, N.
+        torque: Std of axle torque noise, N m.
+        gyro: Std of IMU angular velocity noise, rad/s.
+        accel: Std of IMU acceleration noise, m/s^2.
+        orientation: Std of IMU orientation noise, rad.
+    """
+
+    def __init__(self, enabled: bool, seed: int, encoder_ticks: int, wheel_velocity: float,
+                 force: float, torque: float, gyro: float, accel: float,
+                 orientation: float) -> None:
+        self.enabled = enabled
+        self.rng = np.random.default_rng(seed)
+        self.tick = 2.0 * math.pi / encoder_ticks
+        self.std = dict(wheel_velocity=wheel_velocity, force=force, torque=torque, gyro=gyro,
+                        accel=accel, orientation=orientation)
+
+    def __call__(self, r: Reading) -> Reading:
+        if not self.enabled:
+            return r
+        g, s, tick = self.rng, self.std, self.tick
+        return Reading(
+            stamp=r.stamp,
+            wheel_position=np.round(r.wheel_position / tick) * tick,
+            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'], r.wheel_velocity.shape),
+            wheel_effort=r.wheel_effort,
+            alpha=np.round(r.alpha / tick) * tick, alpha_rate=r.alpha_rate,
+            beta=np.round(r.beta / tick) * tick, beta_rate=r.beta_rate,
+            suspension=r.suspension, suspension_rate=r.suspension_rate,
+            axle_force=r.axle_force + g.normal(0, s['force'], r.axle_force.shape),
+            axle_torque=r.axle_torque + g.normal(0, s['torque'], r.axle_torque.shape),
+            imu_orientation=_small_rotation(r.imu_orientation, g.normal(0, s['orientation'], 3)),
+            imu_angular_velocity=r.imu_angular_velocity + g.normal(0, s['gyro'], 3),
+            imu_linear_acceleration=r.imu_linear_acceleration + g.normal(0, s['accel'], 3),
+            base_position=r.base_position, base_orientation=r.base_orientation,
+            base_linear_velocity=r.base_linear_velocity,
+            base_angular_velocity=r.base_angular_velocity)
+
+
+class PositionFixSource:
+    """The paper's absolute position updates: a noisy pose at ``rate`` Hz (0 = none).
+
+    Args:
+        rate: Fix rate, Hz (paper: 0.5).
+        position_noise: Std of x and y, m.
+        yaw_noise: Std of yaw, rad.
+        seed: Generator seed.
+    """
+
+    def __init__(self, rate: float, position_noise: float, yaw_noise: float, seed: int) -> None:
+        if not (rate >= 0.0 and position_noise >= 0.0 and yaw_noise >= 0.0):
+            raise ValueError('rate and noise must be >= 0')
+        self.rate = rate
+        self.position_noise, self.yaw_noise = position_noise, yaw_noise
+        self.rng = np.random.default_rng(seed)
+        self.next_time = 0.0
+
+    def reset(self) -> None:
+        self.next_time = 0.0
+
+    def sample(self, stamp: float, x: float, y: float, yaw: float):
+        """A fix ``(x, y, yaw, covariance 3x3)`` when one is due at ``stamp``, else None."""
+        if self.rate <= 0.0 or stamp < self.next_time:
+            return None
+        self.next_time = stamp + 1.0 / self.rate
+        sp, sy = self.position_noise, self.yaw_noise
+        fx, fy = x + self.rng.normal(0.0, sp), y + self.rng.normal(0.0, sp)
+        fyaw = yaw + self.rng.normal(0.0, sy)
+        cov = np.diag([max(sp, 1e-3) ** 2, max(sp, 1e-3) ** 2, max(sy, 1e-3) ** 2])
+        return fx, fy, math.atan2(math.sin(fyaw), math.cos(fyaw)), cov

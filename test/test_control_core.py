@@ -1,0 +1,167 @@
+"""Pure tests of the control law, odometry, terrain estimator and path follower."""
+import math
+
+import numpy as np
+import pytest
+
+from asoc_ros.control import (AsocController, AxisLimits, ControllerConfig, body_to_inertial,
+                              inertial_to_body)
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.odometry import OdometryConfig, OdometryEstimator, wrap_angle
+from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.robot_description import RobotDescription
+from asoc_ros.terrain_estimation import TerrainEstimator
+
+ROBOT = RobotDescription()
+
+
+def test_inertial_body_rotation_round_trip():
+    v = np.array([1.0, 0.5])
+    for yaw in (0.0, 0.7, -2.5):
+        np.testing.assert_allclose(body_to_inertial(inertial_to_body(v, yaw), yaw), v)
+    np.testing.assert_allclose(inertial_to_body([1.0, 0.0], math.pi / 2), [0.0, -1.0], atol=1e-12)
+
+
+def test_controller_output_is_eq9_of_the_limited_twist():
+    ctrl = AsocController(ROBOT)
+    alpha = np.array([0.1, 1.0, -2.0, 3.0])
+    beta = np.array([0.1, -0.2, 0.0, 0.3])
+    gamma = np.full((4, 2), 0.2)
+    out = ctrl.update([0.01, 0.02, 0.0], alpha, 0.01, beta, gamma)
+    expected = AsocKinematics(ROBOT).wheel_speeds([0.01, 0.02, 0.0], alpha, beta, gamma)
+    np.testing.assert_allclose(out.wheel_speeds, expected.ravel())
+    flat = AsocController(ROBOT, ControllerConfig(terrain_compensation=False))
+    out_flat = flat.update([0.01, 0.02, 0.0], alpha, 0.01, beta, gamma)
+    np.testing.assert_allclose(out_flat.wheel_speeds,
+                               AsocKinematics(ROBOT).wheel_speeds([0.01, 0.02, 0], alpha).ravel())
+
+
+def test_velocity_and_acceleration_limits():
+    config = ControllerConfig(linear_x=AxisLimits(1.0, 2.0), linear_y=AxisLimits(1.0, 2.0),
+                              angular_z=AxisLimits(0.5, 1.0))
+    ctrl = AsocController(ROBOT, config)
+    out = ctrl.update([10.0, -10.0, 5.0], np.zeros(4), 0.1)
+    np.testing.assert_allclose(out.twist, [0.2, -0.2, 0.1])  # a * dt from rest
+    for _ in range(20):
+        out = ctrl.update([10.0, -10.0, 5.0], np.zeros(4), 0.1)
+    np.testing.assert_allclose(out.twist, [1.0, -1.0, 0.5])  # velocity caps
+    with pytest.raises(ValueError):
+        ctrl.update([np.nan, 0, 0], np.zeros(4), 0.1)
+    with pytest.raises(ValueError):
+        AxisLimits(max_velocity=-1.0)
+
+
+def test_wheel_saturation_scales_all_wheels_and_keeps_the_direction():
+    config = ControllerConfig(linear_x=AxisLimits(100, 1e9), linear_y=AxisLimits(100, 1e9),
+                              angular_z=AxisLimits(100, 1e9), max_wheel_speed=10.0)
+    ctrl = AsocController(ROBOT, config)
+    alpha = np.array([0.3, -0.4, 2.0, 1.0])
+    out = ctrl.update([5.0, 2.0, 1.0], alpha, 0.01)
+    assert np.max(np.abs(out.wheel_speeds)) == pytest.approx(10.0)
+    assert out.saturation < 1.0
+    np.testing.assert_allclose(out.twist / np.linalg.norm(out.twist),
+                               np.array([5.0, 2.0, 1.0]) / np.linalg.norm([5.0, 2.0, 1.0]))
+    back = AsocKinematics(ROBOT).body_twist(out.wheel_speeds, alpha).twist
+    np.testing.assert_allclose(back, out.twist, atol=1e-12)
+
+
+def test_dead_reckoning_integrates_a_circle():
+    odom = OdometryEstimator(ROBOT)
+    kin = AsocKinematics(ROBOT)
+    alpha = np.full(4, 0.5)
+    twist = np.array([1.0, 0.0, 1.0])  # a circle of radius 1 m
+    wheels = kin.wheel_speeds(twist, alpha)
+    for _ in range(int(2 * math.pi / 0.001)):
+        odom.predict(wheels, alpha, 0.001)
+    assert np.hypot(*odom.pose[:2]) < 0.01
+    assert odom.covariance[0, 0] > 1e-5
+
+
+def test_kalman_fix_pulls_the_estimate_by_the_covariance_ratio():
+    odom = OdometryEstimator(ROBOT)
+    odom.covariance = np.diag([0.04, 0.04, 0.01])
+    odom.correct(1.0, 0.0, 0.0, np.diag([0.04, 0.04, 0.01]))
+    assert odom.pose[0] == pytest.approx(0.5)  # equal weights: half way, not a reset
+    assert odom.covariance[0, 0] == pytest.approx(0.02)
+    odom.correct(0.0, 0.0, math.pi - 0.01, np.diag([1.0, 1.0, 1e-6]))
+    assert abs(wrap_angle(odom.pose[2] - (math.pi - 0.01))) < 1e-3
+    with pytest.raises(ValueError):
+        odom.correct(np.nan, 0.0, 0.0, np.eye(3))
+    with pytest.raises(ValueError):
+        odom.correct(0.0, 0.0, 0.0, -np.eye(3))
+
+
+def test_terrain_odometry_corrects_the_slope_projection():
+    kin = AsocKinematics(ROBOT)
+    alpha = np.zeros(4)
+    gamma = np.full((4, 2), np.radians(20))
+    wheels = kin.wheel_speeds([1.0, 0.0, 0.0], alpha, None, gamma)  # 1 m/s horizontal
+    on = OdometryEstimator(ROBOT, OdometryConfig(terrain_compensation=True))
+    off = OdometryEstimator(ROBOT, OdometryConfig(terrain_compensation=False))
+    for _ in range(100):
+        on.predict(wheels, alpha, 0.01, None, gamma)
+        off.predict(wheels, alpha, 0.01, None, gamma)
+    assert on.pose[0] == pytest.approx(1.0, rel=1e-9)
+    assert off.pose[0] == pytest.approx(1.0 / math.cos(np.radians(20)), rel=1e-9)
+
+
+def _axle_load(gamma, traction, normal, beta=0.0, alpha=0.0):
+    """The load an axle would carry on a slope gamma, level body (for the estimator)."""
+    contact = np.array([traction * math.cos(gamma) - normal * math.sin(gamma), 0.0,
+                        traction * math.sin(gamma) + normal * math.cos(gamma)])
+    g_axle = np.array([0.0, -9.81 * math.sin(beta), -9.81 * math.cos(beta)])
+    return contact + ROBOT.unsprung_mass_per_module * g_axle
+
+
+@pytest.mark.parametrize('gamma_deg', [-30.0, -10.0, 0.0, 15.0, 35.0])
+@pytest.mark.parametrize('traction', [0.0, 12.0, -8.0])
+def test_terrain_estimator_recovers_gamma_from_the_axle_force(gamma_deg, traction):
+    est = TerrainEstimator(ROBOT)
+    gamma = math.radians(gamma_deg)
+    force = np.array([_axle_load(gamma, traction, 50.0)] * 4)
+    effort = np.full(8, traction * ROBOT.wheel_radius / 2)
+    for _ in range(50):
+        out = est.update(force, effort, np.zeros(4), np.zeros(4), [1.0, 0, 0, 0], 0.01)
+    np.testing.assert_allclose(out, gamma, atol=1e-3)
+
+
+def test_terrain_estimator_holds_when_airborne_and_rejects_bad_input():
+    est = TerrainEstimator(ROBOT)
+    force = np.array([_axle_load(0.3, 0.0, 50.0)] * 4)
+    for _ in range(50):
+        est.update(force, np.zeros(8), np.zeros(4), np.zeros(4), [1.0, 0, 0, 0], 0.01)
+    airborne = np.array([_axle_load(0.0, 0.0, 0.0)] * 4)
+    held = est.update(airborne, np.zeros(8), np.zeros(4), np.zeros(4), [1.0, 0, 0, 0], 0.01)
+    np.testing.assert_allclose(held, 0.3, atol=1e-3)
+    with pytest.raises(ValueError):
+        est.update(force[:3], np.zeros(8), np.zeros(4), np.zeros(4), [1.0, 0, 0, 0], 0.01)
+    with pytest.raises(ValueError):
+        est.update(force * np.nan, np.zeros(8), np.zeros(4), np.zeros(4), [1.0, 0, 0, 0], 0.01)
+
+
+def test_square_trajectory_and_metrics():
+    path = square(4.5, 1.5)
+    assert path.duration == pytest.approx(12.0)
+    p, v = path.sample(np.array([0.0, 1.0, 3.5, 20.0]))
+    np.testing.assert_allclose(p, [[0, 0], [1.5, 0], [4.5, 0.75], [0, 0]])
+    np.testing.assert_allclose(v, [[1.5, 0], [1.5, 0], [0, 1.5], [0, 0]])
+    t = np.linspace(0, 12, 1201)
+    desired, _ = path.sample(t)
+    perfect = tracking_errors(t, desired, path, 1.0)
+    assert perfect['rms_pct_body'] == pytest.approx(0.0, abs=1e-9)
+    shifted = tracking_errors(t, desired + [0.0, 0.1], path, 1.0)
+    assert shifted['rms_pct_body'] == pytest.approx(10.0)
+    assert shifted['contour_rms_pct_body'] <= 10.0 + 1e-9
+    with pytest.raises(ValueError):
+        Trajectory([[0, 0]], 1.0)
+
+
+def test_follower_feeds_forward_and_corrects():
+    follower = PathFollower(square())
+    v, omega = follower.command(1.0, np.array([1.5, 0.0, 0.0]))
+    np.testing.assert_allclose(v, [1.5, 0.0])
+    assert omega == 0.0
+    v, _ = follower.command(1.0, np.array([1.5, -0.1, 0.0]))
+    assert v[1] > 0.0  # pushed back onto the path
+    _, omega = follower.command(1.0, np.array([1.5, 0.0, 0.2]))
+    assert omega < 0.0
