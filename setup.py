@@ -11,6 +11,13 @@ PACKAGE = 'asoc_ros'
 CONSOLE_SCRIPTS = {
     'isotropy': 'asoc_ros.isotropy:main',
     'sim': 'asoc_ros.sim.node:main',
+    'controller': 'asoc_ros.nodes.controller:main',
+    'odometry': 'asoc_ros.nodes.odometry:main',
+    'terrain_estimator': 'asoc_ros.nodes.terrain_estimator:main',
+    'path_follower': 'asoc_ros.nodes.path_follower:main',
+    'teleop': 'asoc_ros.nodes.teleop:main',
+    'bringup': 'asoc_ros.bringup:main',
+    'experiments': 'asoc_ros.experiments:main',
 }
 
 setup(

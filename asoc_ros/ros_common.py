@@ -176,3 +176,63 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+# --------------------------------------------------------------------------- joint states
+
+
+class JointStateView:
+    """Picks the ASOC joints out of ``sensor_msgs/JointState`` messages by name.
+
+    Args:
+        num_modules: N.
+
+    ``update(msg)`` validates and stores; every array is in module order, wheels
+    ``asoc_<n>_wheel_1`` then ``_2``, the order the kinematics core uses.
+    """
+
+    def __init__(self, num_modules: int) -> None:
+        self.alpha_names = [f'asoc_{n}_alpha' for n in range(1, num_modules + 1)]
+        self.beta_names = [f'asoc_{n}_beta' for n in range(1, num_modules + 1)]
+        self.wheel_names = wheel_joint_names(num_modules)
+        self.alpha = self.beta = self.wheel_velocity = self.wheel_effort = None
+        self.stamp: Optional[float] = None
+
+    def update(self, msg, stamp: float) -> None:
+        """Stores the joints of one message.
+
+        Raises:
+            ValueError: when a joint is missing or a value is not finite (nothing stored).
+        """
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [n for n in self.alpha_names + self.beta_names + self.wheel_names
+                   if n not in index]
+        if missing:
+            raise ValueError(f'joint_states lacks {missing[:4]}{"..." if len(missing) > 4 else ""}')
+        if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            raise ValueError('joint_states position/velocity length differs from name')
+        pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
+        eff = np.asarray(msg.effort) if len(msg.effort) == len(msg.name) else np.zeros(len(msg.name))
+        a = pos[[index[n] for n in self.alpha_names]]
+        b = pos[[index[n] for n in self.beta_names]]
+        wi = [index[n] for n in self.wheel_names]
+        wv, we = vel[wi], eff[wi]
+        if not all(np.all(np.isfinite(x)) for x in (a, b, wv, we)):
+            raise ValueError('joint_states holds non-finite values')
+        self.alpha, self.beta, self.wheel_velocity, self.wheel_effort = a, b, wv, we
+        self.stamp = stamp
+
+
+def wheel_joint_names(num_modules: int) -> list[str]:
+    """Canonical wheel joint names, module by module, wheel 1 first."""
+    return [f'asoc_{n}_wheel_{m}' for n in range(1, num_modules + 1) for m in (1, 2)]
+
+
+def time_of(stamp) -> float:
+    """Float seconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def yaw_from_quaternion(q) -> float:
+    """Yaw of a geometry_msgs Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))

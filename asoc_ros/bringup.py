@@ -1,0 +1,151 @@
+"""``ros2 run asoc_ros bringup``: the whole graph in one process (the main job).
+
+sim, controller, odometry, terrain_estimator and path_follower (or, with ``--teleop``,
+keyboard teleop) as node objects composed in one executor, every node but the sim on
+``use_sim_time``.  They talk only over topics, exactly as when started one by one with
+``ros2 run`` or ``launch/asoc_sim.launch.py``.  After the square it prints the RMS
+tracking error and writes a PNG of desired vs actual path (like the paper's Fig. 10).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+
+def _params(**values) -> list[Parameter]:
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+def plot_report(report: dict, path: Path, title: str) -> Path:
+    """Desired vs actual (and estimated) path from a path_follower report."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+    trace = report['trace']
+    fig, ax = plt.subplots(figsize=(6, 6))
+    ax.plot(*np.array(trace['desired']).T, 'k--', lw=1.5, label='desired')
+    if trace['true'] and all(p is not None for p in trace['true']):
+        gt = report['ground_truth']
+        ax.plot(*np.array(trace['true']).T, lw=1.3,
+                label=f'actual (RMS {gt["rms_pct_body"]:.1f} % body)')
+    ax.plot(*np.array(trace['estimated']).T, ':', lw=1.0, label='odometry estimate')
+    ax.set_aspect('equal'), ax.grid(alpha=0.3), ax.legend(loc='center', fontsize=8)
+    ax.set_xlabel('x (m)'), ax.set_ylabel('y (m)'), ax.set_title(title, fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros bringup``."""
+    parser = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n')[0])
+    parser.add_argument('--sigma-cm', type=float, default=3.0, help='terrain roughness, cm')
+    parser.add_argument('--seed', type=int, default=0, help='terrain seed')
+    parser.add_argument('--teleop', action='store_true',
+                        help='keyboard teleop instead of the path (needs a terminal)')
+    parser.add_argument('--rtf', type=float, default=1.0,
+                        help='real-time factor of the sim (default 1.0)')
+    parser.add_argument('--terrain-source', choices=('ground_truth', 'force'),
+                        default='ground_truth',
+                        help="terrain angles: the sim's ground truth (the paper's perfect "
+                             'knowledge) or the force-sensor estimator')
+    parser.add_argument('--no-terrain', action='store_true',
+                        help='controller and odometry assume flat terrain')
+    parser.add_argument('--no-position-fix', action='store_true',
+                        help='dead reckoning only (no 0.5 Hz absolute position)')
+    parser.add_argument('--out-dir', type=Path, default=Path('out/bringup'))
+    parser.add_argument('--timeout', type=float, default=120.0,
+                        help='wall-clock limit for the path run, s')
+    args, ros_args = parser.parse_known_args(argv)
+    if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0:
+        parser.error('--sigma-cm must be in [0, 50] and --rtf >= 0')
+
+    from asoc_ros.nodes.controller import ControllerNode
+    from asoc_ros.nodes.odometry import OdometryNode
+    from asoc_ros.nodes.path_follower import PathFollowerNode
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    from asoc_ros.sim.node import SimNode
+
+    rclpy.init(args=ros_args or None)
+    nodes = []
+    status = 0
+    try:
+        nodes.append(SimNode(parameter_overrides=_params(
+            **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
+               'real_time_factor': args.rtf})))
+        sim_time = _params(use_sim_time=True)
+        terrain = not args.no_terrain
+        nodes.append(ControllerNode(parameter_overrides=sim_time + _params(
+            terrain_compensation=terrain)))
+        nodes.append(OdometryNode(parameter_overrides=sim_time + _params(
+            terrain_compensation=terrain, use_position_fix=not args.no_position_fix)))
+        nodes.append(TerrainEstimatorNode(parameter_overrides=sim_time + _params(
+            source=args.terrain_source)))
+        follower = None
+        if not args.teleop:
+            args.out_dir.mkdir(parents=True, exist_ok=True)
+            report_file = args.out_dir / 'report.json'
+            follower = PathFollowerNode(parameter_overrides=sim_time + _params(
+                report_file=str(report_file)))
+            nodes.append(follower)
+        # One thread: rclpy's multi-threaded executor costs more than it gains under the GIL.
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        if args.teleop:
+            from asoc_ros.nodes.teleop import TeleopNode
+            teleop = TeleopNode()
+            nodes.append(teleop)
+            executor.add_node(teleop)
+            spinner = threading.Thread(target=executor.spin, daemon=True)
+            spinner.start()
+            teleop.run_keyboard()  # returns on Ctrl-C or q
+            return 0
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        deadline = time.monotonic() + args.timeout
+        while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
+            time.sleep(0.1)
+        executor.shutdown(timeout_sec=2.0)
+        if not follower.finished:
+            print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
+            return 1
+        report = json.loads(report_file.read_text())
+        scored = report.get('ground_truth', report['odom'])
+        png = plot_report(report, args.out_dir / 'path.png',
+                          f'Square at {report["speed_mps"]} m/s on sigma = {args.sigma_cm} cm '
+                          f'terrain (seed {args.seed})')
+        print(f'RMS tracking error: {scored["rms_pct_body"]:.2f} % of body length '
+              f'(contour {scored["contour_rms_pct_body"]:.2f} %, max '
+              f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
+              f'{"off" if args.no_terrain else args.terrain_source}, position fix '
+              f'{"off" if args.no_position_fix else "0.5 Hz"}')
+        print(f'Path plot: {png}')
+        print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
+                          'contour_rms_pct_body': scored['contour_rms_pct_body']}))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, rclpy.exceptions.ParameterException) as exc:
+        print(f'bringup: cannot start: {exc}', file=sys.stderr)
+        status = 1
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

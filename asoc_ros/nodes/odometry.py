@@ -1,0 +1,168 @@
+"""``ros2 run asoc_ros odometry``: dead reckoning fused with absolute position fixes.
+
+Subscribes ``/joint_states`` (wheel speeds, alpha, beta), ``terrain_inclination``
+(optional: terrain-compensated kinematics), ``/imu/data`` (optional yaw rate) and
+``/position_fix``; publishes ``odom`` (nav_msgs/Odometry, odom -> base_link, pose and twist
+with their covariances) and the least-squares slip residual on ``/diagnostics``.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseWithCovarianceStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+
+from asoc_ros.odometry import OdometryConfig, OdometryEstimator
+from asoc_ros.ros_common import (JointStateView, declare, declare_robot, inclination_from_msg,
+                                 run_node, time_of, yaw_from_quaternion)
+
+
+class OdometryNode(Node):
+    """The odometry.  Keyword arguments go to ``rclpy.node.Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('odometry', **kwargs)
+        self.robot = declare_robot(self)
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        config = OdometryConfig(
+            terrain_compensation=p('terrain_compensation', True,
+                                   'use terrain_inclination in the kinematics', read_only=True),
+            use_gyro=p('use_imu', False, 'take the yaw rate from /imu/data', read_only=True),
+            distance_noise=p('distance_noise', 0.03, 'position drift std per metre', 0.0, 10.0,
+                             read_only=True),
+            yaw_noise=p('yaw_noise', 0.02, 'yaw drift std per radian and metre', 0.0, 10.0,
+                        read_only=True))
+        self.use_fix = p('use_position_fix', True, 'fuse /position_fix', read_only=True)
+        self.terrain_timeout = p('terrain_timeout', 0.5, 'terrain data age limit, s', 0.01, 60.0)
+        self.frame_odom = p('odom_frame', 'odom', 'odometry frame', read_only=True)
+        self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
+        self.diag_period = 1.0 / p('diagnostics_rate', 1.0, '/diagnostics rate, Hz', 0.01, 100.0,
+                                   read_only=True)
+        start = (p('initial_x', 0.0, 'initial x, m'), p('initial_y', 0.0, 'initial y, m'),
+                 p('initial_yaw', 0.0, 'initial yaw, rad'))
+        self.estimator = OdometryEstimator(self.robot, config, pose=start)
+        self.joints = JointStateView(self.robot.num_modules)
+        self._last_stamp: Optional[float] = None
+        self._terrain = None
+        self._yaw_rate: Optional[float] = None
+        self._last_diag = -1e9
+        self._slip_max = 0.0
+        any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, any_qos)
+        self.create_subscription(Float64MultiArray, 'terrain_inclination', self._on_terrain,
+                                 any_qos)
+        self.create_subscription(Imu, '/imu/data', self._on_imu, any_qos)
+        if self.use_fix:
+            self.create_subscription(PoseWithCovarianceStamped, '/position_fix', self._on_fix,
+                                     any_qos)
+        self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+    def _on_terrain(self, msg) -> None:
+        try:
+            beta, gamma = inclination_from_msg(msg, self.robot.num_modules)
+        except ValueError as exc:
+            self.get_logger().error(f'ignored terrain_inclination: {exc}',
+                                    throttle_duration_sec=5.0)
+            return
+        self._terrain = (gamma, time_of(self.get_clock().now().to_msg()))
+
+    def _on_imu(self, msg: Imu) -> None:
+        if np.isfinite(msg.angular_velocity.z):
+            self._yaw_rate = float(msg.angular_velocity.z)
+
+    def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
+        pose = msg.pose.pose
+        cov = np.asarray(msg.pose.covariance).reshape(6, 6)[np.ix_([0, 1, 5], [0, 1, 5])]
+        try:
+            self.estimator.correct(pose.position.x, pose.position.y,
+                                   yaw_from_quaternion(pose.orientation), cov)
+        except ValueError as exc:
+            self.get_logger().error(f'ignored position fix: {exc}', throttle_duration_sec=5.0)
+
+    def _on_joints(self, msg: JointState) -> None:
+        stamp = time_of(msg.header.stamp)
+        try:
+            self.joints.update(msg, stamp)
+        except ValueError as exc:
+            self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        if self._last_stamp is None or stamp <= self._last_stamp:
+            self._last_stamp = stamp  # first message, or a reset / replayed clock
+            return
+        dt = stamp - self._last_stamp
+        self._last_stamp = stamp
+        if dt > 1.0:
+            self.get_logger().warning(f'{dt:.2f} s gap in joint_states: not integrating it',
+                                      throttle_duration_sec=5.0)
+            return
+        gamma = None
+        now = time_of(self.get_clock().now().to_msg())
+        if self._terrain is not None and now - self._terrain[1] <= self.terrain_timeout:
+            gamma = self._terrain[0]
+        j = self.joints
+        try:
+            solution = self.estimator.predict(j.wheel_velocity, j.alpha, dt, j.beta, gamma,
+                                              self._yaw_rate)
+        except ValueError as exc:
+            self.get_logger().error(f'odometry update failed: {exc}', throttle_duration_sec=5.0)
+            return
+        self._slip_max = max(self._slip_max, solution.slip)
+        self._publish(msg.header.stamp)
+        if stamp - self._last_diag >= self.diag_period:
+            self._last_diag = stamp
+            self._publish_diagnostics(msg.header.stamp, solution.slip)
+
+    def _publish(self, stamp) -> None:
+        est = self.estimator
+        msg = Odometry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = self.frame_odom
+        msg.child_frame_id = self.frame_base
+        x, y, yaw = est.pose
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+        msg.pose.pose.orientation.z = float(np.sin(yaw / 2))
+        msg.pose.pose.orientation.w = float(np.cos(yaw / 2))
+        cov = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0])  # z, roll, pitch unknown
+        idx = [0, 1, 5]
+        cov[np.ix_(idx, idx)] = est.covariance
+        msg.pose.covariance = cov.ravel().tolist()
+        vx, vy, omega = est.twist
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(vx), float(vy)
+        msg.twist.twist.angular.z = float(omega)
+        slip = max(est.slip, 1e-3)
+        msg.twist.covariance = np.diag([slip ** 2, slip ** 2, 1e3, 1e3, 1e3,
+                                        (slip / self.robot.body_radius) ** 2]).ravel().tolist()
+        self.pub_odom.publish(msg)
+
+    def _publish_diagnostics(self, stamp, slip: float) -> None:
+        status = DiagnosticStatus()
+        status.name = 'asoc_ros: odometry'
+        status.hardware_id = 'asoc_robot'
+        status.level = DiagnosticStatus.OK if slip < 0.05 else DiagnosticStatus.WARN
+        status.message = 'wheels agree with one rigid body' if slip < 0.05 else 'wheel slip'
+        status.values = [KeyValue(key='slip_residual_rms_mps', value=f'{slip:.5f}'),
+                         KeyValue(key='slip_residual_max_mps', value=f'{self._slip_max:.5f}'),
+                         KeyValue(key='pose_std_xy_m',
+                                  value=f'{np.sqrt(self.estimator.covariance[0, 0]):.4f}')]
+        self._slip_max = 0.0
+        array = DiagnosticArray()
+        array.header.stamp = stamp
+        array.status = [status]
+        self.pub_diag.publish(array)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run asoc_ros odometry``."""
+    return run_node(OdometryNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,145 @@
+"""``ros2 run asoc_ros path_follower``: the paper's square (or YAML waypoints) at speed.
+
+Feed-forward of the path velocity plus proportional feedback on ``odom``, published as an
+inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input).  At the
+end it stops, logs the RMS tracking error (against ``/ground_truth/odom`` when that topic
+exists, and against ``odom``) and optionally writes the trace to ``report_file`` (JSON).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Optional
+
+import numpy as np
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.ros_common import declare, declare_robot, run_node, time_of, yaw_from_quaternion
+
+
+class PathFollowerNode(Node):
+    """The path follower.  Keyword arguments go to ``rclpy.node.Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('path_follower', **kwargs)
+        self.robot = declare_robot(self)
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        self.side = p('side', 4.5, 'square side, m', 0.1, 1000.0, read_only=True)
+        self.speed = p('speed', 1.5, 'path speed, m/s', 0.01, 20.0, read_only=True)
+        self.waypoints = p('waypoints', [0.0], 'x0, y0, x1, y1, ... relative to the start '
+                           '(a single value: use the square)', read_only=True)
+        self.start_delay = p('start_delay', 1.0, 'wait after the first odom, s', 0.0, 600.0,
+                             read_only=True)
+        rate = p('rate', 100.0, 'command rate, Hz', 1.0, 1000.0, read_only=True)
+        self.follower_config = FollowerConfig(
+            position_gain=p('position_gain', 3.0, 'position feedback gain, 1/s', 0.0, 100.0,
+                            read_only=True),
+            yaw_gain=p('yaw_gain', 2.0, 'heading feedback gain, 1/s', 0.0, 100.0, read_only=True),
+            lead_time=p('lead_time', 0.2, 'velocity feed-forward lead, s', 0.0, 5.0,
+                        read_only=True))
+        self.report_file = p('report_file', '', 'write the trace here as JSON at the end',
+                             read_only=True)
+        gt_topic = p('ground_truth_topic', '/ground_truth/odom',
+                     'score against this Odometry topic too ("" = off)', read_only=True)
+        if len(self.waypoints) > 1 and (len(self.waypoints) % 2 or len(self.waypoints) < 4):
+            raise ValueError('waypoints must hold x, y pairs, at least two points')
+        self.follower: Optional[PathFollower] = None
+        self._pose: Optional[np.ndarray] = None
+        self._truth: Optional[np.ndarray] = None
+        self._first_odom: Optional[float] = None
+        self._t0: Optional[float] = None
+        self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': []}
+        self.finished = False
+        self.result: Optional[dict] = None
+        any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Odometry, 'odom', self._on_odom, any_qos)
+        if gt_topic:
+            self.create_subscription(Odometry, gt_topic, self._on_truth, any_qos)
+        self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
+        self.create_timer(1.0 / rate, self._tick)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    @staticmethod
+    def _pose_of(msg: Odometry) -> np.ndarray:
+        p = msg.pose.pose
+        return np.array([p.position.x, p.position.y, yaw_from_quaternion(p.orientation)])
+
+    def _on_odom(self, msg: Odometry) -> None:
+        pose = self._pose_of(msg)
+        if np.all(np.isfinite(pose)):
+            self._pose = pose
+            if self._first_odom is None:
+                self._first_odom = self._now()
+
+    def _on_truth(self, msg: Odometry) -> None:
+        self._truth = self._pose_of(msg)
+
+    def _start(self, now: float) -> None:
+        x0, y0, _ = self._pose
+        if len(self.waypoints) > 1:
+            pts = np.asarray(self.waypoints, dtype=float).reshape(-1, 2) + [x0, y0]
+            trajectory = Trajectory(pts, self.speed)
+        else:
+            trajectory = square(self.side, self.speed, origin=(x0, y0))
+        self.follower = PathFollower(trajectory, self.follower_config)
+        self._t0 = now
+        self.get_logger().info(f'following a {trajectory.length:.1f} m path at '
+                               f'{self.speed} m/s ({trajectory.duration:.1f} s)')
+
+    def _tick(self) -> None:
+        if self.finished or self._pose is None:
+            return
+        now = self._now()
+        if self.follower is None:
+            if now - self._first_odom >= self.start_delay:
+                self._start(now)
+            return
+        t = now - self._t0
+        traj = self.follower.trajectory
+        if t > traj.duration + 1.0:
+            self.pub.publish(Twist())
+            self._finish()
+            return
+        v, omega = self.follower.command(t, self._pose)
+        cmd = Twist()
+        cmd.linear.x, cmd.linear.y, cmd.angular.z = float(v[0]), float(v[1]), float(omega)
+        self.pub.publish(cmd)
+        self.trace['t'].append(t)
+        self.trace['estimated'].append(self._pose[:2].tolist())
+        self.trace['true'].append(None if self._truth is None else self._truth[:2].tolist())
+
+    def _finish(self) -> None:
+        traj = self.follower.trajectory
+        t = np.array(self.trace['t'])
+        result = {'path_length_m': traj.length, 'speed_mps': self.speed,
+                  'odom': tracking_errors(t, np.array(self.trace['estimated']), traj,
+                                          self.robot.body_length)}
+        if all(p is not None for p in self.trace['true']) and self.trace['true']:
+            result['ground_truth'] = tracking_errors(t, np.array(self.trace['true']), traj,
+                                                     self.robot.body_length)
+        self.result = result
+        scored = result.get('ground_truth', result['odom'])
+        self.get_logger().info(
+            f'path done: RMS tracking error {scored["rms_pct_body"]:.2f} % of body length '
+            f'(contour {scored["contour_rms_pct_body"]:.2f} %), against '
+            f'{"ground truth" if "ground_truth" in result else "odom"}')
+        if self.report_file:
+            desired, _ = traj.sample(t)
+            with open(self.report_file, 'w', encoding='utf-8') as out:
+                json.dump({**result, 'trace': {**self.trace, 'desired': desired.tolist()}}, out)
+        self.finished = True  # last: whoever waits on it may read the report now
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run asoc_ros path_follower``."""
+    return run_node(PathFollowerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

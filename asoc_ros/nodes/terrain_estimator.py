@@ -1,0 +1,118 @@
+"""``ros2 run asoc_ros terrain_estimator``: terrain angles for eq 9.
+
+``source: force`` (default) estimates gamma from the axle force/torque sensors, the drive
+torques and the IMU (see :mod:`asoc_ros.terrain_estimation`), with beta from the axle
+roll encoders; ``source: ground_truth`` relays ``/ground_truth/terrain_inclination`` (the
+paper's "perfect knowledge").  Publishes ``terrain_inclination``
+(std_msgs/Float64MultiArray, layout ``beta`` then ``gamma``).
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+
+from asoc_ros.ros_common import (JointStateView, declare, declare_robot, inclination_from_msg,
+                                 inclination_to_msg, run_node, time_of)
+from asoc_ros.terrain_estimation import TerrainEstimator, TerrainEstimatorConfig
+
+SOURCES = ('force', 'ground_truth')
+
+
+class TerrainEstimatorNode(Node):
+    """The terrain estimator.  Keyword arguments go to ``rclpy.node.Node``."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('terrain_estimator', **kwargs)
+        self.robot = declare_robot(self)
+        n = self.robot.num_modules
+        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
+        self.source = p('source', 'force', f'one of {SOURCES}', read_only=True)
+        if self.source not in SOURCES:
+            raise ValueError(f'source must be one of {SOURCES}, got {self.source!r}')
+        self.wrench_timeout = p('wrench_timeout', 0.1, 'axle wrench age limit, s', 0.001, 10.0)
+        config = TerrainEstimatorConfig(
+            time_constant=p('time_constant', 0.05, 'low-pass time constant, s', 0.0, 10.0,
+                            read_only=True),
+            min_normal_force=p('min_normal_force', 3.0, 'below this a module is airborne, N',
+                               0.0, 1e4, read_only=True))
+        self.estimator = TerrainEstimator(self.robot, config)
+        self.joints = JointStateView(n)
+        self._wrench: list[Optional[tuple[np.ndarray, float]]] = [None] * n
+        self._orientation = np.array([1.0, 0.0, 0.0, 0.0])
+        self._last_stamp: Optional[float] = None
+        any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.pub = self.create_publisher(Float64MultiArray, 'terrain_inclination', 10)
+        if self.source == 'ground_truth':
+            self.create_subscription(Float64MultiArray, '/ground_truth/terrain_inclination',
+                                     self._relay, any_qos)
+        else:
+            for k in range(n):
+                self.create_subscription(WrenchStamped, f'/asoc_{k + 1}/axle_wrench',
+                                         lambda m, k=k: self._on_wrench(k, m), any_qos)
+            self.create_subscription(Imu, '/imu/data', self._on_imu, any_qos)
+            self.create_subscription(JointState, '/joint_states', self._on_joints, any_qos)
+        self.get_logger().info(f'terrain source: {self.source}')
+
+    def _relay(self, msg: Float64MultiArray) -> None:
+        try:
+            inclination_from_msg(msg, self.robot.num_modules)
+        except ValueError as exc:
+            self.get_logger().error(f'ignored ground truth: {exc}', throttle_duration_sec=5.0)
+            return
+        self.pub.publish(msg)
+
+    def _on_wrench(self, k: int, msg: WrenchStamped) -> None:
+        f = msg.wrench.force
+        force = np.array([f.x, f.y, f.z])
+        if np.all(np.isfinite(force)):
+            self._wrench[k] = (force, time_of(msg.header.stamp))
+
+    def _on_imu(self, msg: Imu) -> None:
+        q = msg.orientation
+        quat = np.array([q.w, q.x, q.y, q.z])
+        if np.all(np.isfinite(quat)) and np.linalg.norm(quat) > 0.5:
+            self._orientation = quat
+
+    def _on_joints(self, msg: JointState) -> None:
+        stamp = time_of(msg.header.stamp)
+        try:
+            self.joints.update(msg, stamp)
+        except ValueError as exc:
+            self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        dt = 0.01 if self._last_stamp is None else stamp - self._last_stamp
+        self._last_stamp = stamp
+        if dt <= 0.0:
+            return
+        fresh = [w is not None and abs(stamp - w[1]) <= self.wrench_timeout for w in self._wrench]
+        if not all(fresh):
+            self.get_logger().warning('axle wrenches missing or stale: terrain estimate held',
+                                      throttle_duration_sec=5.0)
+            gamma = self.estimator.gamma
+        else:
+            force = np.stack([w[0] for w in self._wrench])
+            j = self.joints
+            try:
+                gamma = self.estimator.update(force, j.wheel_effort, j.alpha, j.beta,
+                                              self._orientation, min(dt, 0.1))
+            except ValueError as exc:
+                self.get_logger().error(f'estimate failed: {exc}', throttle_duration_sec=5.0)
+                return
+        msg_out = inclination_to_msg(self.joints.beta, gamma)
+        self.pub.publish(msg_out)
+
+
+def main(args=None) -> int:
+    """Entry point of ``ros2 run asoc_ros terrain_estimator``."""
+    return run_node(TerrainEstimatorNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
