@@ -82,8 +82,8 @@ class Spinner:
     """Spins nodes in a background executor thread; stop() joins it."""
 
     def __init__(self, context, *nodes):
-        from rclpy.executors import MultiThreadedExecutor
-        self.executor = MultiThreadedExecutor(num_threads=2, context=context)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=context)
         self.nodes = nodes
         for node in nodes:
             self.executor.add_node(node)
