@@ -79,25 +79,37 @@ def ros_context():
 
 
 class Spinner:
-    """Spins nodes in a background executor thread; stop() joins it."""
+    """Spins each node in its own single-threaded executor thread; stop() joins them.
+
+    One executor per node, as separate processes would have: a node flooded with
+    messages (a probe subscribed to everything) cannot starve another's callbacks.
+    rclpy's MultiThreadedExecutor is avoided: under load it starves timers.
+    """
 
     def __init__(self, context, *nodes):
         from rclpy.executors import SingleThreadedExecutor
-        self.executor = SingleThreadedExecutor(context=context)
         self.nodes = nodes
+        self.executors = []
+        self.threads = []
         for node in nodes:
-            self.executor.add_node(node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            thread = threading.Thread(target=self._spin, args=(executor,), daemon=True)
+            thread.start()
+            self.executors.append(executor)
+            self.threads.append(thread)
 
-    def _spin(self):
+    @staticmethod
+    def _spin(executor):
         try:
-            self.executor.spin()
+            executor.spin()
         except Exception:  # noqa: BLE001 - shutdown races end the spin
             pass
 
     def stop(self):
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(timeout=5.0)
+        for executor in self.executors:
+            executor.shutdown(timeout_sec=2.0)
+        for thread in self.threads:
+            thread.join(timeout=5.0)
         for node in self.nodes:
             node.destroy_node()
