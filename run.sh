@@ -2,7 +2,7 @@
 # One entry point that sets itself up on a fresh machine (Python 3.11 venv with ROS 2
 # Jazzy from PyPI) and keeps DDS on loopback.
 #
-#   ./run.sh main [args]     the main job
+#   ./run.sh main [args]     the main job: the full ROS graph, the square on rough terrain
 #   ./run.sh test [args]     the test suite (pytest)
 #   ./run.sh bench [name]    the benchmarks under bench/ (all, or bench/<name>*.py)
 #   ./run.sh exec CMD ...    any command inside the environment
@@ -52,7 +52,7 @@ cmd="${1:-main}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
   main)
-    exec python -m asoc_ros.isotropy "$@" ;;
+    exec python -m asoc_ros.bringup "$@" ;;
   test)
     cd "$here"
     exec python -m pytest test "$@" ;;

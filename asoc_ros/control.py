@@ -112,15 +112,16 @@ class AsocController:
             ValueError: on a non-finite twist or dt <= 0.
         """
         twist = np.asarray(twist, dtype=float)
-        if twist.shape != (3,) or not np.all(np.isfinite(twist)):
+        if twist.shape != (3,) or not np.isfinite(twist).all():
             raise ValueError(f'twist must be 3 finite values, got {twist!r}')
         if not dt > 0.0:
             raise ValueError(f'dt must be > 0, got {dt}')
         out = np.empty(3)
-        for i, lim in enumerate(self._limits):
-            v = min(max(twist[i], -lim.max_velocity), lim.max_velocity)
+        last = self._last
+        for i, lim in enumerate(self._limits):  # three floats: plain Python is cheapest
+            v = min(max(float(twist[i]), -lim.max_velocity), lim.max_velocity)
             dv = lim.max_acceleration * dt
-            out[i] = min(max(v, self._last[i] - dv), self._last[i] + dv)
+            out[i] = min(max(v, last[i] - dv), last[i] + dv)
         return out
 
     def update(self, twist: np.ndarray, alpha: np.ndarray, dt: float,
@@ -146,7 +147,7 @@ class AsocController:
         else:
             beta = gamma = None
         wheels = self.kinematics.wheel_speeds(limited, alpha, beta, gamma).reshape(-1)
-        peak = float(np.max(np.abs(wheels))) if wheels.size else 0.0
+        peak = float(np.abs(wheels).max())
         scale = 1.0 if peak <= self.config.max_wheel_speed else self.config.max_wheel_speed / peak
         # Scaling every wheel by the same factor scales the twist: direction kept (eqs linear).
         commanded = limited * scale

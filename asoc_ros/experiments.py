@@ -218,6 +218,21 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
     return rows, results
 
 
+def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
+    """The force-sensor terrain estimator against ground truth, per sigma (abs. position on)."""
+    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source='estimated')
+               for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
+    results = run_many(configs, workers, progress)
+    rows = []
+    for s in TABLE_III_SIGMAS_CM:
+        runs = [r for r in results if r.config.sigma_cm == s]
+        rows.append({'sigma_cm': s,
+                     'gamma_error_deg': round(float(np.mean([r.gamma_error_deg for r in runs])), 3),
+                     'rms_pct_body': round(float(np.mean(
+                         [r.metrics['rms_pct_body'] for r in runs])), 3)})
+    return rows, results
+
+
 def plot_paths(results: Sequence[TrialResult], labels: Sequence[str], path: Path,
                title: str) -> Path:
     """Top view of desired vs actual paths (like Figs. 10 and 11)."""
@@ -266,7 +281,8 @@ def _print_table_four(rows):
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run asoc_ros experiments``."""
     parser = argparse.ArgumentParser(prog='experiments', description=__doc__.split('\n')[0])
-    parser.add_argument('--table', choices=('3', '4', 'all'), default='all')
+    parser.add_argument('--table', choices=('3', '4', 'estimator', 'all'), default='all',
+                        help='3, 4, the terrain estimator against ground truth, or all')
     parser.add_argument('--seeds', type=int, default=3, help='terrain seeds per cell')
     parser.add_argument('--json', action='store_true', help='print the table(s) as JSON only')
     parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
@@ -298,6 +314,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                       for a, t in PAPER_TABLE_IV]
             plot_paths(firsts, labels, args.out_dir / 'fig11_knowledge.png',
                        f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
+    if args.table in ('estimator', 'all'):
+        rows, _ = estimator_table(args.seeds, args.workers, progress)
+        output['estimator'] = rows
     if args.json:
         if args.table == 'all':
             print(json.dumps(output))
@@ -309,6 +328,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print()
     if 'table_4' in output:
         _print_table_four(output['table_4'])
+    if 'estimator' in output:
+        print('\nTerrain estimator (axle force sensors) against ground truth, absolute position on')
+        print(f'{"sigma (cm)":>10} | {"mean |gamma error| (deg)":>24} | {"RMS with estimate (% body)":>26}')
+        for r in output['estimator']:
+            print(f'{r["sigma_cm"]:>10.1f} | {r["gamma_error_deg"]:>24.2f} | {r["rms_pct_body"]:>26.2f}')
     if not args.no_plots:
         print(f'\nFigures in {args.out_dir}/')
     print(f'({time.monotonic() - start:.1f} s, {args.seeds} seed(s) per cell)')

@@ -232,7 +232,9 @@ def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split
     """Eq 8 (flat) and eq 9 (rough terrain): wheel forward speeds for a link velocity.
 
     Uses the closed-form inverse: ``det J = -l_offset / (l_split cos beta)``, never zero,
-    so an ASOC module can produce any planar link velocity at any alpha (paper §II).
+    so an ASOC module can produce any planar link velocity at any alpha (paper §II), and
+    ``V_1,2 = g . x_link +- (l_split cos beta / 2 l_offset) n . x_link`` with g the caster
+    heading and n its left normal.
 
     Args:
         alpha: Caster headings, shape S.
@@ -248,14 +250,15 @@ def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split
     alpha = _finite('alpha', alpha)
     link_v = _finite('link_v', link_v)
     shape = alpha.shape
-    beta = _tilt('beta', beta, shape)
-    k = l_offset / (l_split * np.cos(beta))
+    half_split = 0.5 * l_split * np.cos(_tilt('beta', beta, shape)) / l_offset
     c, s = np.cos(alpha), np.sin(alpha)
     x, y = link_v[..., 0], link_v[..., 1]
-    # inv([[a, b], [c, d]]) = [[d, -b], [-c, a]] / det, det = -k.
-    v1 = ((0.5 * s - k * c) * x - (0.5 * c + k * s) * y) / -k
-    v2 = (-(0.5 * s + k * c) * x + (0.5 * c - k * s) * y) / -k
-    wheel_v = np.stack([v1, v2], axis=-1)
+    # Inverting eq 7/9 (det = -l_offset / l_split_eff): the mean wheel speed is the link
+    # velocity along the caster heading g, the difference carries its normal part n:
+    # V_1,2 = g . x_link +- (l_split_eff / 2 l_offset) n . x_link.
+    along = c * x + s * y
+    across = half_split * (c * y - s * x)
+    wheel_v = np.stack([along + across, along - across], axis=-1)
     if gamma is not None:
         wheel_v = wheel_v / np.cos(_tilt('gamma', gamma, shape + (2,)))
     return wheel_v
@@ -316,6 +319,7 @@ class AsocKinematics:
         a[:, 1, 2] = r * np.cos(self.zeta)
         self.link_map = a.reshape(-1, 3)
         self._link_map_pinv = np.linalg.pinv(self.link_map)
+        self._half_split = 0.5 * robot.l_split / robot.l_offset
 
     def _angles(self, alpha, beta, gamma):
         n = self.robot.num_modules
@@ -339,13 +343,45 @@ class AsocKinematics:
         Returns:
             Shape (N, 2): ``[module][wheel]``, wheel 1 first.
         """
-        alpha, beta, gamma = self._angles(alpha, beta, gamma)
-        twist = _finite('twist', twist)
+        # The hot path of the controller: validate with a few whole-array checks, then
+        # the closed form of module_inverse on all modules at once.
+        n = self.robot.num_modules
+        twist = np.asarray(twist, dtype=float)
+        alpha = np.asarray(alpha, dtype=float)
         if twist.shape != (3,):
             raise ValueError(f'twist must have shape (3,), got {twist.shape}')
-        links = (self.link_map @ twist).reshape(-1, 2)
+        if alpha.shape != (n,):
+            raise ValueError(f'alpha must have shape ({n},), got {alpha.shape}')
+        if not (np.isfinite(twist).all() and np.isfinite(alpha).all()):
+            raise ValueError(f'twist and alpha must be finite, got {twist!r}, {alpha!r}')
         r = self.robot
-        return module_inverse(alpha, links, r.l_offset, r.l_split, beta, gamma) / r.wheel_radius
+        half_split = self._half_split
+        if beta is not None:
+            beta = self._checked_tilt('beta', beta, (n,))
+            half_split = half_split * np.cos(beta)
+        links = self.link_map @ twist
+        x, y = links[0::2], links[1::2]
+        c, s = np.cos(alpha), np.sin(alpha)
+        along = c * x + s * y
+        across = half_split * (c * y - s * x)
+        out = np.empty((n, 2))
+        out[:, 0] = along + across
+        out[:, 1] = along - across
+        if gamma is not None:
+            out /= np.cos(self._checked_tilt('gamma', gamma, (n, 2)))
+        out /= r.wheel_radius
+        return out
+
+    @staticmethod
+    def _checked_tilt(name, value, shape):
+        array = np.asarray(value, dtype=float)
+        if array.shape != shape:
+            raise ValueError(f'{name} must have shape {shape}, got {array.shape}')
+        if not np.isfinite(array).all():
+            raise ValueError(f'{name} must be finite, got {value!r}')
+        if np.abs(array).max() >= MAX_TILT:
+            raise ValueError(f'|{name}| must be < {np.degrees(MAX_TILT):.0f} deg, got {value!r}')
+        return array
 
     def body_twist(self, wheel_speeds: ArrayLike, alpha: ArrayLike,
                    beta: Optional[ArrayLike] = None,

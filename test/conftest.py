@@ -24,7 +24,8 @@ import time  # noqa: E402
 
 import pytest  # noqa: E402
 
-PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config')
+PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config',
+                 'launch')
 
 
 def wait_for(predicate, timeout=10.0, interval=0.01):

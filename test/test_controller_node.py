@@ -175,3 +175,40 @@ def test_stamped_twist_and_parameter_ranges(ros_context):
         assert result[0].successful
     finally:
         spinner.stop()
+
+
+def test_config_yaml_holds_the_declared_defaults(ros_context):
+    """config/controller.yaml and the node's declared defaults must not drift apart."""
+    import yaml
+
+    from asoc_ros.nodes.controller import ControllerNode
+    from conftest import REPO
+
+    def flatten(prefix, tree):
+        for key, value in tree.items():
+            name = f'{prefix}{key}'
+            if isinstance(value, dict):
+                yield from flatten(name + '.', value)
+            else:
+                yield name, value
+
+    document = yaml.safe_load((REPO / 'config' / 'controller.yaml').read_text())
+    values = dict(flatten('', document['controller']['ros__parameters']))
+    node = ControllerNode(context=ros_context)
+    try:
+        for name, value in values.items():
+            assert node.get_parameter(name).value == value, name
+    finally:
+        node.destroy_node()
+
+
+def test_launch_file_starts_only_installed_executables():
+    import ast
+
+    from conftest import REPO
+    from test_colcon_build import console_scripts
+    tree = ast.parse((REPO / 'launch' / 'asoc_sim.launch.py').read_text())
+    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
+                   for kw in node.keywords if kw.arg == 'executable'}
+    assert executables == {'sim', 'controller', 'odometry', 'terrain_estimator', 'path_follower'}
+    assert executables <= set(console_scripts())

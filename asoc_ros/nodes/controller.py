@@ -47,6 +47,11 @@ class ControllerNode(Node):
         self.odom_timeout = p('odom_timeout', 0.5, 'odom age after which inertial commands '
                               'are refused, s', 0.01, 60.0)
         self.use_stamped = p('use_stamped_vel', False, 'cmd_vel is TwistStamped', read_only=True)
+        trigger = p('trigger', 'timer', "'timer' (update_rate) or 'joint_states' (one command "
+                    'per joint state, lowest latency)', read_only=True)
+        if trigger not in ('timer', 'joint_states'):
+            raise ValueError(f"trigger must be 'timer' or 'joint_states', got {trigger!r}")
+        self._on_joint_update = trigger == 'joint_states'
         self.reject_above = p('command_reject_above', 20.0, 'a command component larger than '
                               'this (m/s or rad/s) is absurd: rejected, wheels to zero',
                               0.1, 1e6)
@@ -101,7 +106,8 @@ class ControllerNode(Node):
         self.pub_wheels = self.create_publisher(
             Float64MultiArray, '/wheel_velocity_controller/commands', 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
-        self.create_timer(1.0 / update_rate, self._update)
+        if not self._on_joint_update:
+            self.create_timer(1.0 / update_rate, self._update)
         self.get_logger().info(f'controller at {update_rate} Hz, terrain compensation '
                                f'{"on" if config.terrain_compensation else "off"}')
 
@@ -156,6 +162,9 @@ class ControllerNode(Node):
             self.joints.update(msg, self._now())
         except ValueError as exc:
             self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+            return
+        if self._on_joint_update:
+            self._update()
 
     # ------------------------------------------------------------------ update
 

@@ -1,0 +1,151 @@
+#!/usr/bin/env python3
+"""Benchmark: the controller's cost and latency.
+
+1. Core update (limits, eq 6, eq 9, saturation) for 4 modules with terrain angles:
+   mean and p99 microseconds per call (target <= 50 us), beside the bare eq 9
+   kinematics call it wraps.
+2. Over DDS (loopback): /joint_states -> /wheel_velocity_controller/commands latency of
+   the controller node (trigger: joint_states) at 100 Hz and 500 Hz, p50 and p99, beside a
+   bare rclpy echo node (JointState in, Float64MultiArray out) measured the same way in
+   the same run.  Publisher, nodes and the measuring subscriber live in one process, each
+   node on its own executor thread; messages still go through DDS.
+Run: ``./run.sh bench controller``.
+"""
+import os
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+from asoc_ros.control import AsocController  # noqa: E402
+from asoc_ros.kinematics import AsocKinematics  # noqa: E402
+from asoc_ros.robot_description import load_robot_description  # noqa: E402
+
+ROBOT = load_robot_description()
+
+
+def core_times(calls: int = 20000):
+    rng = np.random.default_rng(0)
+    ctrl = AsocController(ROBOT)
+    kin = AsocKinematics(ROBOT)
+    alpha = rng.uniform(-np.pi, np.pi, 4)
+    beta = rng.uniform(-0.3, 0.3, 4)
+    gamma = rng.uniform(-0.3, 0.3, (4, 2))
+    twist = np.array([0.5, 0.2, 0.1])
+    out = {}
+    for name, fn in (('controller.update', lambda: ctrl.update(twist, alpha, 0.01, beta, gamma)),
+                     ('kinematics.wheel_speeds', lambda: kin.wheel_speeds(twist, alpha, beta, gamma))):
+        for _ in range(500):
+            fn()
+        samples = np.empty(calls)
+        for i in range(calls):
+            t0 = time.perf_counter_ns()
+            fn()
+            samples[i] = time.perf_counter_ns() - t0
+        out[name] = (samples.mean() / 1e3, np.percentile(samples, 99) / 1e3)
+    return out
+
+
+def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64MultiArray
+    from geometry_msgs.msg import Twist
+
+    from asoc_ros.ros_common import wheel_joint_names
+
+    context = Context()
+    rclpy.init(context=context)
+    if use_controller:
+        from asoc_ros.nodes.controller import ControllerNode
+        node = ControllerNode(context=context, parameter_overrides=[
+            Parameter('trigger', value='joint_states'),
+            Parameter('joint_state_timeout', value=1.0)])
+    else:
+        node = rclpy.create_node('echo', context=context)
+        pub = node.create_publisher(Float64MultiArray, '/wheel_velocity_controller/commands', 10)
+        node.create_subscription(JointState, '/joint_states',
+                                 lambda m: pub.publish(Float64MultiArray(data=[0.0] * 8)), 10)
+    driver = rclpy.create_node('driver', context=context)
+    js_pub = driver.create_publisher(JointState, '/joint_states', 10)
+    cmd_pub = driver.create_publisher(Twist, 'cmd_vel', 10)
+    sent: list[int] = []
+    received: list[int] = []
+    driver.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
+                               lambda m: received.append(time.perf_counter_ns()), 100)
+    executors = []
+    for n in (node, driver):
+        ex = SingleThreadedExecutor(context=context)
+        ex.add_node(n)
+        threading.Thread(target=ex.spin, daemon=True).start()
+        executors.append(ex)
+    msg = JointState()
+    msg.name = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
+        [f'asoc_{n}_beta' for n in range(1, 5)]
+    msg.position = [0.0] * 16
+    msg.velocity = [0.0] * 16
+    msg.effort = [0.0] * 16
+    twist = Twist()
+    twist.linear.x = 0.2
+    deadline = time.monotonic() + 10.0
+    while (js_pub.get_subscription_count() == 0 or cmd_pub.get_subscription_count() == 0
+           or not driver.count_publishers('/wheel_velocity_controller/commands')) \
+            and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    period = 1.0 / rate_hz
+    lat = []
+    next_t = time.perf_counter()
+    end = next_t + seconds
+    while time.perf_counter() < end:
+        cmd_pub.publish(twist)
+        before = len(received)
+        t0 = time.perf_counter_ns()
+        js_pub.publish(msg)
+        # Pair each joint state with the next command that arrives after it.
+        wait_end = time.perf_counter() + period * 0.95
+        while len(received) == before and time.perf_counter() < wait_end:
+            time.sleep(0.00005)
+        if len(received) > before:
+            lat.append((received[before] - t0) / 1e3)
+        next_t += period
+        time.sleep(max(0.0, next_t - time.perf_counter()))
+    for ex in executors:
+        ex.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    driver.destroy_node()
+    context.try_shutdown()
+    lat = np.array(lat) if lat else np.array([np.nan])
+    expected = int(seconds * rate_hz)
+    return np.percentile(lat, 50), np.percentile(lat, 99), len(lat) / expected
+
+
+def main() -> int:
+    core = core_times()
+    ok = core['controller.update'][0] <= 50.0
+    print('core (4 modules, beta and gamma), microseconds per call:')
+    for name, (mean, p99) in core.items():
+        print(f'  {name:>24}: mean {mean:6.1f}  p99 {p99:6.1f}')
+    print(f'  target: controller.update mean <= 50 us: {"ok" if ok else "MISSED"}')
+    print('\njoint_states -> wheel command latency over DDS (microseconds):')
+    print(f'{"rate":>7} | {"controller p50":>14} | {"p99":>8} | {"answered":>8} | '
+          f'{"echo p50":>9} | {"p99":>8} | {"answered":>8}')
+    for rate in (100.0, 500.0):
+        c50, c99, cfrac = latency(rate, True)
+        e50, e99, efrac = latency(rate, False)
+        print(f'{rate:>5.0f}Hz | {c50:>14.0f} | {c99:>8.0f} | {cfrac:>7.0%} | '
+              f'{e50:>9.0f} | {e99:>8.0f} | {efrac:>7.0%}')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

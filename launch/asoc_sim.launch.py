@@ -1,0 +1,40 @@
+"""Full-Jazzy mirror of ``ros2 run asoc_ros bringup``: the same nodes and parameters.
+
+    ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth
+
+Kept thin on purpose: bringup (asoc_ros/bringup.py) is the reference, tested in CI; this
+file only starts the same executables with the same parameters.
+"""
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+
+def generate_launch_description():
+    robot = os.path.join(get_package_share_directory('asoc_ros'), 'config', 'robot.yaml')
+    controller_yaml = os.path.join(get_package_share_directory('asoc_ros'), 'config',
+                                   'controller.yaml')
+    sigma = LaunchConfiguration('sigma')
+    seed = LaunchConfiguration('seed')
+    source = LaunchConfiguration('terrain_source')
+    sim_time = {'use_sim_time': True}
+    return LaunchDescription([
+        DeclareLaunchArgument('sigma', default_value='0.03', description='terrain std, m'),
+        DeclareLaunchArgument('seed', default_value='0', description='terrain seed'),
+        DeclareLaunchArgument('terrain_source', default_value='ground_truth',
+                              description='ground_truth or force'),
+        Node(package='asoc_ros', executable='sim', name='sim',
+             parameters=[robot, {'terrain.sigma': sigma, 'terrain.seed': seed}]),
+        Node(package='asoc_ros', executable='controller', name='controller',
+             parameters=[robot, controller_yaml, sim_time]),
+        Node(package='asoc_ros', executable='odometry', name='odometry',
+             parameters=[robot, sim_time]),
+        Node(package='asoc_ros', executable='terrain_estimator', name='terrain_estimator',
+             parameters=[robot, sim_time, {'source': source}]),
+        Node(package='asoc_ros', executable='path_follower', name='path_follower',
+             parameters=[robot, sim_time]),
+    ])

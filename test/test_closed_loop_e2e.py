@@ -1,0 +1,150 @@
+"""Tier 3: the installed executables, each in its own process, over DDS on loopback.
+
+sim, controller, odometry and terrain_estimator are started as `ros2 run` would start
+them (install/asoc_ros/lib/asoc_ros/<exe> in a sourced environment); this test process
+plays teleop, publishing geometry_msgs/Twist on /cmd_vel, and watches /ground_truth/odom.
+"""
+import json
+import math
+import subprocess
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import Spinner, sourced_env, wait_for
+
+pytest.importorskip('rclpy')
+from geometry_msgs.msg import Twist  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from asoc_ros.ros_common import yaw_from_quaternion  # noqa: E402
+
+SIM_TIME = ['-p', 'use_sim_time:=true']
+
+
+def start(ws, exe, *args):
+    path = ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / exe
+    return subprocess.Popen([str(path), '--ros-args', *args], env=sourced_env(ws),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+class Operator:
+    """Sends Twist like teleop; records ground truth and the wheel commands."""
+
+    def __init__(self, context):
+        import rclpy
+        self.node = rclpy.create_node('operator', context=context)
+        self.pub = self.node.create_publisher(Twist, '/cmd_vel', 10)
+        self.lock = threading.Lock()
+        self.pose = None
+        self.stamp = None
+        self.wheels = None
+        self.node.create_subscription(Odometry, '/ground_truth/odom', self._on_truth, 10)
+        self.node.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
+                                      self._on_wheels, 10)
+
+    def _on_truth(self, msg):
+        p = msg.pose.pose
+        with self.lock:
+            self.pose = np.array([p.position.x, p.position.y, yaw_from_quaternion(p.orientation)])
+            self.stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+    def _on_wheels(self, msg):
+        self.wheels = np.array(msg.data)
+
+    def drive(self, vx, vy, wz, sim_seconds, timeout=60.0):
+        """Publishes the Twist at 20 Hz (wall) until `sim_seconds` of sim time have passed."""
+        t0 = self.stamp
+        deadline = time.monotonic() + timeout
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = vx, vy, wz
+        while self.stamp < t0 + sim_seconds and time.monotonic() < deadline:
+            self.pub.publish(msg)
+            time.sleep(0.05)
+        assert self.stamp >= t0 + sim_seconds, 'sim time did not advance'
+
+    def publish_raw(self, vx, vy, wz):
+        msg = Twist()
+        msg.linear.x, msg.linear.y, msg.angular.z = vx, vy, wz
+        self.pub.publish(msg)
+
+
+@pytest.fixture(scope='module')
+def graph(colcon_ws):
+    procs = [
+        start(colcon_ws, 'sim', '-p', 'real_time_factor:=1.0'),
+        start(colcon_ws, 'controller', *SIM_TIME, '-r', 'cmd_vel:=/cmd_vel'),
+        start(colcon_ws, 'odometry', *SIM_TIME),
+        start(colcon_ws, 'terrain_estimator', *SIM_TIME, '-p', 'source:=ground_truth'),
+    ]
+    yield procs
+    outputs = []
+    for proc in procs:
+        proc.terminate()
+    for proc in procs:
+        try:
+            out, _ = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        outputs.append((proc.returncode, out))
+    for code, out in outputs:
+        assert 'Traceback' not in out, out
+
+
+@pytest.fixture
+def operator(graph, ros_context):
+    op = Operator(ros_context)
+    spinner = Spinner(ros_context, op.node)
+    assert wait_for(lambda: op.pose is not None and op.wheels is not None
+                    and op.pub.get_subscription_count() > 0, 60.0), 'graph did not come up'
+    yield op
+    op.drive(0.0, 0.0, 0.0, 0.5)  # leave the robot at rest for the next test
+    spinner.stop()
+
+
+def test_pure_lateral_twist_strafes_without_turning(operator):
+    start_pose = operator.pose.copy()
+    operator.drive(0.0, 0.5, 0.0, 4.0)
+    moved = operator.pose - start_pose
+    heading = math.atan2(moved[1], moved[0]) - start_pose[2]
+    assert moved[1] > 1.2, moved  # about 0.5 m/s for 4 s, less the spin-up
+    assert abs(math.degrees(math.atan2(math.sin(heading - math.pi / 2),
+                                       math.cos(heading - math.pi / 2)))) < 10.0
+    assert abs(math.degrees(moved[2])) < 10.0  # heading drift
+
+
+def test_pure_yaw_rate_turns_in_place(operator):
+    start_pose = operator.pose.copy()
+    operator.drive(0.0, 0.0, 0.6, 3.0)
+    turned = math.atan2(math.sin(operator.pose[2] - start_pose[2]),
+                        math.cos(operator.pose[2] - start_pose[2]))
+    assert turned == pytest.approx(0.6 * 3.0, rel=0.35)
+    assert np.hypot(*(operator.pose[:2] - start_pose[:2])) < 0.25
+
+
+def test_controller_survives_nan_huge_and_stale_commands(operator, graph):
+    operator.drive(0.3, 0.0, 0.0, 1.0)
+    assert np.any(np.abs(operator.wheels) > 0.5)
+    for bad in ((math.nan, 0.0, 0.0), (1e9, 0.0, 0.0), (0.0, 0.0, -math.inf)):
+        operator.publish_raw(*bad)
+        assert wait_for(lambda: np.all(operator.wheels == 0.0), 10.0)
+        operator.drive(0.3, 0.0, 0.0, 0.5)
+        assert np.any(np.abs(operator.wheels) > 0.5), 'controller did not recover'
+    # Stale: stop publishing; the wheels go to zero after cmd_vel_timeout.
+    assert wait_for(lambda: np.all(operator.wheels == 0.0), 10.0)
+    assert all(proc.poll() is None for proc in graph), 'a node died'
+
+
+def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    result = subprocess.run(
+        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '1.5',
+         '--out-dir', str(tmp_path)],
+        env=sourced_env(colcon_ws), capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary['rms_pct_body'] < 25.0, summary
+    assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
