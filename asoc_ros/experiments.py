@@ -121,7 +121,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         gamma_err.append(np.abs(gamma - true_gamma).mean())
         beta = reading.beta  # the axle roll joint's encoder
         if t > 0.0:
-            odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma)
+            odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma,
+                             float(reading.imu_angular_velocity[2]))
         pose = reading.base_position
         fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
         if fix is not None:

@@ -385,7 +385,8 @@ class AsocKinematics:
 
     def body_twist(self, wheel_speeds: ArrayLike, alpha: ArrayLike,
                    beta: Optional[ArrayLike] = None,
-                   gamma: Optional[ArrayLike] = None) -> OdometrySolution:
+                   gamma: Optional[ArrayLike] = None,
+                   robust_scale: float = 0.0) -> OdometrySolution:
         """Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
         Args:
@@ -393,6 +394,9 @@ class AsocKinematics:
             alpha: Measured caster headings, shape (N,).
             beta: Axle roll per module, or None.
             gamma: Wheel inclination, shape (N, 2), or None.
+            robust_scale: 0 for plain least squares; else the residual (m/s) at which a
+                module's weight halves in an iteratively re-weighted solution.  ``slip``
+                is always the plain least-squares residual.
 
         Returns:
             The twist and the slip residual; see :class:`OdometrySolution`.
@@ -407,8 +411,17 @@ class AsocKinematics:
                                r.l_offset, r.l_split, beta, gamma).reshape(-1)
         twist = self._link_map_pinv @ links
         residual = links - self.link_map @ twist
-        return OdometrySolution(twist, residual.reshape(n, 2),
-                                float(np.sqrt(np.mean(residual ** 2))))
+        slip = float(np.sqrt(np.mean(residual ** 2)))
+        if robust_scale > 0.0 and slip > 0.0:
+            # A slipping or airborne module disagrees with the others: re-weight each
+            # module by a Cauchy weight of its residual and solve again (two IRLS passes).
+            for _ in range(2):
+                norm2 = np.sum(residual.reshape(n, 2) ** 2, axis=1)
+                w = np.repeat(1.0 / (1.0 + norm2 / robust_scale ** 2), 2)
+                aw = self.link_map * w[:, None]
+                twist = np.linalg.solve(self.link_map.T @ aw, aw.T @ links)
+                residual = links - self.link_map @ twist
+        return OdometrySolution(twist, residual.reshape(n, 2), slip)
 
     def alpha_rates(self, twist: ArrayLike, wheel_speeds: ArrayLike,
                     beta: Optional[ArrayLike] = None,

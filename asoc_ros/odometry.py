@@ -34,16 +34,19 @@ class OdometryConfig:
         distance_noise: Std of position drift per metre travelled, m/m.
         yaw_noise: Std of yaw drift per radian turned plus per metre travelled, rad.
         slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
+        robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
+            re-weighted least squares (0 = plain least squares).
     """
 
     terrain_compensation: bool = True
-    use_gyro: bool = False
+    use_gyro: bool = True
+    robust_scale: float = 0.1
     distance_noise: float = 0.03
     yaw_noise: float = 0.02
     slip_noise_gain: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ('distance_noise', 'yaw_noise', 'slip_noise_gain'):
+        for name in ('distance_noise', 'yaw_noise', 'slip_noise_gain', 'robust_scale'):
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f'{name} must be a finite number >= 0, got {value}')
@@ -94,7 +97,8 @@ class OdometryEstimator:
             raise ValueError(f'dt must be finite and > 0, got {dt}')
         if not self.config.terrain_compensation:
             beta = gamma = None
-        solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma)
+        solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma,
+                                              self.config.robust_scale)
         vx, vy, omega = solution.twist
         if self.config.use_gyro and yaw_rate is not None:
             if not math.isfinite(yaw_rate):

@@ -82,11 +82,12 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     received: list[int] = []
     driver.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                lambda m: received.append(time.perf_counter_ns()), 100)
-    executors = []
+    executors, threads = [], []
     for n in (node, driver):
         ex = SingleThreadedExecutor(context=context)
         ex.add_node(n)
-        threading.Thread(target=ex.spin, daemon=True).start()
+        threads.append(threading.Thread(target=ex.spin, daemon=True))
+        threads[-1].start()
         executors.append(ex)
     msg = JointState()
     msg.name = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
@@ -121,6 +122,8 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
         time.sleep(max(0.0, next_t - time.perf_counter()))
     for ex in executors:
         ex.shutdown(timeout_sec=1.0)
+    for thread in threads:
+        thread.join(timeout=5.0)
     node.destroy_node()
     driver.destroy_node()
     context.try_shutdown()

@@ -165,3 +165,14 @@ def test_follower_feeds_forward_and_corrects():
     assert v[1] > 0.0  # pushed back onto the path
     _, omega = follower.command(1.0, np.array([1.5, 0.0, 0.2]))
     assert omega < 0.0
+
+
+def test_robust_odometry_discounts_a_slipping_module():
+    kin = AsocKinematics(ROBOT)
+    alpha = np.array([0.3, -0.2, 1.0, 2.0])
+    twist = np.array([0.8, 0.3, 0.2])
+    wheels = kin.wheel_speeds(twist, alpha)
+    wheels[1] *= 2.5  # module 2 spins (airborne or slipping)
+    plain = kin.body_twist(wheels, alpha).twist
+    robust = kin.body_twist(wheels, alpha, robust_scale=0.1).twist
+    assert np.linalg.norm(robust - twist) < 0.5 * np.linalg.norm(plain - twist)

@@ -34,7 +34,9 @@ class OdometryNode(Node):
         config = OdometryConfig(
             terrain_compensation=p('terrain_compensation', True,
                                    'use terrain_inclination in the kinematics', read_only=True),
-            use_gyro=p('use_imu', False, 'take the yaw rate from /imu/data', read_only=True),
+            use_gyro=p('use_imu', True, 'take the yaw rate from /imu/data', read_only=True),
+            robust_scale=p('robust_scale', 0.1, 'residual (m/s) halving a slipping module\'s '
+                           'weight (0 = plain least squares)', 0.0, 10.0, read_only=True),
             distance_noise=p('distance_noise', 0.03, 'position drift std per metre', 0.0, 10.0,
                              read_only=True),
             yaw_noise=p('yaw_noise', 0.02, 'yaw drift std per radian and metre', 0.0, 10.0,

@@ -1,0 +1,155 @@
+"""Odometry and terrain-estimator nodes in-process on a private Context (tier 2)."""
+import math
+import threading
+
+import numpy as np
+import pytest
+from conftest import Spinner, wait_for
+
+pytest.importorskip('rclpy')
+from builtin_interfaces.msg import Time  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from sensor_msgs.msg import Imu, JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from asoc_ros.kinematics import AsocKinematics  # noqa: E402
+from asoc_ros.robot_description import load_robot_description  # noqa: E402
+from asoc_ros.ros_common import (inclination_from_msg, inclination_to_msg,  # noqa: E402
+                                 wheel_joint_names)
+
+ROBOT = load_robot_description()
+NAMES = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
+    [f'asoc_{n}_beta' for n in range(1, 5)]
+
+
+def joint_state(t, wheel_velocity, alpha, beta=np.zeros(4), effort=np.zeros(8)):
+    msg = JointState()
+    msg.header.stamp = Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+    msg.name = NAMES
+    msg.position = [0.0] * 8 + list(alpha) + list(beta)
+    msg.velocity = list(wheel_velocity) + [0.0] * 8
+    msg.effort = list(effort) + [0.0] * 8
+    return msg
+
+
+class Recorder:
+    def __init__(self, context, topics):
+        import rclpy
+        self.node = rclpy.create_node('recorder', context=context)
+        self.last, self.count = {}, {t: 0 for t in topics}
+        self.lock = threading.Lock()
+        for topic, kind in topics.items():
+            self.node.create_subscription(kind, topic, self._keep(topic), 50)
+
+    def _keep(self, topic):
+        def keep(msg):
+            with self.lock:
+                self.last[topic] = msg
+                self.count[topic] += 1
+        return keep
+
+
+def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
+    from asoc_ros.nodes.odometry import OdometryNode
+    node = OdometryNode(context=ros_context,
+                        parameter_overrides=[Parameter('use_imu', value=False)])
+    rec = Recorder(ros_context, {'odom': Odometry, '/diagnostics': DiagnosticArray})
+    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
+    fix_pub = rec.node.create_publisher(PoseWithCovarianceStamped, '/position_fix', 10)
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0
+                        and fix_pub.get_subscription_count() > 0, 10.0)
+        alpha = np.zeros(4)
+        wheels = AsocKinematics(ROBOT).wheel_speeds([0.5, 0.0, 0.0], alpha).ravel()
+        for k in range(101):  # 1 s of joint states at 100 Hz (message time)
+            pub.publish(joint_state(1.0 + 0.01 * k, wheels, alpha))
+            wait_for(lambda: False, 0.002)
+        assert wait_for(lambda: rec.count['odom'] >= 95, 10.0), rec.count
+        odom = rec.last['odom']
+        assert odom.pose.pose.position.x == pytest.approx(0.5, rel=0.03)
+        assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+        assert odom.twist.twist.linear.x == pytest.approx(0.5, rel=1e-6)
+        assert odom.pose.covariance[0] > 0.0
+        diag = rec.last['/diagnostics'].status[0]
+        assert any(kv.key == 'slip_residual_rms_mps' for kv in diag.values)
+        # Bad input is logged and ignored; the node keeps publishing.
+        before = rec.count['odom']
+        pub.publish(joint_state(2.02, [math.nan] * 8, alpha))
+        pub.publish(joint_state(2.03, wheels, alpha))
+        assert wait_for(lambda: rec.count['odom'] > before, 5.0)
+        assert math.isfinite(rec.last['odom'].pose.pose.position.x)
+        # A fix much more certain than the estimate pulls it nearly all the way (the
+        # Kalman gain; the core test checks the weighting itself).
+        fix = PoseWithCovarianceStamped()
+        fix.pose.pose.position.x = 2.0
+        fix.pose.pose.orientation.w = 1.0
+        fix.pose.covariance = np.diag([1e-9, 1e-9, 1.0, 1.0, 1.0, 1e-9]).ravel().tolist()
+        x_before = rec.last['odom'].pose.pose.position.x
+        fix_pub.publish(fix)
+        wait_for(lambda: False, 0.2)
+        pub.publish(joint_state(2.04, wheels, alpha))
+        assert wait_for(lambda: rec.last['odom'].pose.pose.position.x > x_before + 0.5, 5.0)
+        assert rec.last['odom'].pose.pose.position.x < 2.01
+    finally:
+        spinner.stop()
+
+
+def test_terrain_estimator_relays_ground_truth(ros_context):
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    node = TerrainEstimatorNode(context=ros_context,
+                                parameter_overrides=[Parameter('source', value='ground_truth')])
+    rec = Recorder(ros_context, {'terrain_inclination': Float64MultiArray})
+    pub = rec.node.create_publisher(Float64MultiArray, '/ground_truth/terrain_inclination', 10)
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 10.0)
+        beta, gamma = np.array([0.1, 0.0, -0.1, 0.2]), np.full((4, 2), 0.05)
+        pub.publish(inclination_to_msg(beta, gamma))
+        assert wait_for(lambda: rec.count['terrain_inclination'] > 0, 5.0)
+        got = inclination_from_msg(rec.last['terrain_inclination'], 4)
+        np.testing.assert_allclose(got[0], beta)
+        np.testing.assert_allclose(got[1], gamma)
+    finally:
+        spinner.stop()
+
+
+def test_terrain_estimator_from_axle_forces(ros_context):
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    node = TerrainEstimatorNode(context=ros_context)
+    rec = Recorder(ros_context, {'terrain_inclination': Float64MultiArray})
+    js = rec.node.create_publisher(JointState, '/joint_states', 10)
+    imu = rec.node.create_publisher(Imu, '/imu/data', 10)
+    wrenches = [rec.node.create_publisher(WrenchStamped, f'/asoc_{k}/axle_wrench', 10)
+                for k in range(1, 5)]
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: all(p.get_subscription_count() > 0
+                                    for p in wrenches + [js, imu]), 10.0)
+        gamma = math.radians(12.0)
+        normal = 50.0
+        # Level body, no traction: the contact force is the normal, tilted by gamma.
+        load = np.array([-normal * math.sin(gamma), 0.0, normal * math.cos(gamma)])
+        load[2] -= ROBOT.unsprung_mass_per_module * 9.81
+        orientation = Imu()
+        orientation.orientation.w = 1.0
+        for k in range(60):
+            t = 1.0 + 0.01 * k
+            stamp = Time(sec=int(t), nanosec=int(round((t % 1) * 1e9)))
+            imu.publish(orientation)
+            for pub in wrenches:
+                msg = WrenchStamped()
+                msg.header.stamp = stamp
+                msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = load.tolist()
+                pub.publish(msg)
+            wait_for(lambda: False, 0.003)
+            js.publish(joint_state(t, np.zeros(8), np.zeros(4)))
+            wait_for(lambda: False, 0.003)
+        assert wait_for(lambda: rec.count['terrain_inclination'] > 30, 10.0)
+        _, est = inclination_from_msg(rec.last['terrain_inclination'], 4)
+        np.testing.assert_allclose(est, gamma, atol=math.radians(1.0))
+    finally:
+        spinner.stop()
