@@ -140,10 +140,14 @@ def test_controller_survives_nan_huge_and_stale_commands(operator, graph):
 
 def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    env = sourced_env(colcon_ws)
+    # A domain of its own: the module's other graph is still up (its fixture ends with
+    # the module), and two sims on one domain would drive each other's robots.
+    env['ROS_DOMAIN_ID'] = str((int(env['ROS_DOMAIN_ID']) + 50) % 100 + 1)
     result = subprocess.run(
         [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '1.5',
          '--out-dir', str(tmp_path)],
-        env=sourced_env(colcon_ws), capture_output=True, text=True, timeout=300)
+        env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary['rms_pct_body'] < 25.0, summary
