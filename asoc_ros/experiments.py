@@ -57,6 +57,8 @@ class TrialConfig:
             ``'estimated'`` (the force-sensor estimator).
         noise: Sensor noise on.
         fix_rate: Absolute position rate, Hz.
+        imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
+            paper's "simple dead reckoning" from the wheels alone.
     """
 
     sigma_cm: float = 0.0
@@ -66,6 +68,7 @@ class TrialConfig:
     terrain_source: str = 'ground_truth'
     noise: bool = True
     fix_rate: float = 0.5
+    imu_yaw: bool = True
 
     def __post_init__(self) -> None:
         if self.terrain_source not in ('ground_truth', 'estimated'):
@@ -101,8 +104,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     fixes = PositionFixSource(config.fix_rate if config.absolute_position else 0.0,
                               0.02, 0.01, seed=2000 + config.seed)
     start = world.base_pose()
-    odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain),
-                                 pose=start)
+    odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain,
+                                                       use_gyro=config.imu_yaw), pose=start)
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
     follower = PathFollower(trajectory, FollowerConfig())
@@ -200,10 +203,14 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True):
 
 
 def table_four(seeds: int, workers: int = 0, progress: bool = True,
-               sigma_cm: float = TABLE_IV_SIGMA_CM):
-    """Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma."""
+               sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False):
+    """Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
+
+    By default with the paper's wheel-only dead reckoning (``imu_yaw`` False).
+    """
     combos = [(True, True), (True, False), (False, True), (False, False)]
-    configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t)
+    configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t,
+                           imu_yaw=imu_yaw)
                for a, t in combos for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -211,6 +218,7 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
         runs = [r for r in results if (r.config.absolute_position, r.config.terrain) == (a, t)]
         rms = np.array([r.metrics['rms_pct_body'] for r in runs])
         rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
+                     'imu_yaw': imu_yaw,
                      'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(np.mean(
@@ -256,7 +264,7 @@ def plot_paths(results: Sequence[TrialResult], labels: Sequence[str], path: Path
 
 def _print_table_three(rows):
     print('Table III: RMS path tracking error (% body), absolute position at 0.5 Hz, '
-          'perfect terrain knowledge')
+          'perfect terrain knowledge, odometry yaw from the IMU')
     print(f'{"sigma (cm)":>10} | {"ours: mean ± std":>17} | {"contour RMS":>11} | {"paper":>6}')
     for r in rows:
         print(f'{r["sigma_cm"]:>10.1f} | {r["rms_pct_body"]:>8.2f} ± {r["rms_std"]:<6.2f} | '
@@ -264,8 +272,10 @@ def _print_table_three(rows):
 
 
 def _print_table_four(rows):
+    odometry = ('odometry yaw from the IMU gyro' if rows[0]['imu_yaw'] else
+                "the paper's simple dead reckoning (wheels only)")
     print(f'Table IV: RMS path tracking error (% body) by controller knowledge, '
-          f'sigma = {rows[0]["sigma_cm"]} cm')
+          f'sigma = {rows[0]["sigma_cm"]} cm, {odometry}')
     print(f'{"controller":>38} | {"ours: mean ± std":>17} | {"contour RMS":>11} | {"paper":>6}')
     for r in rows:
         name = (f'{"Absolute position" if r["absolute_position"] else "No absolute position"}'
@@ -308,6 +318,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.table in ('4', 'all'):
         rows, results = table_four(args.seeds, args.workers, progress)
         output['table_4'] = rows
+        if args.table == 'all':
+            output['table_4_imu'], _ = table_four(args.seeds, args.workers, progress,
+                                                  imu_yaw=True)
         if not args.no_plots:
             firsts = [next(r for r in results if (r.config.absolute_position, r.config.terrain) == k)
                       for k in PAPER_TABLE_IV]
@@ -329,6 +342,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print()
     if 'table_4' in output:
         _print_table_four(output['table_4'])
+    if 'table_4_imu' in output:
+        print()
+        _print_table_four(output['table_4_imu'])
     if 'estimator' in output:
         print('\nTerrain estimator (axle force sensors) against ground truth, absolute position on')
         print(f'{"sigma (cm)":>10} | {"mean |gamma error| (deg)":>24} | {"RMS with estimate (% body)":>26}')

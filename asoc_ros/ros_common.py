@@ -228,6 +228,17 @@ def wheel_joint_names(num_modules: int) -> list[str]:
     return [f'asoc_{n}_wheel_{m}' for n in range(1, num_modules + 1) for m in (1, 2)]
 
 
+def checked(node: Node, what: str, fn: Callable, *args):
+    """Runs ``fn(*args)``; a ValueError (bad input) is logged, throttled, as
+    ``ignored <what>: <reason>`` and gives None, so a callback never dies on input."""
+    try:
+        result = fn(*args)
+    except ValueError as exc:
+        node.get_logger().error(f'ignored {what}: {exc}', throttle_duration_sec=5.0)
+        return None
+    return True if result is None else result
+
+
 def time_of(stamp) -> float:
     """Float seconds of a ``builtin_interfaces/Time``."""
     return stamp.sec + stamp.nanosec * 1e-9

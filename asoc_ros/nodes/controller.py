@@ -23,9 +23,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.control import AsocController, AxisLimits, ControllerConfig, inertial_to_body
-from asoc_ros.ros_common import (JointStateView, declare, declare_robot, inclination_from_msg,
-                                 reject_changes, run_node, time_of, wheel_joint_names,
-                                 yaw_from_quaternion)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
+                                 inclination_from_msg, reject_changes, run_node, time_of,
+                                 wheel_joint_names, yaw_from_quaternion)
 
 
 class ControllerNode(Node):
@@ -149,19 +149,15 @@ class ControllerNode(Node):
             self._yaw = (yaw, self._now())
 
     def _on_terrain(self, msg: Float64MultiArray) -> None:
-        try:
-            beta, gamma = inclination_from_msg(msg, self.robot.num_modules)
-        except ValueError as exc:
-            self.get_logger().error(f'ignored terrain_inclination: {exc}',
-                                    throttle_duration_sec=5.0)
+        angles = checked(self, 'terrain_inclination', inclination_from_msg, msg,
+                         self.robot.num_modules)
+        if angles is None:
             return
+        beta, gamma = angles
         self._terrain = (beta, gamma, self._now())
 
     def _on_joints(self, msg: JointState) -> None:
-        try:
-            self.joints.update(msg, self._now())
-        except ValueError as exc:
-            self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+        if not checked(self, 'joint_states', self.joints.update, msg, self._now()):
             return
         if self._on_joint_update:
             self._update()

@@ -20,8 +20,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.ros_common import (JointStateView, declare, declare_robot, inclination_from_msg,
-                                 run_node, time_of, yaw_from_quaternion)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
+                                 inclination_from_msg, run_node, time_of, yaw_from_quaternion)
 
 
 class OdometryNode(Node):
@@ -68,12 +68,11 @@ class OdometryNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
     def _on_terrain(self, msg) -> None:
-        try:
-            beta, gamma = inclination_from_msg(msg, self.robot.num_modules)
-        except ValueError as exc:
-            self.get_logger().error(f'ignored terrain_inclination: {exc}',
-                                    throttle_duration_sec=5.0)
+        angles = checked(self, 'terrain_inclination', inclination_from_msg, msg,
+                         self.robot.num_modules)
+        if angles is None:
             return
+        beta, gamma = angles
         self._terrain = (gamma, time_of(self.get_clock().now().to_msg()))
 
     def _on_imu(self, msg: Imu) -> None:
@@ -91,10 +90,7 @@ class OdometryNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         stamp = time_of(msg.header.stamp)
-        try:
-            self.joints.update(msg, stamp)
-        except ValueError as exc:
-            self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+        if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         if self._last_stamp is None or stamp <= self._last_stamp:
             self._last_stamp = stamp  # first message, or a reset / replayed clock

@@ -18,8 +18,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from asoc_ros.ros_common import (JointStateView, declare, declare_robot, inclination_from_msg,
-                                 inclination_to_msg, run_node, time_of)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
+                                 inclination_from_msg, inclination_to_msg, run_node, time_of)
 from asoc_ros.terrain_estimation import TerrainEstimator, TerrainEstimatorConfig
 
 SOURCES = ('force', 'ground_truth')
@@ -82,10 +82,7 @@ class TerrainEstimatorNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         stamp = time_of(msg.header.stamp)
-        try:
-            self.joints.update(msg, stamp)
-        except ValueError as exc:
-            self.get_logger().error(f'ignored joint_states: {exc}', throttle_duration_sec=5.0)
+        if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         dt = 0.01 if self._last_stamp is None else stamp - self._last_stamp
         self._last_stamp = stamp
