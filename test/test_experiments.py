@@ -1,0 +1,34 @@
+"""The headless experiments (no DDS): determinism, the JSON interface, a sanity bound."""
+import json
+
+import numpy as np
+import pytest
+
+from asoc_ros import experiments
+from asoc_ros.experiments import TrialConfig, run_trial
+
+
+def test_trial_is_deterministic_and_scored_against_ground_truth():
+    a = run_trial(TrialConfig(sigma_cm=1.5, seed=2))
+    b = run_trial(TrialConfig(sigma_cm=1.5, seed=2))
+    np.testing.assert_array_equal(a.true_xy, b.true_xy)
+    assert a.metrics == b.metrics
+    # Flat ground, everything known: the square is tracked to well under a body length.
+    flat = run_trial(TrialConfig(sigma_cm=0.0, seed=0))
+    assert flat.metrics['rms_pct_body'] < 12.0
+    assert flat.metrics['contour_rms_pct_body'] <= flat.metrics['rms_pct_body']
+    assert flat.metrics['samples'] == 1201
+
+
+def test_table_json_interface(capsys):
+    assert experiments.main(['--table', '3', '--seeds', '1', '--json', '--no-plots',
+                             '--workers', '2']) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r['sigma_cm'] for r in rows] == [0.0, 1.5, 3.0, 4.5]
+    assert {'sigma_cm', 'rms_pct_body', 'rms_std'} <= set(rows[0])
+    assert all(0.0 < r['rms_pct_body'] < 60.0 for r in rows)
+
+
+def test_bad_trial_config_is_rejected():
+    with pytest.raises(ValueError, match='terrain_source'):
+        TrialConfig(terrain_source='lidar')
