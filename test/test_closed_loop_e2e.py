@@ -4,7 +4,6 @@ sim, controller, odometry and terrain_estimator are started as `ros2 run` would 
 them (install/asoc_ros/lib/asoc_ros/<exe> in a sourced environment); this test process
 plays teleop, publishing geometry_msgs/Twist on /cmd_vel, and watches /ground_truth/odom.
 """
-import json
 import math
 import subprocess
 import threading
@@ -136,19 +135,3 @@ def test_controller_survives_nan_huge_and_stale_commands(operator, graph):
     # Stale: stop publishing; the wheels go to zero after cmd_vel_timeout.
     assert wait_for(lambda: np.all(operator.wheels == 0.0), 10.0)
     assert all(proc.poll() is None for proc in graph), 'a node died'
-
-
-def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
-    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    env = sourced_env(colcon_ws)
-    # A domain of its own: the module's other graph is still up (its fixture ends with
-    # the module), and two sims on one domain would drive each other's robots.
-    env['ROS_DOMAIN_ID'] = str((int(env['ROS_DOMAIN_ID']) + 50) % 100 + 1)
-    result = subprocess.run(
-        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '1.5',
-         '--out-dir', str(tmp_path)],
-        env=env, capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stdout + result.stderr
-    summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary['rms_pct_body'] < 25.0, summary
-    assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'

@@ -1,0 +1,21 @@
+"""Tier 3: the installed `bringup` (the main job) tracks the square on rough terrain.
+
+In a module of its own so that no other graph shares the domain or the two cores with it.
+"""
+import json
+import subprocess
+
+from conftest import sourced_env
+
+
+def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    env = sourced_env(colcon_ws)
+    result = subprocess.run(
+        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '1.0',
+         '--out-dir', str(tmp_path)],
+        env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    assert summary['rms_pct_body'] < 25.0, summary
+    assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
