@@ -158,19 +158,25 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
     """Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C or external shutdown.
 
     A node that fails to start (an invalid parameter, say) logs one clear error and the
-    process exits with status 1 instead of a traceback.
+    process exits with status 1 instead of a traceback.  A callback that races the
+    SIGINT/SIGTERM shutdown (publishing on the context being torn down) ends the spin
+    quietly; any other exception is a bug and is raised.
     """
     rclpy.init(args=args)
     node = None
     status = 0
     try:
-        node = node_factory()
+        try:
+            node = node_factory()
+        except (ValueError, rclpy.exceptions.ParameterException) as exc:
+            rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {exc}')
+            return 1
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, rclpy.exceptions.ParameterException) as exc:
-        rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {exc}')
-        status = 1
+    except Exception:
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

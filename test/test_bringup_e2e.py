@@ -19,3 +19,14 @@ def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary['rms_pct_body'] < 25.0, summary
     assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
+
+
+def test_invalid_parameter_is_a_clear_error_not_a_traceback(colcon_ws):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'controller'
+    result = subprocess.run([str(exe), '--ros-args', '-p', 'cmd_vel_timeout:=-1.0'],
+                            env=sourced_env(colcon_ws), capture_output=True, text=True,
+                            timeout=60)
+    out = result.stdout + result.stderr
+    assert result.returncode == 1, out
+    assert 'cannot start' in out and 'cmd_vel_timeout' in out
+    assert 'Traceback' not in out

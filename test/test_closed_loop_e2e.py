@@ -23,10 +23,16 @@ from asoc_ros.ros_common import yaw_from_quaternion  # noqa: E402
 SIM_TIME = ['-p', 'use_sim_time:=true']
 
 
-def start(ws, exe, *args):
+def start(ws, logs, exe, *args):
+    """Starts an installed executable; its output goes to a file (a pipe nobody reads
+    would fill up and block the node's logging, freezing it)."""
     path = ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / exe
-    return subprocess.Popen([str(path), '--ros-args', *args], env=sourced_env(ws),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = open(logs / f'{exe}.log', 'w')
+    proc = subprocess.Popen([str(path), '--ros-args', *args], env=sourced_env(ws),
+                            stdout=log, stderr=subprocess.STDOUT, text=True)
+    proc.log_path = logs / f'{exe}.log'
+    proc.log_file = log
+    return proc
 
 
 class Operator:
@@ -71,25 +77,26 @@ class Operator:
 
 
 @pytest.fixture(scope='module')
-def graph(colcon_ws):
+def graph(colcon_ws, tmp_path_factory):
+    logs = tmp_path_factory.mktemp('graph_logs')
     procs = [
-        start(colcon_ws, 'sim', '-p', 'real_time_factor:=1.0'),
-        start(colcon_ws, 'controller', *SIM_TIME, '-r', 'cmd_vel:=/cmd_vel'),
-        start(colcon_ws, 'odometry', *SIM_TIME),
-        start(colcon_ws, 'terrain_estimator', *SIM_TIME, '-p', 'source:=ground_truth'),
+        start(colcon_ws, logs, 'sim', '-p', 'real_time_factor:=1.0'),
+        start(colcon_ws, logs, 'controller', *SIM_TIME, '-r', 'cmd_vel:=/cmd_vel'),
+        start(colcon_ws, logs, 'odometry', *SIM_TIME),
+        start(colcon_ws, logs, 'terrain_estimator', *SIM_TIME, '-p', 'source:=ground_truth'),
     ]
     yield procs
-    outputs = []
     for proc in procs:
         proc.terminate()
     for proc in procs:
         try:
-            out, _ = proc.communicate(timeout=30)
+            proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
             proc.kill()
-            out, _ = proc.communicate()
-        outputs.append((proc.returncode, out))
-    for code, out in outputs:
+            proc.wait()
+        proc.log_file.close()
+    for proc in procs:
+        out = proc.log_path.read_text()
         assert 'Traceback' not in out, out
 
 
@@ -97,8 +104,12 @@ def graph(colcon_ws):
 def operator(graph, ros_context):
     op = Operator(ros_context)
     spinner = Spinner(ros_context, op.node)
-    assert wait_for(lambda: op.pose is not None and op.wheels is not None
-                    and op.pub.get_subscription_count() > 0, 60.0), 'graph did not come up'
+    up = wait_for(lambda: op.pose is not None and op.wheels is not None
+                  and op.pub.get_subscription_count() > 0, 60.0)
+    if not up:
+        logs = {p.log_path.name: p.log_path.read_text()[-2000:] for p in graph}
+        pytest.fail(f'graph did not come up; alive: {[p.poll() is None for p in graph]}; '
+                    f'logs: {logs}')
     yield op
     op.drive(0.0, 0.0, 0.0, 0.5)  # leave the robot at rest for the next test
     spinner.stop()
