@@ -18,6 +18,8 @@ CONSOLE_SCRIPTS = {
     'teleop': 'asoc_ros.nodes.teleop:main',
     'bringup': 'asoc_ros.bringup:main',
     'experiments': 'asoc_ros.experiments:main',
+    'record': 'asoc_ros.bag.record:main',
+    'replay': 'asoc_ros.bag.replay:main',
 }
 
 setup(

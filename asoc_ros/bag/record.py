@@ -1,0 +1,222 @@
+"""``ros2 run asoc_ros record``: record topics to a rosbag2-compatible MCAP bag.
+
+    record /joint_states /imu/data -o run1      # explicit topics
+    record -a --exclude-regex '/ground_truth/.*'  # everything, less some
+    record --reindex run1                       # rebuild metadata.yaml after a crash
+
+Subscriptions are raw (the serialized CDR bytes are written as received, no
+deserialize/serialize round trip), with the QoS the publishers offer; the offered profile
+and the type hash go into the bag.  Ctrl-C or SIGTERM finalises the bag (summary,
+metadata.yaml); after a SIGKILL everything up to the last completed chunk stays readable
+and ``--reindex`` rebuilds metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib
+import re
+import sys
+import threading
+from pathlib import Path
+from typing import Optional, Sequence
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile, reindex
+
+#: Topics every ROS node has; recorded only when named explicitly.
+IMPLICIT = {'/rosout', '/parameter_events'}
+
+
+def import_message(type_name: str):
+    """The Python class of ``pkg/msg/Type``.
+
+    Raises:
+        BagError: when the package is not installed.
+    """
+    try:
+        package, kind, name = type_name.split('/')
+        return getattr(importlib.import_module(f'{package}.{kind}'), name)
+    except (ValueError, ImportError, AttributeError):
+        raise BagError(f'unknown message type {type_name}: its Python package is not '
+                       f'installed') from None
+
+
+def offered_qos(node: Node, topic: str) -> QosProfile:
+    """What the publishers of a topic offer (best effort if any of them is)."""
+    infos = node.get_publishers_info_by_topic(topic)
+    if not infos:
+        return QosProfile()
+    qos = infos[0].qos_profile
+    reliability = 'best_effort' if any(
+        i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos) else 'reliable'
+    durability = 'transient_local' if all(
+        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos) else 'volatile'
+    history = 'keep_all' if qos.history == HistoryPolicy.KEEP_ALL else 'keep_last'
+    return QosProfile(reliability, durability, history, max(int(qos.depth), 1))
+
+
+class RecorderNode(Node):
+    """Subscribes (raw) to the selected topics and writes them to a :class:`BagWriter`.
+
+    Args:
+        writer: The open bag.
+        topics: Explicit topic names (recorded once they appear).
+        all_topics: Record every topic (``-a``), except ``exclude`` and /rosout etc.
+        exclude: Regular expression of topics not to record.
+        kwargs: Passed to ``rclpy.node.Node``.
+    """
+
+    def __init__(self, writer: BagWriter, topics: Sequence[str] = (), all_topics: bool = False,
+                 exclude: Optional[str] = None, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        self.writer = writer
+        self.wanted = {t if t.startswith('/') else '/' + t for t in topics}
+        self.all_topics = all_topics
+        self.exclude = re.compile(exclude) if exclude else None
+        self._subs: dict[str, object] = {}
+        self._refused: set[str] = set()
+        self._lock = threading.Lock()
+        self.failed: Optional[str] = None
+        self.create_timer(0.2, self._discover)
+        self.create_timer(0.5, self._flush)
+        self._discover()
+
+    def _selected(self, topic: str) -> bool:
+        if self.exclude is not None and self.exclude.fullmatch(topic):
+            return False
+        if topic in self.wanted:
+            return True
+        return self.all_topics and topic not in IMPLICIT
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._refused or not self._selected(topic):
+                continue
+            type_name = types[0]
+            try:
+                cls = import_message(type_name)
+                qos = offered_qos(self, topic)
+                with self._lock:
+                    self.writer.add_topic(topic, type_name, qos)
+            except BagError as exc:
+                self._refused.add(topic)
+                self.get_logger().error(f'not recording {topic}: {exc}')
+                continue
+            profile = QoSProfile(
+                depth=1000, history=HistoryPolicy.KEEP_LAST,
+                reliability=(ReliabilityPolicy.BEST_EFFORT if qos.reliability == 'best_effort'
+                             else ReliabilityPolicy.RELIABLE),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL
+                            if qos.durability == 'transient_local' else DurabilityPolicy.VOLATILE))
+            self._subs[topic] = self.create_subscription(
+                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info),
+                profile, raw=True)
+            self.get_logger().info(f'recording {topic} [{type_name}]')
+
+    def _on_message(self, topic: str, data: bytes, info: dict) -> None:
+        if self.failed:
+            return
+        log_time = self.get_clock().now().nanoseconds
+        publish_time = info.get('source_timestamp') or log_time
+        try:
+            with self._lock:
+                self.writer.write(topic, data, log_time, publish_time)
+        except BagError as exc:
+            # Full disk, say: stop writing, keep what is there, say so once.
+            self.failed = str(exc)
+            self.get_logger().error(f'recording stopped: {exc}')
+
+    def _flush(self) -> None:
+        with self._lock:
+            self.writer.flush()
+
+    @property
+    def topics(self) -> list[str]:
+        return sorted(self._subs)
+
+
+def default_name() -> str:
+    """rosbag2's default bag name: ``rosbag2_YYYY_MM_DD-HH_MM_SS``."""
+    return datetime.datetime.now().strftime('rosbag2_%Y_%m_%d-%H_%M_%S')
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros record``."""
+    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n')[0])
+    parser.add_argument('topics', nargs='*', help='topics to record')
+    parser.add_argument('-a', '--all', action='store_true', help='record every topic')
+    parser.add_argument('-e', '--exclude-regex', default=None, help='topics not to record')
+    parser.add_argument('-o', '--output', type=Path, default=None, help='bag directory')
+    parser.add_argument('-b', '--max-bag-size', type=int, default=0,
+                        help='split files at this many bytes (0 = never)')
+    parser.add_argument('-d', '--max-bag-duration', type=float, default=0.0,
+                        help='split files after this many seconds (0 = never)')
+    parser.add_argument('--use-sim-time', action='store_true', help='log times from /clock')
+    parser.add_argument('--duration', type=float, default=0.0,
+                        help='stop after this many seconds of wall time (0 = until Ctrl-C)')
+    parser.add_argument('--reindex', type=Path, metavar='BAG', default=None,
+                        help='rebuild BAG/metadata.yaml from its MCAP files and exit')
+    args, ros_args = parser.parse_known_args(argv)
+    if args.reindex is not None:
+        try:
+            meta = reindex(args.reindex)
+        except (BagError, OSError) as exc:
+            print(f'record: {exc}', file=sys.stderr)
+            return 2
+        info = meta['rosbag2_bagfile_information']
+        print(f'reindexed {args.reindex}: {info["message_count"]} messages on '
+              f'{len(info["topics_with_message_count"])} topics')
+        return 0
+    if not args.topics and not args.all:
+        parser.error('name topics to record, or -a for all')
+    if args.max_bag_size < 0 or args.max_bag_duration < 0 or args.duration < 0:
+        parser.error('sizes and durations must be >= 0')
+    try:
+        re.compile(args.exclude_regex or '')
+    except re.error as exc:
+        parser.error(f'--exclude-regex: {exc}')
+    try:
+        writer = BagWriter(args.output or Path(default_name()), max_bytes=args.max_bag_size,
+                           max_duration_ns=int(args.max_bag_duration * 1e9))
+    except BagError as exc:
+        print(f'record: {exc}', file=sys.stderr)
+        return 2
+    rclpy.init(args=['record', *ros_args])
+    node = None
+    try:
+        node = RecorderNode(writer, args.topics, args.all, args.exclude_regex,
+                            parameter_overrides=[rclpy.parameter.Parameter(
+                                'use_sim_time', value=args.use_sim_time)])
+        if args.duration > 0:
+            end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
+            while rclpy.ok() and node.get_clock().now().nanoseconds < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+        else:
+            rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        writer.close()
+        if node is not None:
+            failed = node.failed
+            node.destroy_node()
+        else:
+            failed = None
+        rclpy.try_shutdown()
+    info = writer.metadata()['rosbag2_bagfile_information']
+    print(f'record: wrote {info["message_count"]} messages on '
+          f'{len(info["topics_with_message_count"])} topics to {writer.path}')
+    if failed:
+        print(f'record: stopped early: {failed}', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
