@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
+import subprocess
 import sys
 import threading
 import time
@@ -66,6 +68,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
     parser.add_argument('--out-dir', type=Path, default=Path('out/bringup'))
+    parser.add_argument('--record', type=Path, nargs='?', const=Path('auto'), default=None,
+                        metavar='BAG', help='record every topic of the run to a bag '
+                        '(default name out-dir/rosbag2_<time>)')
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
     args, ros_args = parser.parse_known_args(argv)
@@ -78,8 +83,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     from asoc_ros.sim.node import SimNode
 
-    rclpy.init(args=ros_args or None)
+    rclpy.init(args=['bringup', *ros_args])
     nodes = []
+    executors: list[SingleThreadedExecutor] = []
     status = 0
     try:
         nodes.append(SimNode(parameter_overrides=_params(
@@ -100,25 +106,31 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             follower = PathFollowerNode(parameter_overrides=sim_time + _params(
                 report_file=str(report_file)))
             nodes.append(follower)
-        # One thread: rclpy's multi-threaded executor costs more than it gains under the GIL.
+        recorder = None
+        if args.record is not None:
+            # Recording is a process of its own, as `ros2 bag record` would be: it takes
+            # every message of every topic and must not steal the control loop's time.
+            from asoc_ros.bag.record import default_name
+            bag = args.out_dir / default_name() if args.record == Path('auto') else args.record
+            recorder = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
+                                         '--use-sim-time', '-o', str(bag)])
+        if args.teleop:
+            from asoc_ros.nodes.teleop import TeleopNode
+            nodes.append(TeleopNode())
+        # One single-threaded executor in one thread for the whole graph: measured, it
+        # beats one executor thread per node (GIL contention) and rclpy's
+        # multi-threaded executor (which starves timers).
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
+        threading.Thread(target=executor.spin, daemon=True).start()
+        executors.append(executor)
         if args.teleop:
-            from asoc_ros.nodes.teleop import TeleopNode
-            teleop = TeleopNode()
-            nodes.append(teleop)
-            executor.add_node(teleop)
-            spinner = threading.Thread(target=executor.spin, daemon=True)
-            spinner.start()
-            teleop.run_keyboard()  # returns on Ctrl-C or q
+            nodes[-1].run_keyboard()  # returns on Ctrl-C
             return 0
-        spinner = threading.Thread(target=executor.spin, daemon=True)
-        spinner.start()
         deadline = time.monotonic() + args.timeout
         while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
             time.sleep(0.1)
-        executor.shutdown(timeout_sec=2.0)
         if not follower.finished:
             print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
             return 1
@@ -141,6 +153,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f'bringup: cannot start: {exc}', file=sys.stderr)
         status = 1
     finally:
+        for executor in executors:
+            executor.shutdown(timeout_sec=2.0)
+        if 'recorder' in locals() and recorder is not None:
+            recorder.send_signal(signal.SIGINT)  # the recorder finalises the bag
+            try:
+                recorder.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                recorder.kill()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
