@@ -386,7 +386,8 @@ class AsocKinematics:
     def body_twist(self, wheel_speeds: ArrayLike, alpha: ArrayLike,
                    beta: Optional[ArrayLike] = None,
                    gamma: Optional[ArrayLike] = None,
-                   robust_scale: float = 0.0) -> OdometrySolution:
+                   robust_scale: float = 0.0,
+                   weights: Optional[ArrayLike] = None) -> OdometrySolution:
         """Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
         Args:
@@ -397,6 +398,8 @@ class AsocKinematics:
             robust_scale: 0 for plain least squares; else the residual (m/s) at which a
                 module's weight halves in an iteratively re-weighted solution.  ``slip``
                 is always the plain least-squares residual.
+            weights: Prior weight of each module (N,), e.g. from its wheel load; None
+                weighs all alike.
 
         Returns:
             The twist and the slip residual; see :class:`OdometrySolution`.
@@ -412,12 +415,18 @@ class AsocKinematics:
         twist = self._link_map_pinv @ links
         residual = links - self.link_map @ twist
         slip = float(np.sqrt(np.mean(residual ** 2)))
-        if robust_scale > 0.0 and slip > 0.0:
+        prior = np.ones(n)
+        if weights is not None:
+            prior = _finite('weights', weights).reshape(n)
+            if np.any(prior < 0.0) or prior.sum() <= 0.0:
+                raise ValueError('weights must be >= 0 and not all zero')
+        if (robust_scale > 0.0 and slip > 0.0) or weights is not None:
             # A slipping or airborne module disagrees with the others: re-weight each
             # module by a Cauchy weight of its residual and solve again (two IRLS passes).
-            for _ in range(2):
+            for _ in range(2 if robust_scale > 0.0 else 1):
                 norm2 = np.sum(residual.reshape(n, 2) ** 2, axis=1)
-                w = np.repeat(1.0 / (1.0 + norm2 / robust_scale ** 2), 2)
+                cauchy = 1.0 / (1.0 + norm2 / robust_scale ** 2) if robust_scale > 0 else 1.0
+                w = np.repeat(np.maximum(prior * cauchy, 1e-9), 2)
                 aw = self.link_map * w[:, None]
                 twist = np.linalg.solve(self.link_map.T @ aw, aw.T @ links)
                 residual = links - self.link_map @ twist

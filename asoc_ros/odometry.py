@@ -31,8 +31,8 @@ class OdometryConfig:
     Attributes:
         terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
         use_gyro: Take the yaw rate from the IMU instead of the wheels.
-        distance_noise: Std of position drift per metre travelled, m/m.
-        yaw_noise: Std of yaw drift per radian turned plus per metre travelled, rad.
+        distance_noise: Position drift, m per square-root metre travelled (random walk).
+        yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
         slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
         robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
             re-weighted least squares (0 = plain least squares).
@@ -41,7 +41,7 @@ class OdometryConfig:
     terrain_compensation: bool = True
     use_gyro: bool = True
     robust_scale: float = 0.1
-    distance_noise: float = 0.03
+    distance_noise: float = 0.05
     yaw_noise: float = 0.02
     slip_noise_gain: float = 0.5
 
@@ -76,7 +76,8 @@ class OdometryEstimator:
 
     def predict(self, wheel_speeds: np.ndarray, alpha: np.ndarray, dt: float,
                 beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
-                yaw_rate: Optional[float] = None) -> OdometrySolution:
+                yaw_rate: Optional[float] = None,
+                weights: Optional[np.ndarray] = None) -> OdometrySolution:
         """Dead-reckons one interval (midpoint rule) and grows the covariance.
 
         Args:
@@ -86,6 +87,7 @@ class OdometryEstimator:
             beta: Axle roll (N,), used only with terrain compensation.
             gamma: Wheel inclination (N, 2), used only with terrain compensation.
             yaw_rate: IMU yaw rate, used when ``use_gyro``.
+            weights: Per-module weights (N,), e.g. from the axle loads, or None.
 
         Returns:
             The least-squares body twist and slip residual of this interval.
@@ -98,7 +100,7 @@ class OdometryEstimator:
         if not self.config.terrain_compensation:
             beta = gamma = None
         solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma,
-                                              self.config.robust_scale)
+                                              self.config.robust_scale, weights)
         vx, vy, omega = solution.twist
         if self.config.use_gyro and yaw_rate is not None:
             if not math.isfinite(yaw_rate):
@@ -112,8 +114,10 @@ class OdometryEstimator:
         jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
         dist = math.hypot(dx, dy)
         cfg = self.config
-        q_xy = (cfg.distance_noise * dist) ** 2 + (cfg.slip_noise_gain * solution.slip * dt) ** 2
-        q_yaw = (cfg.yaw_noise * (abs(omega) * dt + dist)) ** 2
+        # Random-walk drift: the variance grows with the distance travelled (and turned),
+        # so the std grows with its square root, as wheel odometry errors do.
+        q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
+        q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
         self.covariance = jac @ self.covariance @ jac.T + np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip

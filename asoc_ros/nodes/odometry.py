@@ -37,10 +37,10 @@ class OdometryNode(Node):
             use_gyro=p('use_imu', True, 'take the yaw rate from /imu/data', read_only=True),
             robust_scale=p('robust_scale', 0.1, 'residual (m/s) halving a slipping module\'s '
                            'weight (0 = plain least squares)', 0.0, 10.0, read_only=True),
-            distance_noise=p('distance_noise', 0.03, 'position drift std per metre', 0.0, 10.0,
-                             read_only=True),
-            yaw_noise=p('yaw_noise', 0.02, 'yaw drift std per radian and metre', 0.0, 10.0,
-                        read_only=True))
+            distance_noise=p('distance_noise', 0.05, 'position drift, m per sqrt(m) travelled',
+                             0.0, 10.0, read_only=True),
+            yaw_noise=p('yaw_noise', 0.02, 'yaw drift, rad per sqrt(rad turned + m travelled)',
+                        0.0, 10.0, read_only=True))
         self.use_fix = p('use_position_fix', True, 'fuse /position_fix', read_only=True)
         self.terrain_timeout = p('terrain_timeout', 0.5, 'terrain data age limit, s', 0.01, 60.0)
         self.frame_odom = p('odom_frame', 'odom', 'odometry frame', read_only=True)
