@@ -87,14 +87,15 @@ def record_rate(tmp: Path, rate: float, seconds: float = 2.0):
     sent = 0
     period = 1.0 / rate
     start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        burst = max(1, int(rate / 1000))  # publish in 1 ms bursts
+    burst = max(1, int(rate / 200))  # bursts every 5 ms; sleep between (no busy-wait,
+    while time.perf_counter() - start < seconds:  # which would take the recorder's core)
         for _ in range(burst):
             pub.publish(msg)
             sent += 1
         target = start + sent * period
-        while time.perf_counter() < target:
-            pass
+        delay = target - time.perf_counter()
+        if delay > 0:
+            time.sleep(delay)
     elapsed = time.perf_counter() - start
     deadline = time.monotonic() + 5
     while writer.topics.get('/joint_states') is not None and \
