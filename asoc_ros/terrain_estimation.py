@@ -23,18 +23,10 @@ import math
 
 import numpy as np
 
+from asoc_ros.kinematics import quat_to_matrix
 from asoc_ros.robot_description import RobotDescription
 
 GRAVITY = 9.81
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrix of a w-x-y-z unit quaternion."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 @dataclasses.dataclass(frozen=True)

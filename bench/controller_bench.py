@@ -78,7 +78,6 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     driver = rclpy.create_node('driver', context=context)
     js_pub = driver.create_publisher(JointState, '/joint_states', 10)
     cmd_pub = driver.create_publisher(Twist, 'cmd_vel', 10)
-    sent: list[int] = []
     received: list[int] = []
     driver.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                lambda m: received.append(time.perf_counter_ns()), 100)

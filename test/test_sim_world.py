@@ -6,7 +6,7 @@ import pytest
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.sim.model import SimConfig
-from asoc_ros.sim.world import World, yaw_of
+from asoc_ros.sim.world import World
 from asoc_ros.terrain import Terrain, TerrainConfig
 
 G = 9.81

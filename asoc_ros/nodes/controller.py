@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.control import AsocController, AxisLimits, ControllerConfig, inertial_to_body
 from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
-                                 inclination_from_msg, reject_changes, run_node, time_of,
+                                 inclination_from_msg, reject_changes, run_node,
                                  wheel_joint_names, yaw_from_quaternion)
 
 

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
-from asoc_ros.ros_common import declare, declare_robot, run_node, time_of, yaw_from_quaternion
+from asoc_ros.ros_common import declare, declare_robot, run_node, yaw_from_quaternion
 
 
 class PathFollowerNode(Node):

@@ -23,7 +23,7 @@ from typing import Optional
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 
-from asoc_ros.ros_common import declare, run_node
+from asoc_ros.ros_common import declare
 
 # key -> (x, y, yaw) direction, as teleop_twist_keyboard.
 MOVE = {

@@ -36,8 +36,9 @@ from std_srvs.srv import SetBool, Trigger
 from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, reject_changes,
                                  run_node, stamp_to_msg)
 from asoc_ros.sim.model import SimConfig, joint_names
-from asoc_ros.sim.noise import PositionFixSource, SensorNoise, quat_to_matrix
-from asoc_ros.sim.world import Reading, World
+from asoc_ros.kinematics import quat_to_matrix
+from asoc_ros.sim.noise import PositionFixSource, SensorNoise
+from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 
 

@@ -12,15 +12,6 @@ import numpy as np
 from asoc_ros.sim.world import Reading
 
 
-def quat_to_matrix(q):
-    """Rotation matrix of a w-x-y-z unit quaternion."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def _small_rotation(q, angles):
     """Quaternion q (w x y z) perturbed by a small rotation vector."""
     half = 0.5 * np.asarray(angles)
