@@ -5,6 +5,7 @@
 #   ./run.sh main [args]     the main job: the full ROS graph, the square on rough terrain
 #   ./run.sh test [args]     the test suite (pytest)
 #   ./run.sh bench [name]    the benchmarks under bench/ (all, or bench/<name>*.py)
+#   ./run.sh run EXE [args]  a package executable, like `ros2 run asoc_ros EXE`
 #   ./run.sh exec CMD ...    any command inside the environment
 set -euo pipefail
 
@@ -64,9 +65,21 @@ case "$cmd" in
       python "$script" || status=1
     done
     exit $status ;;
+  run)
+    exe="${1:-}"
+    [ $# -gt 0 ] && shift
+    # The console scripts of setup.py, run from the source tree (test_run_sh checks the list).
+    case "$exe" in
+      isotropy|experiments|bringup) module="asoc_ros.$exe" ;;
+      sim) module="asoc_ros.sim.node" ;;
+      controller|odometry|terrain_estimator|path_follower|teleop) module="asoc_ros.nodes.$exe" ;;
+      record|replay) module="asoc_ros.bag.$exe" ;;
+      *) echo "run.sh: unknown executable '$exe'" >&2; exit 2 ;;
+    esac
+    exec python -m "$module" "$@" ;;
   exec)
     exec "$@" ;;
   *)
-    echo "usage: ./run.sh main|test|bench [name]|exec CMD..." >&2
+    echo "usage: ./run.sh main|test|bench [name]|run EXE [args]|exec CMD..." >&2
     exit 2 ;;
 esac

@@ -57,3 +57,17 @@ def test_installed_isotropy_runs(workspace, tmp_path):
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert rows[0] == {'terrain_deg_max': 0.0, 'max_isotropy': 1.0, 'optimum_ratio': 2.0}
+
+
+def test_run_sh_knows_every_executable():
+    """`./run.sh run EXE` maps each console script to its module (no install needed)."""
+    text = (REPO / 'run.sh').read_text()
+    for exe, target in console_scripts().items():
+        module = target.split(':')[0]
+        assert exe in text, exe
+        mapped = {'asoc_ros.$exe': f'asoc_ros.{exe}', 'asoc_ros.nodes.$exe': f'asoc_ros.nodes.{exe}',
+                  'asoc_ros.bag.$exe': f'asoc_ros.bag.{exe}', 'asoc_ros.sim.node': 'asoc_ros.sim.node'}
+        assert module in mapped.values(), (exe, module)
+    result = subprocess.run(['bash', str(REPO / 'run.sh'), 'run', 'isotropy', '--help'],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and '--json' in result.stdout, result.stderr
