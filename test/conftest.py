@@ -79,6 +79,31 @@ def ros_context():
     context.try_shutdown()
 
 
+class TopicWatcher:
+    """A test node keeping the latest message and a count per watched topic.
+
+    Args:
+        context: The rclpy Context.
+        topics: topic -> message type.
+        name: Node name.
+    """
+
+    def __init__(self, context, topics, name='watcher'):
+        import rclpy
+        self.node = rclpy.create_node(name, context=context)
+        self.lock = threading.Lock()
+        self.last, self.count = {}, {t: 0 for t in topics}
+        for topic, kind in topics.items():
+            self.node.create_subscription(kind, topic, self._keeper(topic), 50)
+
+    def _keeper(self, topic):
+        def keep(msg):
+            with self.lock:
+                self.last[topic] = msg
+                self.count[topic] += 1
+        return keep
+
+
 class Spinner:
     """Spins each node in its own single-threaded executor thread; stop() joins them.
 

@@ -1,10 +1,9 @@
 """Odometry and terrain-estimator nodes in-process on a private Context (tier 2)."""
 import math
-import threading
 
 import numpy as np
 import pytest
-from conftest import Spinner, wait_for
+from conftest import Spinner, TopicWatcher, wait_for
 
 pytest.importorskip('rclpy')
 from builtin_interfaces.msg import Time  # noqa: E402
@@ -35,28 +34,11 @@ def joint_state(t, wheel_velocity, alpha, beta=np.zeros(4), effort=np.zeros(8)):
     return msg
 
 
-class Recorder:
-    def __init__(self, context, topics):
-        import rclpy
-        self.node = rclpy.create_node('recorder', context=context)
-        self.last, self.count = {}, {t: 0 for t in topics}
-        self.lock = threading.Lock()
-        for topic, kind in topics.items():
-            self.node.create_subscription(kind, topic, self._keep(topic), 50)
-
-    def _keep(self, topic):
-        def keep(msg):
-            with self.lock:
-                self.last[topic] = msg
-                self.count[topic] += 1
-        return keep
-
-
 def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
     from asoc_ros.nodes.odometry import OdometryNode
     node = OdometryNode(context=ros_context,
                         parameter_overrides=[Parameter('use_imu', value=False)])
-    rec = Recorder(ros_context, {'odom': Odometry, '/diagnostics': DiagnosticArray})
+    rec = TopicWatcher(ros_context, {'odom': Odometry, '/diagnostics': DiagnosticArray})
     pub = rec.node.create_publisher(JointState, '/joint_states', 10)
     fix_pub = rec.node.create_publisher(PoseWithCovarianceStamped, '/position_fix', 10)
     spinner = Spinner(ros_context, node, rec.node)
@@ -102,7 +84,7 @@ def test_terrain_estimator_relays_ground_truth(ros_context):
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     node = TerrainEstimatorNode(context=ros_context,
                                 parameter_overrides=[Parameter('source', value='ground_truth')])
-    rec = Recorder(ros_context, {'terrain_inclination': Float64MultiArray})
+    rec = TopicWatcher(ros_context, {'terrain_inclination': Float64MultiArray})
     pub = rec.node.create_publisher(Float64MultiArray, '/ground_truth/terrain_inclination', 10)
     spinner = Spinner(ros_context, node, rec.node)
     try:
@@ -120,7 +102,7 @@ def test_terrain_estimator_relays_ground_truth(ros_context):
 def test_terrain_estimator_from_axle_forces(ros_context):
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     node = TerrainEstimatorNode(context=ros_context)
-    rec = Recorder(ros_context, {'terrain_inclination': Float64MultiArray})
+    rec = TopicWatcher(ros_context, {'terrain_inclination': Float64MultiArray})
     js = rec.node.create_publisher(JointState, '/joint_states', 10)
     imu = rec.node.create_publisher(Imu, '/imu/data', 10)
     wrenches = [rec.node.create_publisher(WrenchStamped, f'/asoc_{k}/axle_wrench', 10)

@@ -1,11 +1,10 @@
 """The sim node in-process on a private Context (tier 2), and the installed `sim`
 executable in its own process (tier 3)."""
 import subprocess
-import threading
 
 import numpy as np
 import pytest
-from conftest import Spinner, sourced_env, wait_for
+from conftest import Spinner, TopicWatcher, sourced_env, wait_for
 
 pytest.importorskip('rclpy')
 from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
@@ -19,7 +18,7 @@ from std_srvs.srv import SetBool, Trigger  # noqa: E402
 from asoc_ros.ros_common import inclination_from_msg  # noqa: E402
 
 
-class Probe:
+class Probe(TopicWatcher):
     """A node that records the latest message (and a count) of every sim topic."""
 
     TOPICS = {'/joint_states': JointState, '/asoc_1/axle_wrench': WrenchStamped,
@@ -28,21 +27,9 @@ class Probe:
               '/ground_truth/terrain_inclination': Float64MultiArray, '/clock': Clock}
 
     def __init__(self, context):
-        import rclpy
-        self.node = rclpy.create_node('probe', context=context)
-        self.lock = threading.Lock()
-        self.last, self.count = {}, {t: 0 for t in self.TOPICS}
-        for topic, kind in self.TOPICS.items():
-            self.node.create_subscription(kind, topic, self._keeper(topic), 50)
+        super().__init__(context, self.TOPICS, name='probe')
         self.commands = self.node.create_publisher(
             Float64MultiArray, '/wheel_velocity_controller/commands', 10)
-
-    def _keeper(self, topic):
-        def keep(msg):
-            with self.lock:
-                self.last[topic] = msg
-                self.count[topic] += 1
-        return keep
 
     def clock(self):
         msg = self.last.get('/clock')
