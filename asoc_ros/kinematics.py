@@ -235,6 +235,19 @@ def module_forward(alpha: ArrayLike, wheel_v: ArrayLike, l_offset: float, l_spli
     return np.einsum('...ij,...j->...i', jac, _finite('wheel_v', wheel_v))
 
 
+def _inverse(alpha, x, y, half_split):
+    """Eq 7/9 inverted in closed form (det = -l_offset / l_split_eff).
+
+    The mean wheel speed is the link velocity along the caster heading g, the difference
+    carries its normal part n: ``V_1,2 = g . x_link +- (l_split_eff / 2 l_offset) n . x_link``.
+    ``half_split`` is ``l_split_eff / (2 l_offset)``.  Returns shape S + (2,).
+    """
+    c, s = np.cos(alpha), np.sin(alpha)
+    along = c * x + s * y
+    across = half_split * (c * y - s * x)
+    return np.stack([along + across, along - across], axis=-1)
+
+
 def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split: float,
                    beta: Optional[ArrayLike] = None,
                    gamma: Optional[ArrayLike] = None) -> np.ndarray:
@@ -260,14 +273,7 @@ def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split
     link_v = _finite('link_v', link_v)
     shape = alpha.shape
     half_split = 0.5 * l_split * np.cos(_tilt('beta', beta, shape)) / l_offset
-    c, s = np.cos(alpha), np.sin(alpha)
-    x, y = link_v[..., 0], link_v[..., 1]
-    # Inverting eq 7/9 (det = -l_offset / l_split_eff): the mean wheel speed is the link
-    # velocity along the caster heading g, the difference carries its normal part n:
-    # V_1,2 = g . x_link +- (l_split_eff / 2 l_offset) n . x_link.
-    along = c * x + s * y
-    across = half_split * (c * y - s * x)
-    wheel_v = np.stack([along + across, along - across], axis=-1)
+    wheel_v = _inverse(alpha, link_v[..., 0], link_v[..., 1], half_split)
     if gamma is not None:
         wheel_v = wheel_v / np.cos(_tilt('gamma', gamma, shape + (2,)))
     return wheel_v
@@ -352,8 +358,8 @@ class AsocKinematics:
         Returns:
             Shape (N, 2): ``[module][wheel]``, wheel 1 first.
         """
-        # The hot path of the controller: validate with a few whole-array checks, then
-        # the closed form of module_inverse on all modules at once.
+        # The hot path of the controller: validate with a few whole-array checks (not
+        # module_inverse's per-argument ones), then the same closed form on all modules.
         n = self.robot.num_modules
         twist = np.asarray(twist, dtype=float)
         alpha = np.asarray(alpha, dtype=float)
@@ -369,13 +375,7 @@ class AsocKinematics:
             beta = self._checked_tilt('beta', beta, (n,))
             half_split = half_split * np.cos(beta)
         links = self.link_map @ twist
-        x, y = links[0::2], links[1::2]
-        c, s = np.cos(alpha), np.sin(alpha)
-        along = c * x + s * y
-        across = half_split * (c * y - s * x)
-        out = np.empty((n, 2))
-        out[:, 0] = along + across
-        out[:, 1] = along - across
+        out = _inverse(alpha, links[0::2], links[1::2], half_split)
         if gamma is not None:
             out /= np.cos(self._checked_tilt('gamma', gamma, (n, 2)))
         out /= r.wheel_radius
