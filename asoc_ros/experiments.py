@@ -97,11 +97,10 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     world = World(robot, sim_config, TerrainConfig(sigma=config.sigma_cm / 100.0,
                                                    seed=config.seed))
     world.reset(x=float(trajectory.points[0, 0]), y=float(trajectory.points[0, 1]))
-    noise = SensorNoise(config.noise, seed=1000 + config.seed, encoder_ticks=4096,
-                        wheel_velocity=0.01, force=0.5, torque=0.02, gyro=0.002,
-                        accel=0.02, orientation=0.001)
+    # The sim node's default sensors, seeded per trial.
+    noise = SensorNoise(config.noise, seed=1000 + config.seed)
     fixes = PositionFixSource(config.fix_rate if config.absolute_position else 0.0,
-                              0.02, 0.01, seed=2000 + config.seed)
+                              seed=2000 + config.seed)
     start = world.base_pose()
     odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain,
                                                        use_gyro=config.imu_yaw), pose=start)

@@ -37,8 +37,9 @@ from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, rej
                                  run_node, stamp_to_msg)
 from asoc_ros.sim.model import SimConfig, joint_names
 from asoc_ros.kinematics import quat_to_matrix
-from asoc_ros.sim.noise import PositionFixSource, SensorNoise
-from asoc_ros.sim.world import World
+from asoc_ros.sim.noise import (FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS, PositionFixSource,
+                                 SensorNoise)
+from asoc_ros.sim.world import World, yaw_of
 from asoc_ros.terrain import TerrainConfig
 
 
@@ -76,19 +77,26 @@ class SimNode(Node):
                                  '(sim time, s), then brake every wheel', 0.01, 60.0)
         wheel_joints = p('wheel_joints', list(self.names['wheel']),
                          'order of the 2N values in a command', read_only=True)
-        self.fix_rate = p('fix_rate', 0.5, 'absolute position fix rate, Hz (0 = off)', 0.0, 100.0)
-        self.fix_noise = (p('fix_position_noise', 0.02, 'position fix std, m', 0.0, 10.0),
-                          p('fix_yaw_noise', 0.01, 'position fix yaw std, rad', 0.0, 3.0))
+        fd, nd = FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS
+        self.fix_rate = p('fix_rate', fd['rate'], 'absolute position fix rate, Hz (0 = off)',
+                          0.0, 100.0)
+        self.fix_noise = (p('fix_position_noise', fd['position_noise'], 'position fix std, m',
+                            0.0, 10.0),
+                          p('fix_yaw_noise', fd['yaw_noise'], 'position fix yaw std, rad',
+                            0.0, 3.0))
         noise_on = p('noise', True, 'add sensor noise (false: exact sensors)')
         self.noise_seed = p('noise_seed', 0, 'sensor noise seed', 0, 2 ** 31 - 1)
         self.noise_args = dict(
-            encoder_ticks=p('encoder_ticks', 4096, 'encoder counts per revolution', 16, 2 ** 24),
-            wheel_velocity=p('wheel_velocity_noise', 0.01, 'wheel velocity std, rad/s', 0.0, 10.0),
-            force=p('force_noise', 0.5, 'axle force std, N', 0.0, 100.0),
-            torque=p('torque_noise', 0.02, 'axle torque std, N m', 0.0, 10.0),
-            gyro=p('gyro_noise', 0.002, 'IMU angular velocity std, rad/s', 0.0, 1.0),
-            accel=p('accel_noise', 0.02, 'IMU acceleration std, m/s^2', 0.0, 10.0),
-            orientation=p('orientation_noise', 0.001, 'IMU orientation std, rad', 0.0, 1.0))
+            encoder_ticks=p('encoder_ticks', nd['encoder_ticks'], 'encoder counts per revolution',
+                            16, 2 ** 24),
+            wheel_velocity=p('wheel_velocity_noise', nd['wheel_velocity'],
+                             'wheel velocity std, rad/s', 0.0, 10.0),
+            force=p('force_noise', nd['force'], 'axle force std, N', 0.0, 100.0),
+            torque=p('torque_noise', nd['torque'], 'axle torque std, N m', 0.0, 10.0),
+            gyro=p('gyro_noise', nd['gyro'], 'IMU angular velocity std, rad/s', 0.0, 1.0),
+            accel=p('accel_noise', nd['accel'], 'IMU acceleration std, m/s^2', 0.0, 10.0),
+            orientation=p('orientation_noise', nd['orientation'], 'IMU orientation std, rad',
+                          0.0, 1.0))
         self.frame_odom = p('odom_frame', 'odom', 'world-fixed frame', read_only=True)
         self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
 
@@ -305,8 +313,7 @@ class SimNode(Node):
         beta, gamma = world.terrain_inclination()
         self.pub_incl.publish(inclination_to_msg(beta, gamma))
 
-        yaw = math.atan2(2 * (quat[0] * quat[3] + quat[1] * quat[2]),
-                         1 - 2 * (quat[2] ** 2 + quat[3] ** 2))
+        yaw = yaw_of(quat)
         sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]), yaw)
         if sample is not None:
             fx, fy, fyaw, cov = sample

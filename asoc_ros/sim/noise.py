@@ -23,6 +23,13 @@ def _small_rotation(q, angles):
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
+#: Sensor noise defaults, shared by the sim node's parameters and the experiments.
+SENSOR_NOISE_DEFAULTS = dict(encoder_ticks=4096, wheel_velocity=0.01, force=0.5, torque=0.02,
+                             gyro=0.002, accel=0.02, orientation=0.001)
+#: Absolute position fix defaults (the paper's 0.5 Hz update).
+FIX_DEFAULTS = dict(rate=0.5, position_noise=0.02, yaw_noise=0.01)
+
+
 class SensorNoise:
     """Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
 
@@ -38,9 +45,14 @@ class SensorNoise:
         orientation: Std of IMU orientation noise, rad.
     """
 
-    def __init__(self, enabled: bool, seed: int, encoder_ticks: int, wheel_velocity: float,
-                 force: float, torque: float, gyro: float, accel: float,
-                 orientation: float) -> None:
+    def __init__(self, enabled: bool, seed: int,
+                 encoder_ticks: int = SENSOR_NOISE_DEFAULTS['encoder_ticks'],
+                 wheel_velocity: float = SENSOR_NOISE_DEFAULTS['wheel_velocity'],
+                 force: float = SENSOR_NOISE_DEFAULTS['force'],
+                 torque: float = SENSOR_NOISE_DEFAULTS['torque'],
+                 gyro: float = SENSOR_NOISE_DEFAULTS['gyro'],
+                 accel: float = SENSOR_NOISE_DEFAULTS['accel'],
+                 orientation: float = SENSOR_NOISE_DEFAULTS['orientation']) -> None:
         self.enabled = enabled
         self.rng = np.random.default_rng(seed)
         self.tick = 2.0 * math.pi / encoder_ticks
@@ -79,7 +91,9 @@ class PositionFixSource:
         seed: Generator seed.
     """
 
-    def __init__(self, rate: float, position_noise: float, yaw_noise: float, seed: int) -> None:
+    def __init__(self, rate: float = FIX_DEFAULTS['rate'],
+                 position_noise: float = FIX_DEFAULTS['position_noise'],
+                 yaw_noise: float = FIX_DEFAULTS['yaw_noise'], seed: int = 0) -> None:
         if not (rate >= 0.0 and position_noise >= 0.0 and yaw_noise >= 0.0):
             raise ValueError('rate and noise must be >= 0')
         self.rate = rate
