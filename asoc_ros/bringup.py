@@ -50,6 +50,56 @@ def plot_report(report: dict, path: Path, title: str) -> Path:
     return path
 
 
+def write_parameters(nodes, path: Path) -> Path:
+    """Every parameter of ``nodes`` as a ``--params-file`` (what ``ros2 param dump``
+    writes), so a run can be repeated, or replayed as a regression, with its settings."""
+    import yaml
+    out = {}
+    for node in nodes:
+        params: dict = {}
+        for name, param in sorted(node.get_parameters_by_prefix('').items()):
+            if name == 'use_sim_time':
+                continue
+            *parents, leaf = name.split('.')
+            level = params
+            for part in parents:
+                level = level.setdefault(part, {})
+            level[leaf] = param.value
+        out[node.get_name()] = {'ros__parameters': params}
+    path.write_text(yaml.safe_dump(out, sort_keys=False))
+    return path
+
+
+def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0) -> None:
+    """Unpauses the sim (its ``~/pause`` service) once the recorder subscribes to every
+    topic of the graph, so the bag holds the run from its first message -- which replay as
+    regression needs, since the nodes' state is built from all of it."""
+    from std_srvs.srv import SetBool
+
+    from asoc_ros.bag.record import IMPLICIT
+    deadline = time.monotonic() + timeout
+    waiting: list[str] = []
+    while time.monotonic() < deadline and recorder.poll() is None:
+        waiting = [topic for topic, _ in sim.get_topic_names_and_types()
+                   if topic not in IMPLICIT and not any(
+                       info.node_name == 'recorder'
+                       for info in sim.get_subscriptions_info_by_topic(topic))]
+        if not waiting:
+            break
+        time.sleep(0.1)
+    if waiting:
+        print(f'bringup: the recorder is not on {waiting[:3]}... after {timeout} s; '
+              'starting anyway (the bag will miss the start)', file=sys.stderr)
+    client = sim.create_client(SetBool, '~/pause')
+    if not client.wait_for_service(timeout_sec=10.0):
+        raise RuntimeError('the sim ~/pause service does not answer')
+    future = client.call_async(SetBool.Request(data=False))
+    deadline = time.monotonic() + 10.0
+    while not future.done() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    sim.destroy_client(client)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run asoc_ros bringup``."""
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n')[0])
@@ -90,18 +140,23 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         nodes.append(SimNode(parameter_overrides=_params(
             **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
-               'real_time_factor': args.rtf})))
+               'real_time_factor': args.rtf, 'start_paused': args.record is not None})))
         sim_time = _params(use_sim_time=True)
         terrain = not args.no_terrain
-        nodes.append(ControllerNode(parameter_overrides=sim_time + _params(
-            terrain_compensation=terrain)))
-        nodes.append(OdometryNode(parameter_overrides=sim_time + _params(
-            terrain_compensation=terrain, use_position_fix=not args.no_position_fix)))
-        nodes.append(TerrainEstimatorNode(parameter_overrides=sim_time + _params(
-            source=args.terrain_source)))
+        # Recorded runs carry the input journals that make replay-as-regression exact.
+        journal = _params(publish_input_journal=args.record is not None)
+        estimators = [
+            ControllerNode(parameter_overrides=sim_time + journal + _params(
+                terrain_compensation=terrain, trigger='joint_states')),
+            OdometryNode(parameter_overrides=sim_time + journal + _params(
+                terrain_compensation=terrain, use_position_fix=not args.no_position_fix)),
+            TerrainEstimatorNode(parameter_overrides=sim_time + journal + _params(
+                source=args.terrain_source))]
+        nodes.extend(estimators)
+        args.out_dir.mkdir(parents=True, exist_ok=True)
+        params_file = write_parameters(estimators, args.out_dir / 'parameters.yaml')
         follower = None
         if not args.teleop:
-            args.out_dir.mkdir(parents=True, exist_ok=True)
             report_file = args.out_dir / 'report.json'
             follower = PathFollowerNode(parameter_overrides=sim_time + _params(
                 report_file=str(report_file)))
@@ -114,6 +169,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             bag = args.out_dir / default_name() if args.record == Path('auto') else args.record
             recorder = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
                                          '--use-sim-time', '-o', str(bag)])
+            print(f'bringup: recording to {bag}; replay it as a regression with\n'
+                  f'  replay {bag} --offline --ros-args --params-file {params_file}')
         if args.teleop:
             from asoc_ros.nodes.teleop import TeleopNode
             nodes.append(TeleopNode())
@@ -125,6 +182,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             executor.add_node(node)
         threading.Thread(target=executor.spin, daemon=True).start()
         executors.append(executor)
+        if recorder is not None:
+            start_when_recording(nodes[0], recorder)
         if args.teleop:
             nodes[-1].run_keyboard()  # returns on Ctrl-C
             return 0

@@ -3,6 +3,7 @@ controller:
   ros__parameters:
     update_rate: 100.0
     trigger: timer
+    publish_input_journal: false
     cmd_vel_timeout: 0.5
     use_stamped_vel: false
     terrain_compensation: true

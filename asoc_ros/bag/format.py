@@ -14,6 +14,7 @@ time in integer nanoseconds; zstd chunks with message indexes and a summary; and
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 from pathlib import Path
@@ -204,8 +205,14 @@ class BagWriter:
             metadata={'offered_qos_profiles': topic.qos.to_yaml(),
                       'topic_type_hash': topic.type_hash})
 
-    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int) -> None:
+    def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int,
+              sequence: Optional[int] = None) -> None:
         """Writes one serialized (CDR) message.
+
+        ``sequence`` goes into the MCAP message's ``sequence`` field ("a counter assigned by
+        the publisher"): the recorder passes the DDS publication sequence number, which
+        names the sample the same way in every subscriber (the input journals of
+        :mod:`asoc_ros.bag.regression` refer to it).  Default: a per-topic count.
 
         Raises:
             BagError: for an undeclared topic, after close, or on a write error (disk full).
@@ -229,7 +236,8 @@ class BagWriter:
             info.count += 1
             self._writer.add_message(self._channels[topic], log_time=int(log_time_ns),
                                      data=bytes(data), publish_time=int(publish_time_ns),
-                                     sequence=info.count)
+                                     sequence=(info.count if sequence is None
+                                               else int(sequence) & 0xFFFFFFFF))
         except OSError as exc:
             raise BagError(f'writing {self.path}: {exc.strerror}') from exc
 
@@ -330,6 +338,7 @@ class BagMessage:
     log_time: int
     publish_time: int
     qos: QosProfile
+    sequence: int = 0
 
 
 def mcap_files(path: os.PathLike | str) -> list[Path]:
@@ -402,10 +411,16 @@ def _read_file(file: Path, tolerant: bool) -> Iterator[BagMessage]:
                        f'after a crash try `record --reindex`') from exc
 
 
+@functools.lru_cache(maxsize=256)
+def _qos_of(text: str) -> QosProfile:
+    return QosProfile.from_yaml(text)  # parsed once per channel, not once per message
+
+
 def _message(schema: Optional[Schema], channel: Channel, message: Message) -> BagMessage:
     return BagMessage(channel.topic, schema.name if schema else '', message.data,
                       message.log_time, message.publish_time,
-                      QosProfile.from_yaml(channel.metadata.get('offered_qos_profiles', '')))
+                      _qos_of(channel.metadata.get('offered_qos_profiles', '')),
+                      message.sequence)
 
 
 def _complete(file: Path) -> bool:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -83,8 +84,11 @@ class RecorderNode(Node):
         self._refused: set[str] = set()
         self._lock = threading.Lock()
         self.failed: Optional[str] = None
-        self.create_timer(0.2, self._discover)
-        self.create_timer(0.5, self._flush)
+        # Wall-clock timers: with use_sim_time a paused (or not yet started) sim would
+        # stop discovery, and the bag would miss the run's first messages.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(0.2, self._discover, clock=steady)
+        self.create_timer(0.5, self._flush, clock=steady)
         self._discover()
 
     def _selected(self, topic: str) -> bool:
@@ -124,9 +128,11 @@ class RecorderNode(Node):
             return
         log_time = self.get_clock().now().nanoseconds
         publish_time = info.get('source_timestamp') or log_time
+        sequence = info.get('publication_sequence_number')
         try:
             with self._lock:
-                self.writer.write(topic, data, log_time, publish_time)
+                self.writer.write(topic, data, log_time, publish_time,
+                                  sequence if sequence is not None and sequence < 2**63 else None)
         except BagError as exc:
             # Full disk, say: stop writing, keep what is there, say so once.
             self.failed = str(exc)

@@ -5,6 +5,8 @@ Publishes the recorded serialized bytes with the recorded timing and QoS:
     replay run1 --rate 2 --loop --start-offset 3 --topics /joint_states /imu/data
     replay run1 --exclude-regex '/ground_truth/.*' --remap /cmd_vel:=/cmd_vel_old
     replay run1 --clock 100 --start-paused      # then call ~/resume (std_srvs/Trigger)
+    replay run1 --offline --ros-args --params-file out/bringup/parameters.yaml
+                                                # replay as regression (asoc_ros.bag.regression)
 """
 
 from __future__ import annotations
@@ -189,7 +191,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         metavar='HZ', help='publish /clock (default 100 Hz when given)')
     parser.add_argument('--start-paused', action='store_true',
                         help='wait for the ~/resume service')
+    parser.add_argument('--offline', action='store_true',
+                        help='replay as regression: feed the bag through the estimator, '
+                        'odometry and controller code (no DDS) and compare their outputs '
+                        'with the recorded ones; exit 1 when they differ')
+    parser.add_argument('--tolerance', type=float, default=1e-9,
+                        help='--offline: largest accepted difference (default 1e-9)')
     args, ros_args = parser.parse_known_args(argv)
+    if args.offline:
+        from asoc_ros.bag.regression import regress
+        try:
+            report = regress(args.bag, ros_args)
+        except (BagError, ValueError, rclpy.exceptions.ParameterException) as exc:
+            print(f'replay: {exc}', file=sys.stderr)
+            return 2
+        print(report.format(args.tolerance))
+        return 0 if report.ok(args.tolerance) else 1
     if args.rate <= 0 or args.start_offset < 0 or args.clock < 0:
         parser.error('--rate must be > 0, --start-offset and --clock >= 0')
     try:

@@ -23,9 +23,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.control import AsocController, AxisLimits, ControllerConfig, inertial_to_body
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
-                                 inclination_from_msg, reject_changes, run_node,
-                                 wheel_joint_names, yaw_from_quaternion)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
+                                 declare_robot, inclination_from_msg, reject_changes, run_node,
+                                 stamp_to_msg, time_of, wheel_joint_names,
+                                 yaw_from_quaternion)
 
 
 class ControllerNode(Node):
@@ -52,6 +53,10 @@ class ControllerNode(Node):
         if trigger not in ('timer', 'joint_states'):
             raise ValueError(f"trigger must be 'timer' or 'joint_states', got {trigger!r}")
         self._on_joint_update = trigger == 'joint_states'
+        self.journal = declare_journal(self)
+        if self.journal.enabled and not self._on_joint_update:
+            raise ValueError('publish_input_journal needs trigger: joint_states (timer '
+                             'updates depend on when /clock arrives, which no bag can tell)')
         self.reject_above = p('command_reject_above', 20.0, 'a command component larger than '
                               'this (m/s or rad/s) is absurd: rejected, wheels to zero',
                               0.1, 1e6)
@@ -86,23 +91,22 @@ class ControllerNode(Node):
         self._yaw: Optional[tuple[float, float]] = None
         self._terrain: Optional[tuple[np.ndarray, np.ndarray, float]] = None
         self._last_update: Optional[float] = None
+        self._sensor_time: Optional[float] = None  # joint_states stamp (trigger mode)
         self._warned_flat = False
         self.rejected = 0
 
         # Best effort subscribers match reliable and best-effort publishers alike.
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        sub = self.journal.subscribe
         if self.use_stamped:
-            self.create_subscription(TwistStamped, 'cmd_vel',
-                                     lambda m: self._on_twist(m.twist, 'body'), any_qos)
+            sub(TwistStamped, 'cmd_vel', lambda m: self._on_twist(m.twist, 'body'), any_qos)
         else:
-            self.create_subscription(Twist, 'cmd_vel', lambda m: self._on_twist(m, 'body'),
-                                     any_qos)
-        self.create_subscription(Twist, 'cmd_vel_inertial',
-                                 lambda m: self._on_twist(m, 'inertial'), any_qos)
-        self.create_subscription(Odometry, 'odom', self._on_odom, any_qos)
-        self.create_subscription(Float64MultiArray, 'terrain_inclination', self._on_terrain,
-                                 any_qos)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, any_qos)
+            sub(Twist, 'cmd_vel', lambda m: self._on_twist(m, 'body'), any_qos)
+        sub(Twist, 'cmd_vel_inertial', lambda m: self._on_twist(m, 'inertial'), any_qos)
+        sub(Odometry, 'odom', self._on_odom, any_qos)
+        sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
+        sub(JointState, '/joint_states', self._on_joints, any_qos,
+            trigger=self._on_joint_update)
         self.pub_wheels = self.create_publisher(
             Float64MultiArray, '/wheel_velocity_controller/commands', 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
@@ -125,6 +129,10 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ inputs
 
     def _now(self) -> float:
+        # Triggered by joint_states, the controller runs on sensor time (their stamps):
+        # its output is then a function of the messages alone, which replay can repeat.
+        if self._on_joint_update:
+            return -math.inf if self._sensor_time is None else self._sensor_time
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_twist(self, msg: Twist, frame: str) -> None:
@@ -157,9 +165,11 @@ class ControllerNode(Node):
         self._terrain = (beta, gamma, self._now())
 
     def _on_joints(self, msg: JointState) -> None:
-        if not checked(self, 'joint_states', self.joints.update, msg, self._now()):
+        stamp = time_of(msg.header.stamp) if self._on_joint_update else self._now()
+        if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         if self._on_joint_update:
+            self._sensor_time = stamp
             self._update()
 
     # ------------------------------------------------------------------ update
@@ -167,7 +177,8 @@ class ControllerNode(Node):
     def _publish(self, wheels: np.ndarray, twist: np.ndarray) -> None:
         self.pub_wheels.publish(Float64MultiArray(data=wheels[self._order].tolist()))
         out = TwistStamped()
-        out.header.stamp = self.get_clock().now().to_msg()
+        out.header.stamp = (stamp_to_msg(self._sensor_time) if self._on_joint_update
+                            else self.get_clock().now().to_msg())
         out.header.frame_id = 'base_link'
         out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = (float(v) for v in twist)
         self.pub_out.publish(out)
@@ -179,7 +190,12 @@ class ControllerNode(Node):
     def _update(self) -> None:
         now = self._now()
         dt = 0.0 if self._last_update is None else now - self._last_update
-        if self._last_update is not None and dt <= 0.0:
+        if self._last_update is not None and dt < 0.0:
+            self.get_logger().info(f'time went back {-dt:.3f} s (sim reset or looped bag): '
+                                   'controller reset')
+            self.controller.reset()
+            dt = 0.0
+        elif self._last_update is not None and dt == 0.0:
             return  # the (sim) clock has not moved
         self._last_update = now
         dt = min(max(dt, 1e-4), 0.1)

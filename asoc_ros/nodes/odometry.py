@@ -20,8 +20,9 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
-                                 inclination_from_msg, run_node, time_of, yaw_from_quaternion)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
+                                 declare_robot, inclination_from_msg, run_node, time_of,
+                                 yaw_from_quaternion)
 
 
 class OdometryNode(Node):
@@ -57,13 +58,13 @@ class OdometryNode(Node):
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, any_qos)
-        self.create_subscription(Float64MultiArray, 'terrain_inclination', self._on_terrain,
-                                 any_qos)
-        self.create_subscription(Imu, '/imu/data', self._on_imu, any_qos)
+        self.journal = declare_journal(self)
+        sub = self.journal.subscribe
+        sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
+        sub(Imu, '/imu/data', self._on_imu, any_qos)
         if self.use_fix:
-            self.create_subscription(PoseWithCovarianceStamped, '/position_fix', self._on_fix,
-                                     any_qos)
+            sub(PoseWithCovarianceStamped, '/position_fix', self._on_fix, any_qos)
+        sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
@@ -73,7 +74,8 @@ class OdometryNode(Node):
         if angles is None:
             return
         beta, gamma = angles
-        self._terrain = (gamma, time_of(self.get_clock().now().to_msg()))
+        # Aged in sensor time (joint_states stamps), so replay repeats the decision.
+        self._terrain = (gamma, self._last_stamp)
 
     def _on_imu(self, msg: Imu) -> None:
         if np.isfinite(msg.angular_velocity.z):
@@ -102,8 +104,8 @@ class OdometryNode(Node):
                                       throttle_duration_sec=5.0)
             return
         gamma = None
-        now = time_of(self.get_clock().now().to_msg())
-        if self._terrain is not None and now - self._terrain[1] <= self.terrain_timeout:
+        if self._terrain is not None and self._terrain[1] is not None and \
+                abs(stamp - self._terrain[1]) <= self.terrain_timeout:
             gamma = self._terrain[0]
         j = self.joints
         try:

@@ -18,8 +18,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_robot,
-                                 inclination_from_msg, inclination_to_msg, run_node, time_of)
+from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
+                                 declare_robot, inclination_from_msg, inclination_to_msg,
+                                 run_node, time_of)
 from asoc_ros.terrain_estimation import TerrainEstimator, TerrainEstimatorConfig
 
 SOURCES = ('force', 'ground_truth')
@@ -49,15 +50,17 @@ class TerrainEstimatorNode(Node):
         self._last_stamp: Optional[float] = None
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.pub = self.create_publisher(Float64MultiArray, 'terrain_inclination', 10)
+        self.journal = declare_journal(self)
+        sub = self.journal.subscribe
         if self.source == 'ground_truth':
-            self.create_subscription(Float64MultiArray, '/ground_truth/terrain_inclination',
-                                     self._relay, any_qos)
+            sub(Float64MultiArray, '/ground_truth/terrain_inclination', self._relay, any_qos,
+                trigger=True)
         else:
             for k in range(n):
-                self.create_subscription(WrenchStamped, f'/asoc_{k + 1}/axle_wrench',
-                                         lambda m, k=k: self._on_wrench(k, m), any_qos)
-            self.create_subscription(Imu, '/imu/data', self._on_imu, any_qos)
-            self.create_subscription(JointState, '/joint_states', self._on_joints, any_qos)
+                sub(WrenchStamped, f'/asoc_{k + 1}/axle_wrench',
+                    lambda m, k=k: self._on_wrench(k, m), any_qos)
+            sub(Imu, '/imu/data', self._on_imu, any_qos)
+            sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.get_logger().info(f'terrain source: {self.source}')
 
     def _relay(self, msg: Float64MultiArray) -> None:

@@ -124,7 +124,8 @@ class SimNode(Node):
         self._command = np.zeros(self.robot.num_wheels)
         self._command_time: Optional[float] = None
         self._commands_rejected = 0
-        self._paused = False
+        self._paused = p('start_paused', False, 'start paused (~/pause false to run): lets '
+                         'a recorder subscribe before the first step', read_only=True)
         self._steps = 0
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)

@@ -1,0 +1,504 @@
+"""Replay as regression: a recorded run through the same node code, offline.
+
+``replay BAG --offline`` builds the terrain estimator, the odometry and the controller --
+the very node classes ``ros2 run`` starts -- on a private context, never spins them, and
+calls their subscription callbacks with the recorded messages; what they publish is caught
+and compared with what the bag recorded on the same topics.  No DDS timing is involved, so
+a run recorded by ``bringup --record`` is reproduced to floating-point noise (in practice
+bit for bit).
+
+Order.  Each node's output depends on the order it took its inputs in, which a recorder in
+another process cannot see.  The nodes therefore publish ``~/input_journal``
+(:class:`asoc_ros.ros_common.InputJournal`): after every trigger callback, the DDS
+publication sequence number of the last message taken on each input.  The recorder keeps
+those numbers in the MCAP ``sequence`` field, so here each node is given exactly the
+messages it took, in its order: the non-trigger inputs of an interval in receive order, then
+the trigger.  Topics one of these nodes publishes (``terrain_inclination``, ``odom``) are
+not taken from the bag but from the reproduced node (a chain: estimator -> odometry ->
+controller), and both versions are compared.  A bag without journals is fed in log-time
+order instead, with recorded intermediate topics; the report says which mode ran.
+
+The nodes must start with the bag (``bringup --record`` holds the sim until the recorder
+listens), and get the run's parameters (``--ros-args --params-file`` the
+``parameters.yaml`` bringup writes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+
+from asoc_ros.bag.format import BagError, BagMessage, read_messages
+from asoc_ros.bag.record import import_message
+
+#: The nodes replayed, in dependency order (each only consumes the ones before it).
+REGRESSION_NODES = ('terrain_estimator', 'odometry', 'controller')
+#: Outputs not compared (text, or a journal of the run itself).
+NOT_COMPARED = ('/diagnostics', '/rosout', '/parameter_events')
+
+
+def _node_class(name: str):
+    from asoc_ros.nodes.controller import ControllerNode
+    from asoc_ros.nodes.odometry import OdometryNode
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    return {'controller': ControllerNode, 'odometry': OdometryNode,
+            'terrain_estimator': TerrainEstimatorNode}[name]
+
+
+def numeric_values(msg) -> list[float]:
+    """Every number in a message, fields in definition order, recursively (strings skipped)."""
+    out: list[float] = []
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if hasattr(value, 'get_fields_and_field_types'):
+            out.extend(numeric_values(value))
+        elif isinstance(value, (bool, int, float)):
+            out.append(float(value))
+        elif isinstance(value, (str, bytes)):
+            continue
+        else:
+            items = list(value)
+            if items and hasattr(items[0], 'get_fields_and_field_types'):
+                for item in items:
+                    out.extend(numeric_values(item))
+            elif items and not isinstance(items[0], str):
+                out.extend(float(x) for x in items)
+    return out
+
+
+@dataclasses.dataclass
+class TopicResult:
+    """One output topic: recorded vs reproduced, message by message in publish order.
+
+    Attributes:
+        topic: Topic name.
+        recorded: Messages in the bag.
+        reproduced: Messages the replayed node published.
+        identical: Pairs whose serialized bytes are equal.
+        max_abs_diff: Largest difference of any number in any compared pair (inf when a
+            pair differs in shape).
+    """
+
+    topic: str
+    recorded: int
+    reproduced: int
+    identical: int
+    max_abs_diff: float
+
+    def ok(self, tolerance: float) -> bool:
+        return self.recorded == self.reproduced > 0 and self.max_abs_diff <= tolerance
+
+
+@dataclasses.dataclass
+class RegressionReport:
+    """What an offline replay found."""
+
+    mode: str
+    results: list[TopicResult]
+    notes: list[str]
+
+    def ok(self, tolerance: float = 1e-9) -> bool:
+        return bool(self.results) and all(r.ok(tolerance) for r in self.results)
+
+    def result(self, topic: str) -> TopicResult:
+        return next(r for r in self.results if r.topic == topic)
+
+    def format(self, tolerance: float = 1e-9) -> str:
+        lines = [f'offline replay ({self.mode}):']
+        for r in self.results:
+            lines.append(f'  {r.topic}: {r.reproduced} reproduced / {r.recorded} recorded, '
+                         f'{r.identical} bit-identical, max |diff| {r.max_abs_diff:.3g}'
+                         f'{"" if r.ok(tolerance) else "  MISMATCH"}')
+        lines.extend(f'  note: {n}' for n in self.notes)
+        lines.append(f'  {"reproduced" if self.ok(tolerance) else "NOT reproduced"} '
+                     f'(tolerance {tolerance:g})')
+        return '\n'.join(lines)
+
+
+class _Replayed:
+    """One node on the private context: its callbacks by topic, its publications caught."""
+
+    def __init__(self, name: str, context: Context, overrides: list[Parameter]) -> None:
+        self.name = name
+        self.node = _node_class(name)(context=context, parameter_overrides=overrides)
+        self.callbacks: dict[str, list] = {}
+        for sub in self.node.subscriptions:
+            if sub.topic_name not in ('/clock', '/parameter_events'):
+                self.callbacks.setdefault(sub.topic_name, []).append((sub.msg_type, sub.callback))
+        self.outputs: dict[str, list] = {}
+        for pub in self.node.publishers:
+            topic = pub.topic_name
+            if topic in NOT_COMPARED:
+                continue
+            self.outputs[topic] = []
+            pub.publish = self.outputs[topic].append  # caught, never sent
+        self.journal: list[dict[str, tuple[str, int]]] = []
+        self.done = 0
+        self.delivered: dict[str, int] = {}
+
+    def deliver(self, topic: str, msg) -> None:
+        for msg_type, callback in self.callbacks.get(topic, ()):
+            callback(msg)
+
+
+class OfflineReplay:
+    """Feeds a recorded run through the estimator, odometry and controller node code.
+
+    Args:
+        messages: The bag's messages.
+        ros_args: ROS arguments for the private context (``--ros-args --params-file F``).
+        nodes: Which of :data:`REGRESSION_NODES` to replay (default: those with a journal
+            in the bag, or all three).
+
+    Raises:
+        BagError: when the bag cannot be replayed (a journal names a message that is not in
+            it, two publishers share a topic, ...).
+    """
+
+    def __init__(self, messages: Sequence[BagMessage], ros_args: Sequence[str] = (),
+                 nodes: Optional[Sequence[str]] = None) -> None:
+        self.notes: list[str] = []
+        self.by_topic: dict[str, list[BagMessage]] = {}
+        for m in sorted(messages, key=lambda m: m.log_time):
+            self.by_topic.setdefault(m.topic, []).append(m)
+        journals = {n: self.by_topic.get(f'/{n}/input_journal', []) for n in REGRESSION_NODES}
+        self.mode = 'input journals' if any(journals.values()) else 'log order (no journals)'
+        if nodes is None:
+            nodes = [n for n in REGRESSION_NODES if journals[n]] or list(REGRESSION_NODES)
+        unknown = set(nodes) - set(REGRESSION_NODES)
+        if unknown:
+            raise BagError(f'cannot replay {sorted(unknown)}: only {REGRESSION_NODES}')
+        self.context = Context()
+        rclpy.init(context=self.context, args=['replay_offline', *ros_args])
+        self.replayed: dict[str, _Replayed] = {}
+        try:
+            for name in REGRESSION_NODES:
+                if name not in nodes:
+                    continue
+                overrides = [Parameter('publish_input_journal', value=False),
+                             Parameter('use_sim_time', value=False)]
+                if name == 'controller':
+                    # Offline there is no timer; joint_states trigger (what a journal implies).
+                    overrides.append(Parameter('trigger', value='joint_states'))
+                self.replayed[name] = _Replayed(name, self.context, overrides)
+        except Exception:
+            self.close()
+            raise
+        self.producer = {topic: r for r in self.replayed.values() for topic in r.outputs}
+        for name, r in self.replayed.items():
+            for m in journals[name]:
+                msg = deserialize_message(m.data, import_message(m.type_name))
+                r.journal.append({d.label.split(':', 1)[1]: (d.label.split(':', 1)[0], int(s))
+                                  for d, s in zip(msg.layout.dim, msg.data)})
+            if journals[name] and journals[name][0].sequence != 1:
+                self.notes.append(f'{name}: the bag starts at its computation '
+                                  f'#{journals[name][0].sequence}, not #1: its state before '
+                                  'is unknown, so its outputs are not expected to match')
+        self._by_seq: dict[str, dict[int, BagMessage]] = {}
+
+    # ------------------------------------------------------------------ inputs
+
+    def _recorded(self, topic: str, seq: int):
+        table = self._by_seq.get(topic)
+        if table is None:
+            table = {}
+            for m in self.by_topic.get(topic, []):
+                if m.sequence in table:
+                    raise BagError(f'{topic}: two messages with sequence {m.sequence} (two '
+                                   'publishers?): the journal cannot tell them apart')
+                table[m.sequence] = m
+            self._by_seq[topic] = table
+        m = table.get(seq & 0xFFFFFFFF)
+        if m is None:
+            raise BagError(f'a journal names message #{seq} of {topic}, which is not in the '
+                           'bag (recording started late or lost messages)')
+        return m
+
+    def _input(self, topic: str, seq: int):
+        """Message ``seq`` of ``topic``: reproduced if one of our nodes publishes it."""
+        producer = self.producer.get(topic)
+        if producer is None:
+            m = self._recorded(topic, seq)
+            return m.log_time, deserialize_message(m.data, import_message(m.type_name))
+        while len(producer.outputs[topic]) < seq and producer.done < len(producer.journal):
+            self._step(producer)
+        if len(producer.outputs[topic]) < seq:
+            raise BagError(f'{producer.name} reproduced only {len(producer.outputs[topic])} '
+                           f'messages on {topic}, a journal names #{seq}')
+        return self._recorded(topic, seq).log_time, producer.outputs[topic][seq - 1]
+
+    def _step(self, r: _Replayed) -> None:
+        entry = r.journal[r.done]
+        r.done += 1
+        pending, trigger = [], None
+        for topic, (kind, seq) in entry.items():
+            if kind == 'trigger':
+                trigger = (topic, seq)
+                continue
+            for s in range(r.delivered.get(topic, 0) + 1, seq + 1):
+                log_time, msg = self._input(topic, s)
+                pending.append((log_time, topic, msg))
+            r.delivered[topic] = max(seq, r.delivered.get(topic, 0))
+        pending.sort(key=lambda item: item[0])
+        for _, topic, msg in pending:
+            r.deliver(topic, msg)
+        if trigger is None:
+            raise BagError(f'{r.name}: a journal entry without a trigger topic')
+        _, msg = self._input(*trigger)
+        r.delivered[trigger[0]] = trigger[1]
+        r.deliver(trigger[0], msg)
+
+    # ------------------------------------------------------------------ run
+
+    def run(self) -> RegressionReport:
+        """Replays everything and compares; the report says what matched."""
+        if self.mode.startswith('input'):
+            entries = sorted(((m.log_time, name)
+                              for name in self.replayed
+                              for m in self.by_topic.get(f'/{name}/input_journal', [])))
+            for _, name in entries:
+                r = self.replayed[name]
+                if r.done < len(r.journal):
+                    self._step(r)
+        else:
+            self.notes.append('no input journals: inputs fed in log-time order, which is '
+                              'not the order the nodes took them; small differences expected')
+            stream = sorted((m for t, ms in self.by_topic.items() for m in ms
+                             if any(t in r.callbacks for r in self.replayed.values())),
+                            key=lambda m: m.log_time)
+            for m in stream:
+                msg = deserialize_message(m.data, import_message(m.type_name))
+                for r in self.replayed.values():
+                    r.deliver(m.topic, msg)
+        return self._compare()
+
+    def _compare(self) -> RegressionReport:
+        results = []
+        for topic, producer in sorted(self.producer.items()):
+            recorded = sorted(self.by_topic.get(topic, []), key=lambda m: m.sequence)
+            reproduced = producer.outputs[topic]
+            if not recorded:
+                continue
+            identical, worst = 0, 0.0
+            cls = import_message(recorded[0].type_name)
+            for rec, out in zip(recorded, reproduced):
+                rec_msg = deserialize_message(rec.data, cls)
+                # Re-serialized, so alignment padding (whatever bytes the C serializer
+                # left there) does not count as a difference.
+                if serialize_message(out) == serialize_message(rec_msg):
+                    identical += 1
+                    continue
+                a = np.asarray(numeric_values(out))
+                b = np.asarray(numeric_values(rec_msg))
+                worst = max(worst, float(np.max(np.abs(a - b))) if a.shape == b.shape
+                            and a.size else math.inf)
+            results.append(TopicResult(topic, len(recorded), len(reproduced), identical, worst))
+        return RegressionReport(self.mode, results, self.notes)
+
+    def close(self) -> None:
+        for r in getattr(self, 'replayed', {}).values():
+            r.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def regress(bag: Path | str, ros_args: Sequence[str] = (),
+            nodes: Optional[Sequence[str]] = None) -> RegressionReport:
+    """Offline replay of a bag (see the module docstring).
+
+    Raises:
+        BagError: for an unreadable bag, or one that cannot be replayed.
+    """
+    replay = OfflineReplay(list(read_messages(bag)), ros_args, nodes)
+    try:
+        return replay.run()
+    finally:
+        replay.close()
+
+
+# --------------------------------------------------------------------------- over DDS
+
+WHEELS = '/wheel_velocity_controller/commands'
+CMD_OUT = '/controller/cmd_vel_out'
+
+
+@dataclasses.dataclass
+class LiveComparison:
+    """Wheel commands of live nodes fed a replayed bag, against the recorded ones.
+
+    Commands are paired by the joint_states stamp they were computed from (the
+    controller's ``~/cmd_vel_out`` carries it).
+
+    Attributes:
+        recorded: Wheel commands in the bag.
+        live: Wheel commands the live controller published.
+        compared: Stamps present in both.
+        exact: Compared commands equal to 1e-9 rad/s in every wheel.
+        p50_abs: Median of the per-command largest wheel speed difference, rad/s.
+        p99_abs: Its 99th percentile, rad/s.
+        max_abs: Largest wheel speed difference, rad/s.
+    """
+
+    recorded: int
+    live: int
+    compared: int
+    exact: int
+    p50_abs: float
+    p99_abs: float
+    max_abs: float
+
+    def format(self) -> str:
+        return (f'replayed over DDS into live nodes: {self.compared} of {self.recorded} '
+                f'recorded wheel commands compared ({self.live} published), {self.exact} '
+                f'equal to 1e-9 rad/s; per-command largest |diff| p50 {self.p50_abs:.3g}, '
+                f'p99 {self.p99_abs:.3g}, max {self.max_abs:.3g} rad/s')
+
+
+def commands_by_stamp(cmd_out: Sequence, wheels: Sequence) -> dict[int, np.ndarray]:
+    """Pairs the k-th ``~/cmd_vel_out`` with the k-th wheel command (same update)."""
+    return {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec: np.asarray(w.data)
+            for m, w in zip(cmd_out, wheels)}
+
+
+def compare_commands(recorded: dict[int, np.ndarray],
+                     live: dict[int, np.ndarray]) -> LiveComparison:
+    """Per stamp, the largest wheel speed difference (see :class:`LiveComparison`)."""
+    common = sorted(set(recorded) & set(live))
+    diffs = np.array([float(np.max(np.abs(recorded[s] - live[s]))) for s in common])
+    return LiveComparison(len(recorded), len(live), len(common),
+                          int(np.sum(diffs <= 1e-9)) if common else 0,
+                          *((float(np.percentile(diffs, 50)), float(np.percentile(diffs, 99)),
+                             float(diffs.max())) if common else (math.inf,) * 3))
+
+
+def journal_timed(messages: Sequence[BagMessage]) -> list[BagMessage]:
+    """The messages, each input re-timed to just before the trigger it was first taken
+    with (by the input journals), so a player puts every input where the recording's
+    nodes took it rather than where the recorder happened to log it.  Messages no journal
+    names keep their log time.
+    """
+    by_topic: dict[str, dict[int, BagMessage]] = {}
+    for m in messages:
+        by_topic.setdefault(m.topic, {})[m.sequence] = m
+    before: dict[tuple[str, int], int] = {}  # (topic, seq) -> new log time
+    for name in REGRESSION_NODES:
+        last: dict[str, int] = {}
+        for jm in sorted(by_topic.get(f'/{name}/input_journal', {}).values(),
+                         key=lambda m: m.sequence):
+            entry = deserialize_message(jm.data, import_message(jm.type_name))
+            labels = [d.label.split(':', 1) for d in entry.layout.dim]
+            trigger = next(((t, int(q)) for (k, t), q in zip(labels, entry.data)
+                            if k == 'trigger'), None)
+            trigger_msg = by_topic.get(trigger[0], {}).get(trigger[1]) if trigger else None
+            if trigger_msg is None:
+                continue
+            for (kind, topic), seq in zip(labels, entry.data):
+                if kind != 'input':
+                    continue
+                for q in range(last.get(topic, 0) + 1, int(seq) + 1):
+                    t = trigger_msg.log_time - 1000  # 1 us before the trigger
+                    before[(topic, q)] = min(before.get((topic, q), t), t)
+                last[topic] = max(last.get(topic, 0), int(seq))
+    return [dataclasses.replace(m, log_time=before[(m.topic, m.sequence)])
+            if (m.topic, m.sequence) in before else m for m in messages]
+
+
+def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0,
+                timeout: float = 300.0, journal_timing: bool = True) -> LiveComparison:
+    """Replays a bag's sensor and command topics over DDS into freshly started estimator,
+    odometry and controller nodes (one executor thread each, as separate processes would
+    have) and compares their wheel commands with the recorded ones.
+
+    With ``journal_timing`` each input is played just before the trigger the recording's
+    node took it with (:func:`journal_timed`); otherwise at its recorded log time.
+
+    Raises:
+        BagError: for an unreadable bag, or one without wheel commands.
+    """
+    import threading
+    import time
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState  # noqa: F401 - message types load early
+    from std_srvs.srv import Trigger
+
+    from asoc_ros.bag.replay import PlayerNode, select
+    from geometry_msgs.msg import TwistStamped
+    from std_msgs.msg import Float64MultiArray
+
+    messages = list(read_messages(bag))
+    by_topic: dict[str, list[BagMessage]] = {}
+    for m in messages:
+        by_topic.setdefault(m.topic, []).append(m)
+    if WHEELS not in by_topic or CMD_OUT not in by_topic:
+        raise BagError(f'{bag} has no {WHEELS} and {CMD_OUT} to compare with')
+
+    def decoded(topic):
+        ms = sorted(by_topic[topic], key=lambda m: m.sequence)
+        cls = import_message(ms[0].type_name)
+        return [deserialize_message(m.data, cls) for m in ms]
+
+    recorded = commands_by_stamp(decoded(CMD_OUT), decoded(WHEELS))
+    context = Context()
+    rclpy.init(context=context, args=['replay_live', *ros_args])
+    nodes, executors, threads = [], [], []
+    try:
+        for name in REGRESSION_NODES:
+            overrides = [Parameter('publish_input_journal', value=False),
+                         Parameter('use_sim_time', value=False)]
+            if name == 'controller':
+                overrides.append(Parameter('trigger', value='joint_states'))
+            nodes.append(_node_class(name)(context=context, parameter_overrides=overrides))
+        produced = {p.topic_name for n in nodes for p in n.publishers}
+        inputs = sorted({s.topic_name for n in nodes for s in n.subscriptions
+                         if s.topic_name not in produced | {'/clock', '/parameter_events'}})
+        got: dict[str, list] = {WHEELS: [], CMD_OUT: []}
+        probe = rclpy.create_node('replay_live_probe', context=context)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        probe.create_subscription(Float64MultiArray, WHEELS, got[WHEELS].append, qos)
+        probe.create_subscription(TwistStamped, CMD_OUT, got[CMD_OUT].append, qos)
+        played = journal_timed(messages) if journal_timing else messages
+        player = PlayerNode(select(played, topics=inputs), rate=rate, start_paused=True,
+                            context=context)
+        nodes += [probe, player]
+        for node in nodes:
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            thread = threading.Thread(target=executor.spin, daemon=True)
+            thread.start()
+            executors.append(executor)
+            threads.append(thread)
+        deadline = time.monotonic() + 20.0
+        publishers = [p for p in player.publishers if p.topic_name in inputs]
+        while time.monotonic() < deadline and not (
+                all(p.get_subscription_count() > 0 for p in publishers)
+                and probe.count_publishers(WHEELS) > 0):
+            time.sleep(0.05)
+        time.sleep(0.5)  # matched is not yet delivered-to: let the last handshakes finish
+        client = probe.create_client(Trigger, '/replay/resume')
+        if not client.wait_for_service(timeout_sec=10.0):
+            raise BagError('the player did not offer ~/resume')
+        client.call_async(Trigger.Request())
+        player.done.wait(timeout=timeout)
+        last = -1
+        while len(got[WHEELS]) != last:  # until the nodes have said everything
+            last = len(got[WHEELS])
+            time.sleep(0.5)
+        live = commands_by_stamp(list(got[CMD_OUT]), list(got[WHEELS]))
+    finally:
+        for executor in executors:
+            executor.shutdown(timeout_sec=2.0)
+        for thread in threads:
+            thread.join(timeout=5.0)
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+    return compare_commands(recorded, live)

@@ -1,0 +1,152 @@
+"""Replay as regression: input journals, re-timing, and the offline harness's errors.
+
+The full round trip (a recorded bringup run reproduced bit for bit offline, and closely
+over DDS) is in test_bringup_e2e.py; these are the parts, on small made-up inputs.
+"""
+import threading
+
+import pytest
+from conftest import Spinner, wait_for
+
+pytest.importorskip('rclpy')
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray  # noqa: E402
+
+from asoc_ros.bag.format import BagError, BagMessage, BagWriter, QosProfile  # noqa: E402
+from asoc_ros.bag.regression import (compare_commands, journal_timed,  # noqa: E402
+                                     numeric_values, regress)
+from asoc_ros.ros_common import InputJournal  # noqa: E402
+
+
+def journal_msg(entries):
+    msg = UInt64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1) for label, _ in entries]
+    msg.data = [seq for _, seq in entries]
+    return msg
+
+
+def bag_message(topic, type_name, msg, log_time, sequence):
+    return BagMessage(topic, type_name, serialize_message(msg), log_time, log_time,
+                      QosProfile(), sequence)
+
+
+def test_journal_names_the_publication_sequence_numbers_a_node_took(ros_context):
+    import rclpy
+    node = rclpy.create_node('journaled', context=ros_context)
+    journal = InputJournal(node, enabled=True)
+    taken = []
+    journal.subscribe(Float64MultiArray, '/jr_input', taken.append, 10)
+    journal.subscribe(JointState, '/jr_trigger', taken.append, 10, trigger=True)
+    entries, lock = [], threading.Lock()
+    probe = rclpy.create_node('probe', context=ros_context)
+
+    def keep(msg):
+        with lock:
+            entries.append(msg)
+    probe.create_subscription(UInt64MultiArray, '/journaled/input_journal', keep, 100)
+    pub_in = probe.create_publisher(Float64MultiArray, '/jr_input', 10)
+    pub_trig = probe.create_publisher(JointState, '/jr_trigger', 10)
+    spinner = Spinner(ros_context, node, probe)
+    try:
+        assert wait_for(lambda: pub_in.get_subscription_count() and
+                        pub_trig.get_subscription_count() and
+                        node.count_subscribers('/journaled/input_journal'))
+        for _ in range(3):
+            pub_in.publish(Float64MultiArray(data=[1.0]))
+        assert wait_for(lambda: len(taken) == 3)
+        pub_trig.publish(JointState())
+        assert wait_for(lambda: len(entries) == 1)
+        pub_in.publish(Float64MultiArray(data=[2.0]))
+        assert wait_for(lambda: len(taken) == 5)
+        pub_trig.publish(JointState())
+        assert wait_for(lambda: len(entries) == 2)
+    finally:
+        spinner.stop()
+    labels = [d.label for d in entries[0].layout.dim]
+    assert labels == ['input:/jr_input', 'trigger:/jr_trigger']
+    assert list(entries[0].data) == [3, 1]  # the third input, the first trigger
+    assert list(entries[1].data) == [4, 2]
+
+
+def test_journal_off_means_plain_subscriptions_and_no_topic(ros_context):
+    import rclpy
+    node = rclpy.create_node('plain', context=ros_context)
+    journal = InputJournal(node, enabled=False)
+    sub = journal.subscribe(JointState, '/x', lambda m: None, 10, trigger=True)
+    assert sub.topic_name == '/x'
+    assert not any(p.topic_name.endswith('input_journal') for p in node.publishers)
+    node.destroy_node()
+
+
+def test_controller_refuses_a_journal_on_the_timer(ros_context):
+    from asoc_ros.nodes.controller import ControllerNode
+    with pytest.raises(ValueError, match='trigger: joint_states'):
+        ControllerNode(context=ros_context, parameter_overrides=[
+            Parameter('publish_input_journal', value=True)])
+
+
+def test_journal_timed_puts_each_input_just_before_the_trigger_that_took_it():
+    js = 'sensor_msgs/msg/JointState'
+    messages = [
+        bag_message('/joint_states', js, JointState(), 100_000, 1),
+        bag_message('/joint_states', js, JointState(), 200_000, 2),
+        # logged after joint 2, but the controller took it with joint 2
+        bag_message('/cmd_vel', 'std_msgs/msg/Float64MultiArray',
+                    Float64MultiArray(data=[1.0]), 250_000, 1),
+        bag_message('/controller/input_journal', 'std_msgs/msg/UInt64MultiArray',
+                    journal_msg([('input:/cmd_vel', 0), ('trigger:/joint_states', 1)]),
+                    110_000, 1),
+        bag_message('/controller/input_journal', 'std_msgs/msg/UInt64MultiArray',
+                    journal_msg([('input:/cmd_vel', 1), ('trigger:/joint_states', 2)]),
+                    260_000, 2),
+    ]
+    timed = {(m.topic, m.sequence): m.log_time for m in journal_timed(messages)}
+    assert timed[('/cmd_vel', 1)] == 200_000 - 1000
+    assert timed[('/joint_states', 1)] == 100_000  # untouched
+
+
+def write_bag(path, messages):
+    writer = BagWriter(path)
+    for m in messages:
+        if m.topic not in writer.topics:
+            writer.add_topic(m.topic, m.type_name)
+        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
+    writer.close()
+
+
+def test_a_journal_naming_a_message_missing_from_the_bag_is_a_clear_error(tmp_path):
+    write_bag(tmp_path / 'cut', [
+        bag_message('/joint_states', 'sensor_msgs/msg/JointState', JointState(), 1000, 7),
+        bag_message('/terrain_estimator/input_journal', 'std_msgs/msg/UInt64MultiArray',
+                    journal_msg([('trigger:/joint_states', 5)]), 2000, 1)])
+    with pytest.raises(BagError, match=r'message #5 of /joint_states, which is not in the bag'):
+        regress(tmp_path / 'cut', nodes=['terrain_estimator'])
+
+
+def test_two_publishers_on_one_topic_cannot_be_told_apart(tmp_path):
+    write_bag(tmp_path / 'two', [
+        bag_message('/joint_states', 'sensor_msgs/msg/JointState', JointState(), 1000, 1),
+        bag_message('/joint_states', 'sensor_msgs/msg/JointState', JointState(), 1500, 1),
+        bag_message('/terrain_estimator/input_journal', 'std_msgs/msg/UInt64MultiArray',
+                    journal_msg([('trigger:/joint_states', 1)]), 2000, 1)])
+    with pytest.raises(BagError, match='two publishers'):
+        regress(tmp_path / 'two', nodes=['terrain_estimator'])
+
+
+def test_numeric_values_flattens_nested_messages_and_skips_text():
+    msg = JointState(name=['a', 'b'], position=[1.0, 2.0], velocity=[3.0], effort=[])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 4, 5
+    msg.header.frame_id = 'base'
+    assert numeric_values(msg) == [4.0, 5.0, 1.0, 2.0, 3.0]
+
+
+def test_compare_commands_pairs_by_stamp_and_measures_the_gap():
+    import numpy as np
+    recorded = {1: np.array([1.0, 2.0]), 2: np.array([1.0, 2.0]), 3: np.array([0.0, 0.0])}
+    live = {2: np.array([1.0, 2.5]), 3: np.array([0.0, 0.0]), 4: np.array([9.0, 9.0])}
+    c = compare_commands(recorded, live)
+    assert (c.recorded, c.live, c.compared, c.exact) == (3, 3, 2, 1)
+    assert c.max_abs == pytest.approx(0.5)
+    assert c.p50_abs == pytest.approx(0.25)
