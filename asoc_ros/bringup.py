@@ -220,6 +220,17 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 recorder.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 recorder.kill()
+                recorder.wait()
+            if recorder.returncode not in (0, -signal.SIGINT):
+                # Killed, or it died: keep what reached the disk (like `ros2 bag reindex`).
+                from asoc_ros.bag.format import BagError, reindex
+                try:
+                    count = reindex(bag)['rosbag2_bagfile_information']['message_count']
+                    print(f'bringup: the recorder ended with {recorder.returncode}; '
+                          f'reindexed {bag}: {count} messages kept', file=sys.stderr)
+                except (BagError, OSError) as exc:
+                    print(f'bringup: the recorder ended with {recorder.returncode} and '
+                          f'{bag} cannot be reindexed: {exc}', file=sys.stderr)
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()

@@ -3,9 +3,11 @@
 
 1. Writer throughput: N serialized JointState messages (the sim's 16-joint message) into
    our BagWriter, beside rosbags' own rosbag2 writer (storage mcap) on the same bytes.
-2. Recording over DDS: a local publisher sends JointState at increasing rates for 2 s each
-   into the RecorderNode (its own executor thread); the highest rate recorded without
-   loss, messages per second (target >= 10 000).
+2. Recording over DDS: a publisher process sends JointState at increasing rates for 2 s
+   each into the RecorderNode (run as `record` runs it: executor for discovery, backlogs
+   drained straight from the subscriptions); the highest rate recorded without loss,
+   messages per second (target >= 10 000).  Baseline in the same run: the same node
+   driven by the executor alone, one callback per message (what the recorder did before).
 3. Replay timing: a 1 kHz, 2 s bag played at rate 1; lateness of each publish against its
    scheduled time, p50 / p99 (target p99 < 1 ms).
 Run: ``./run.sh bench record``.
@@ -63,7 +65,42 @@ def writer_throughput(tmp: Path):
     return ours, theirs
 
 
-def record_rate(tmp: Path, rate: float, seconds: float = 2.0):
+TALKER = r"""
+import sys, time
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+rate, seconds = float(sys.argv[1]), float(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('talker')
+pub = node.create_publisher(JointState, '/joint_states',
+                            QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+deadline = time.monotonic() + 15
+while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+    time.sleep(0.05)
+time.sleep(0.5)
+names = [f'j{i}' for i in range(16)]
+msg = JointState(name=names, position=[0.1] * 16, velocity=[0.2] * 16, effort=[0.3] * 16)
+sent, period, burst = 0, 1.0 / rate, max(1, int(rate / 200))
+start = time.perf_counter()
+while time.perf_counter() - start < seconds:  # bursts every 5 ms, sleeping between
+    for _ in range(burst):
+        pub.publish(msg)
+        sent += 1
+    delay = start + sent * period - time.perf_counter()
+    if delay > 0:
+        time.sleep(delay)
+elapsed = time.perf_counter() - start
+time.sleep(1.0)  # let reliable delivery finish before the writer goes away
+print(sent, sent / elapsed)
+"""
+
+
+def record_rate(tmp: Path, rate: float, seconds: float = 2.0, drain: bool = True):
+    """A talker process publishes JointState at ``rate``; the recorder (this process, its
+    own loop as `record` runs it) writes what arrives.  Returns (rate sent, got, sent)."""
+    import subprocess
+
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -71,44 +108,36 @@ def record_rate(tmp: Path, rate: float, seconds: float = 2.0):
     from asoc_ros.bag.record import RecorderNode
     context = Context()
     rclpy.init(context=context)
-    bag = tmp / f'rec_{int(rate)}'
-    writer = BagWriter(bag)
+    writer = BagWriter(tmp / f'rec_{int(rate)}_{int(drain)}')
     recorder = RecorderNode(writer, topics=['/joint_states'], context=context)
-    talker = rclpy.create_node('talker', context=context)
-    pub = talker.create_publisher(JointState, '/joint_states', 1000)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(recorder)
-    thread = threading.Thread(target=executor.spin, daemon=True)
+    stop = threading.Event()
+    if drain:
+        thread = threading.Thread(target=recorder.spin, args=(executor, stop.is_set),
+                                  daemon=True)
+    else:
+        def callbacks_only():
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=0.01)
+        thread = threading.Thread(target=callbacks_only, daemon=True)
     thread.start()
-    deadline = time.monotonic() + 10
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    msg = sample()
-    sent = 0
-    period = 1.0 / rate
-    start = time.perf_counter()
-    burst = max(1, int(rate / 200))  # bursts every 5 ms; sleep between (no busy-wait,
-    while time.perf_counter() - start < seconds:  # which would take the recorder's core)
-        for _ in range(burst):
-            pub.publish(msg)
-            sent += 1
-        target = start + sent * period
-        delay = target - time.perf_counter()
-        if delay > 0:
-            time.sleep(delay)
-    elapsed = time.perf_counter() - start
+    talker = subprocess.run([sys.executable, '-c', TALKER, str(rate), str(seconds)],
+                            capture_output=True, text=True, timeout=60)
+    sent, achieved = talker.stdout.split()
+    sent = int(sent)
     deadline = time.monotonic() + 5
-    while writer.topics.get('/joint_states') is not None and \
-            writer.topics['/joint_states'].count < sent and time.monotonic() < deadline:
+    count = lambda: writer.topics['/joint_states'].count if '/joint_states' in writer.topics \
+        else 0  # noqa: E731
+    while count() < sent and time.monotonic() < deadline:
         time.sleep(0.05)
-    got = writer.topics['/joint_states'].count if '/joint_states' in writer.topics else 0
-    executor.shutdown(timeout_sec=2)
+    got = count()
+    stop.set()
     thread.join(timeout=5)
     recorder.destroy_node()
-    talker.destroy_node()
     writer.close()
     context.try_shutdown()
-    return sent / elapsed, got, sent
+    return float(achieved), got, sent
 
 
 def replay_lateness(tmp: Path):
@@ -133,26 +162,49 @@ def replay_lateness(tmp: Path):
     return np.percentile(late, 50), np.percentile(late, 99), len(late)
 
 
+def pacing_baseline(n: int = 2000, period: float = 0.001):
+    """The same wait as the player (sleep, then spin the last 2 ms), nothing published:
+    how late this machine wakes a Python thread at all."""
+    late = []
+    start = time.perf_counter()
+    for i in range(n):
+        target = start + i * period
+        while True:
+            now = time.perf_counter()
+            if now >= target:
+                break
+            time.sleep(min(target - now, 0.001) if target - now > 0.002 else 0.0)
+        late.append(time.perf_counter() - target)
+    late = np.array(late) * 1e6
+    return np.percentile(late, 50), np.percentile(late, 99)
+
+
 def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix='record_bench_'))
     try:
         ours, theirs = writer_throughput(tmp)
         print(f'writer, {N} JointState (16 joints): ours {ours:,.0f} msg/s, rosbags writer '
               f'{theirs:,.0f} msg/s (ratio {ours / theirs:.2f})')
-        best = 0.0
-        print('recording over DDS from a local publisher (2 s per rate):')
-        for rate in (2000, 5000, 10000, 15000, 20000):
-            achieved, got, sent = record_rate(tmp, rate)
-            lossless = got == sent
-            print(f'  asked {rate:>6} msg/s, sent {achieved:>8,.0f}/s, recorded {got}/{sent}'
-                  f'{"" if lossless else "  (loss)"}')
-            if lossless:
-                best = max(best, achieved)
-        print(f'  highest lossless rate: {best:,.0f} msg/s (target >= 10,000: '
-              f'{"ok" if best >= 10000 else "MISSED"})')
+        best = {True: 0.0, False: 0.0}
+        print('recording over DDS from a publisher process (2 s per rate):')
+        for rate in (2000, 5000, 10000, 20000, 30000, 40000):
+            for drain in (True, False):
+                achieved, got, sent = record_rate(tmp, rate, drain=drain)
+                lossless = got == sent
+                print(f'  {"drained " if drain else "callback"}: asked {rate:>6} msg/s, sent '
+                      f'{achieved:>8,.0f}/s, recorded {got}/{sent}'
+                      f'{"" if lossless else "  (loss)"}')
+                if lossless:
+                    best[drain] = max(best[drain], achieved)
+        print(f'  highest lossless rate: {best[True]:,.0f} msg/s, executor callbacks alone '
+              f'{best[False]:,.0f} msg/s (ratio {best[True] / max(best[False], 1):.1f}; '
+              f'target >= 10,000: {"ok" if best[True] >= 10000 else "MISSED"})')
         p50, p99, n = replay_lateness(tmp)
+        b50, b99 = pacing_baseline()
         print(f'replay at rate 1, 1 kHz bag: lateness p50 {p50:.0f} us, p99 {p99:.0f} us over '
               f'{n} messages (target p99 < 1000 us: {"ok" if p99 < 1000 else "MISSED"})')
+        print(f'  baseline, the same wait publishing nothing: p50 {b50:.0f} us, p99 {b99:.0f} us '
+              f'(ratio p99 {p99 / max(b99, 1):.2f})')
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -3,7 +3,10 @@
 In a module of its own so that no other graph shares the domain or the two cores with it.
 """
 import json
+import re
 import subprocess
+
+import pytest
 
 from conftest import sourced_env
 
@@ -32,20 +35,73 @@ def test_invalid_parameter_is_a_clear_error_not_a_traceback(colcon_ws):
     assert 'Traceback' not in out
 
 
-def test_bringup_record_writes_a_bag_both_readers_open(colcon_ws, tmp_path):
-    from rosbags.highlevel import AnyReader
-    from mcap_ros2.reader import read_ros2_messages
+@pytest.fixture(scope='module')
+def recorded_run(colcon_ws, tmp_path_factory):
+    """One recorded bringup run (force-sensor terrain estimate, so all three replayed
+    nodes compute), shared by the bag and replay-as-regression tests."""
+    out = tmp_path_factory.mktemp('recorded')
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    bag = tmp_path / 'run'
-    result = subprocess.run([str(exe), '--sigma-cm', '0', '--out-dir', str(tmp_path),
-                             '--record', str(bag)],
+    bag = out / 'run'
+    result = subprocess.run([str(exe), '--sigma-cm', '3.0', '--seed', '2', '--out-dir', str(out),
+                             '--terrain-source', 'force', '--record', str(bag)],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
+    return bag, out / 'parameters.yaml'
+
+
+def test_bringup_record_writes_a_bag_both_readers_open(recorded_run):
+    from rosbags.highlevel import AnyReader
+    from mcap_ros2.reader import read_ros2_messages
+    bag, _ = recorded_run
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
     for topic in ('/joint_states', '/wheel_velocity_controller/commands', '/odom',
-                  '/cmd_vel_inertial', '/clock', '/asoc_1/axle_wrench'):
+                  '/cmd_vel_inertial', '/clock', '/asoc_1/axle_wrench',
+                  '/controller/input_journal'):
         assert counts.get(topic, 0) > 100, (topic, counts)
     mcap_count = sum(1 for _ in read_ros2_messages(str(bag / 'run_0.mcap')))
     assert mcap_count == sum(counts.values())
+
+
+def offline(colcon_ws, bag, params, *extra):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'replay'
+    return subprocess.run([str(exe), str(bag), '--offline', '--ros-args', '--params-file',
+                           str(params), *extra], env=sourced_env(colcon_ws),
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_offline_replay_reproduces_the_recorded_run_bit_for_bit(colcon_ws, recorded_run):
+    bag, params = recorded_run
+    result = offline(colcon_ws, bag, params)
+    assert result.returncode == 0, result.stdout + result.stderr
+    rows = dict(re.findall(r'^  (/\S+): (.*)$', result.stdout, re.M))
+    for topic in ('/wheel_velocity_controller/commands', '/controller/cmd_vel_out', '/odom',
+                  '/terrain_inclination'):
+        reproduced, recorded, identical = map(int, re.match(
+            r'(\d+) reproduced / (\d+) recorded, (\d+) bit-identical', rows[topic]).groups())
+        assert reproduced == recorded == identical > 1000, (topic, rows[topic])
+    assert 'input journals' in result.stdout
+
+
+def test_offline_replay_catches_a_changed_parameter(colcon_ws, recorded_run):
+    bag, params = recorded_run
+    # The odometry without its robust weighting is a different estimator: the replay
+    # must say so (this is what makes the check above able to fail).
+    result = offline(colcon_ws, bag, params, '-p', 'robust_scale:=0.0')
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert re.search(r'/odom: .* MISMATCH', result.stdout)
+    assert 'NOT reproduced' in result.stdout
+
+
+def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorded_run):
+    from asoc_ros.bag.regression import replay_live
+    bag, params = recorded_run
+    live = replay_live(bag, ['--ros-args', '--params-file', str(params)])
+    print(live.format())
+    assert live.compared >= 0.95 * live.recorded, live
+    # Measured 0.002-0.02 rad/s median, 2-4 rad/s p99 (wheel speeds reach 30 rad/s):
+    # the live estimator and odometry answer within the tick, where the recorded ones
+    # sometimes lagged (2 cores shared with the recorder).
+    assert live.p50_abs < 0.1, live.format()
+    assert live.p99_abs < 10.0, live.format()

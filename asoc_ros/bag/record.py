@@ -24,7 +24,7 @@ from typing import Optional, Sequence
 
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -112,8 +112,11 @@ class RecorderNode(Node):
                 self._refused.add(topic)
                 self.get_logger().error(f'not recording {topic}: {exc}')
                 continue
+            # Keep-all: a reader that falls behind makes a reliable writer resend instead
+            # of the reader's history dropping the oldest (a keep-last depth would).
             profile = QoSProfile(
-                depth=1000, history=HistoryPolicy.KEEP_LAST,
+                depth=1000, history=(HistoryPolicy.KEEP_ALL if qos.reliability == 'reliable'
+                                     else HistoryPolicy.KEEP_LAST),
                 reliability=(ReliabilityPolicy.BEST_EFFORT if qos.reliability == 'best_effort'
                              else ReliabilityPolicy.RELIABLE),
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL
@@ -137,6 +140,29 @@ class RecorderNode(Node):
             # Full disk, say: stop writing, keep what is there, say so once.
             self.failed = str(exc)
             self.get_logger().error(f'recording stopped: {exc}')
+
+    def drain(self) -> int:
+        """Takes every message waiting on every subscription and writes it; returns how
+        many.  The executor hands a callback one message per wake-up, at roughly 250 us
+        of Python per message; taking a topic's whole backlog straight from its handle is
+        what lets the recorder keep up with 10 000+ messages per second."""
+        taken = 0
+        for topic, sub in list(self._subs.items()):
+            while True:
+                with sub.handle:
+                    result = sub.handle.take_message(sub.msg_type, True)
+                if result is None:
+                    break
+                self._on_message(topic, result[0], result[1])
+                taken += 1
+        return taken
+
+    def spin(self, executor, should_stop) -> None:
+        """Runs the recorder: timers and callbacks through ``executor``, backlogs through
+        :meth:`drain`, until ``should_stop()``."""
+        while not should_stop():
+            executor.spin_once(timeout_sec=0.01)
+            self.drain()
 
     def _flush(self) -> None:
         with self._lock:
@@ -199,12 +225,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         node = RecorderNode(writer, args.topics, args.all, args.exclude_regex,
                             parameter_overrides=[rclpy.parameter.Parameter(
                                 'use_sim_time', value=args.use_sim_time)])
-        if args.duration > 0:
-            end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
-            while rclpy.ok() and node.get_clock().now().nanoseconds < end:
-                rclpy.spin_once(node, timeout_sec=0.05)
-        else:
-            rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
+        node.spin(executor, lambda: not rclpy.ok() or (
+            args.duration > 0 and node.get_clock().now().nanoseconds >= end))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -427,7 +427,6 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
 
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState  # noqa: F401 - message types load early
     from std_srvs.srv import Trigger
 
     from asoc_ros.bag.replay import PlayerNode, select
