@@ -244,3 +244,41 @@ def test_installed_recorder_finalises_on_sigint_and_survives_sigkill(colcon_ws, 
     finally:
         sim.terminate()
         sim.wait(timeout=30)
+
+
+def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, monkeypatch):
+    import builtins
+
+    import asoc_ros.bag.format as fmt
+    real_open = builtins.open
+
+    def full_disk(path, mode='r', *args, **kwargs):
+        # Every bag file lands on /dev/full, where each write fails with ENOSPC.
+        return real_open('/dev/full', mode, *args, **kwargs) if 'w' in mode and \
+            str(path).endswith('.mcap') else real_open(path, mode, *args, **kwargs)
+    monkeypatch.setattr(fmt, 'open', full_disk, raising=False)
+    writer = BagWriter(tmp_path / 'full', chunk_size=1024)
+    writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+    data = serialize_message(joint_state(1))
+    with pytest.raises(BagError, match='No space left'):
+        for i in range(10_000):
+            writer.write('/joint_states', data, i, i)
+            writer.flush()
+
+    class Logger:
+        errors = []
+
+        def error(self, text, **kwargs):
+            self.errors.append(text)
+    recorder = RecorderNode.__new__(RecorderNode)  # just its message path, no ROS
+    recorder.writer, recorder.failed = writer, None
+    recorder._lock = threading.Lock()
+    recorder.get_logger = lambda: Logger()
+    recorder.get_clock = lambda: type('C', (), {'now': lambda self: type(
+        'T', (), {'nanoseconds': 5})()})()
+    for _ in range(3):
+        recorder._on_message('/joint_states', data, {'source_timestamp': 1})
+    assert recorder.failed and 'No space left' in recorder.failed
+    assert len(Logger.errors) == 1 and 'recording stopped' in Logger.errors[0]
+    with pytest.raises(BagError, match='--reindex'):
+        writer.close()  # says what is kept, never a traceback

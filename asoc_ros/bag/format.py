@@ -165,6 +165,8 @@ class BagWriter:
         self._channels: dict[str, int] = {}
         self._file_start: Optional[int] = None
         self.closed = False
+        #: Why writing failed (full disk, ...); once set, every write refuses at once.
+        self.failed: Optional[str] = None
 
     def add_topic(self, name: str, type_name: str, qos: QosProfile = QosProfile()) -> None:
         """Declares a topic (its type must be installed: definition and hash are needed).
@@ -219,6 +221,8 @@ class BagWriter:
         """
         if self.closed:
             raise BagError('bag is closed')
+        if self.failed:
+            raise BagError(f'not writing after an earlier failure: {self.failed}')
         info = self.topics.get(topic)
         if info is None:
             raise BagError(f'topic {topic} was not declared')
@@ -239,15 +243,16 @@ class BagWriter:
                                      sequence=(info.count if sequence is None
                                                else int(sequence) & 0xFFFFFFFF))
         except OSError as exc:
-            raise BagError(f'writing {self.path}: {exc.strerror}') from exc
+            self.failed = f'writing {self.path}: {exc.strerror}'
+            raise BagError(self.failed) from exc
 
     def flush(self) -> None:
         """Pushes completed chunks to the OS (what a SIGKILL can no longer take away)."""
         if self._stream is not None and not self._stream.closed:
             try:
                 self._stream.flush()
-            except OSError:
-                pass
+            except OSError as exc:
+                self.failed = self.failed or f'writing {self.path}: {exc.strerror}'
 
     def _split_due(self, log_time_ns: int) -> bool:
         current = self.files[-1]
@@ -268,11 +273,17 @@ class BagWriter:
         if self.closed:
             return
         self.closed = True
-        if self._writer is None and not self.files:
-            self._open()  # an empty but valid bag
-        if self._writer is not None:
-            self._close_file()
-        write_metadata(self.path, self.metadata())
+        try:
+            if self._writer is None and not self.files:
+                self._open()  # an empty but valid bag
+            if self._writer is not None:
+                self._close_file()
+            write_metadata(self.path, self.metadata())
+        except OSError as exc:
+            self.failed = self.failed or f'finishing {self.path}: {exc.strerror}'
+        if self.failed:
+            raise BagError(f'{self.failed}; what reached the disk is kept (`record '
+                           f'--reindex {self.path}` makes it readable)')
 
     def metadata(self) -> dict:
         """The rosbag2 v9 metadata of what was written so far."""

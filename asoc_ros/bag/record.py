@@ -233,7 +233,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        writer.close()
+        try:
+            writer.close()
+        except BagError as exc:
+            print(f'record: {exc}', file=sys.stderr)
         if node is not None:
             failed = node.failed
             node.destroy_node()
@@ -243,6 +246,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     info = writer.metadata()['rosbag2_bagfile_information']
     print(f'record: wrote {info["message_count"]} messages on '
           f'{len(info["topics_with_message_count"])} topics to {writer.path}')
+    failed = failed or writer.failed
     if failed:
         print(f'record: stopped early: {failed}', file=sys.stderr)
         return 1
