@@ -30,7 +30,7 @@ def generate_launch_description():
         Node(package='asoc_ros', executable='sim', name='sim',
              parameters=[robot, {'terrain.sigma': sigma, 'terrain.seed': seed}]),
         Node(package='asoc_ros', executable='controller', name='controller',
-             parameters=[robot, controller_yaml, sim_time]),
+             parameters=[robot, controller_yaml, sim_time, {'trigger': 'joint_states'}]),
         Node(package='asoc_ros', executable='odometry', name='odometry',
              parameters=[robot, sim_time]),
         Node(package='asoc_ros', executable='terrain_estimator', name='terrain_estimator',
