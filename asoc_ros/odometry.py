@@ -15,6 +15,7 @@ from typing import Optional
 
 import numpy as np
 
+from asoc_ros.checks import check_numbers
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.robot_description import RobotDescription
 
@@ -46,10 +47,8 @@ class OdometryConfig:
     slip_noise_gain: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ('distance_noise', 'yaw_noise', 'slip_noise_gain', 'robust_scale'):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0.0:
-                raise ValueError(f'{name} must be a finite number >= 0, got {value}')
+        check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'slip_noise_gain',
+                                         'robust_scale'))
 
 
 class OdometryEstimator:

@@ -9,12 +9,13 @@ file with :func:`load_robot_description` see the same robot.
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
+
+from asoc_ros.checks import check_numbers
 
 PACKAGE = 'asoc_ros'
 #: Prefix of the robot parameters inside ``ros__parameters``.
@@ -69,20 +70,11 @@ class RobotDescription:
             raise ValueError(
                 f'num_modules must be >= 2 (one ASOC cannot control body yaw), '
                 f'got {self.num_modules}')
-        positive = ('body_length', 'body_radius', 'l_offset', 'l_split', 'wheel_radius',
-                    'wheel_width', 'mass')
-        nonnegative = ('h', 'suspension_stiffness', 'suspension_damping', 'suspension_travel')
-        positive += ('wheel_mass', 'axle_mass', 'link_mass')
-        for name in positive + nonnegative:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f'{name} must be a number, got {value!r}')
-            if not math.isfinite(value):
-                raise ValueError(f'{name} must be finite, got {value!r}')
-            if name in positive and value <= 0.0:
-                raise ValueError(f'{name} must be > 0, got {value!r}')
-            if name in nonnegative and value < 0.0:
-                raise ValueError(f'{name} must be >= 0, got {value!r}')
+        check_numbers(self, positive=('body_length', 'body_radius', 'l_offset', 'l_split',
+                                      'wheel_radius', 'wheel_width', 'mass', 'wheel_mass',
+                                      'axle_mass', 'link_mass'),
+                      nonnegative=('h', 'suspension_stiffness', 'suspension_damping',
+                                   'suspension_travel'))
         if self.body_mass <= 0.0:
             raise ValueError(f'mass {self.mass} kg leaves nothing for the body after the '
                              f'modules ({self.mass - self.body_mass:.2f} kg)')

@@ -13,9 +13,10 @@ along x, row 0 at the lowest y.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
+
+from asoc_ros.checks import check_numbers
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,14 +43,10 @@ class TerrainConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ('sigma', 'spacing', 'size', 'center_x', 'center_y'):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f'terrain {name} must be a finite number, got {value!r}')
-        if self.sigma < 0.0 or self.sigma > 0.5:
+        check_numbers(self, positive=('spacing', 'size'), nonnegative=('sigma',),
+                      finite=('center_x', 'center_y'), prefix='terrain ')
+        if self.sigma > 0.5:
             raise ValueError(f'terrain sigma must be in [0, 0.5] m, got {self.sigma}')
-        if self.spacing <= 0.0:
-            raise ValueError(f'terrain spacing must be > 0, got {self.spacing}')
         if self.size < 4.0 * self.spacing:
             raise ValueError(f'terrain size must be >= 4 * spacing, got {self.size}')
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:

@@ -57,3 +57,18 @@ def test_load_reports_missing_section(tmp_path):
         load_robot_description(path)
     path.write_text('sim:\n  ros__parameters:\n    robot:\n      l_split: 0.3\n')
     assert load_robot_description(path).l_split == 0.3
+
+
+@pytest.mark.parametrize('value, message', [
+    (True, 'a finite number'), ('1', 'a finite number'), (math.nan, 'a finite number'),
+    (math.inf, 'a finite number'), (0.0, '> 0'), (-1.0, '> 0')])
+def test_check_numbers_names_the_field_and_what_is_wrong(value, message):
+    from asoc_ros.checks import check_numbers
+    holder = type('Holder', (), {'x': value, 'y': 0.0})()
+    with pytest.raises(ValueError, match=f'cfg x must be {message}'):
+        check_numbers(holder, positive=('x',), nonnegative=('y',), prefix='cfg ')
+    holder.x, holder.y = 1.0, -0.5
+    with pytest.raises(ValueError, match='cfg y must be >= 0'):
+        check_numbers(holder, positive=('x',), nonnegative=('y',), prefix='cfg ')
+    holder.y = 0.0
+    check_numbers(holder, positive=('x',), nonnegative=('y',), finite=('y',))

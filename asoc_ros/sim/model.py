@@ -32,6 +32,7 @@ import math
 
 import numpy as np
 
+from asoc_ros.checks import check_numbers
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain import Terrain
 
@@ -66,18 +67,9 @@ class SimConfig:
     beta_limit_deg: float = 60.0
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) \
-                    or not math.isfinite(value):
-                raise ValueError(f'{f.name} must be a finite number, got {value!r}')
-        for name in ('timestep', 'control_period', 'friction', 'kp', 'torque_limit',
-                     'impratio', 'beta_limit_deg'):
-            if getattr(self, name) <= 0.0:
-                raise ValueError(f'{name} must be > 0, got {getattr(self, name)!r}')
-        for name in ('kd', 'alpha_damping', 'beta_damping'):
-            if getattr(self, name) < 0.0:
-                raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
+        check_numbers(self, positive=('timestep', 'control_period', 'friction', 'kp',
+                                      'torque_limit', 'impratio', 'beta_limit_deg'),
+                      nonnegative=('kd', 'alpha_damping', 'beta_damping'))
         if self.beta_limit_deg >= 85.0:
             raise ValueError('beta_limit_deg must be < 85')
         ratio = self.control_period / self.timestep
