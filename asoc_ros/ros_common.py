@@ -240,8 +240,26 @@ class InputJournal:
         msg = UInt64MultiArray()
         msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
                           for label in self._labels]
-        msg.data = [int(s) & 0xFFFFFFFFFFFFFFFF for s in self._seq]
+        msg.data = self._seq
         self._pub.publish(msg)
+
+
+def parse_journal(msg) -> tuple[tuple[str, int], list[tuple[str, int]]]:
+    """An ``~/input_journal`` message as ``((trigger topic, seq), [(input topic, seq)...])``.
+
+    Raises:
+        ValueError: when no dimension is labelled ``trigger:``.
+    """
+    trigger, inputs = None, []
+    for dim, seq in zip(msg.layout.dim, msg.data):
+        kind, topic = dim.label.split(':', 1)
+        if kind == 'trigger':
+            trigger = (topic, int(seq))
+        else:
+            inputs.append((topic, int(seq)))
+    if trigger is None:
+        raise ValueError('an input journal entry without a trigger topic')
+    return trigger, inputs
 
 
 def declare_journal(node: Node) -> InputJournal:

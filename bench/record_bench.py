@@ -165,15 +165,12 @@ def replay_lateness(tmp: Path):
 def pacing_baseline(n: int = 2000, period: float = 0.001):
     """The same wait as the player (sleep, then spin the last 2 ms), nothing published:
     how late this machine wakes a Python thread at all."""
+    from asoc_ros.bag.replay import wait_until
     late = []
     start = time.perf_counter()
     for i in range(n):
         target = start + i * period
-        while True:
-            now = time.perf_counter()
-            if now >= target:
-                break
-            time.sleep(min(target - now, 0.001) if target - now > 0.002 else 0.0)
+        wait_until(target)
         late.append(time.perf_counter() - target)
     late = np.array(late) * 1e6
     return np.percentile(late, 50), np.percentile(late, 99)

@@ -100,7 +100,7 @@ def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorde
     live = replay_live(bag, ['--ros-args', '--params-file', str(params)])
     print(live.format())
     assert live.compared >= 0.95 * live.recorded, live
-    # Measured p50 0.09-0.10 rad/s, p99 1.9-3.3 rad/s (wheel speeds reach 30 rad/s): the
+    # Measured p50 0.03-0.11 rad/s, p99 1.8-3.3 rad/s (wheel speeds reach 30 rad/s): the
     # live nodes keep up with every tick, where the recorded ones (one shared executor on
     # two cores beside the recorder) sometimes took a stale estimate or dropped a tick.
     assert live.p50_abs < 0.5, live.format()

@@ -35,9 +35,11 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
+from std_msgs.msg import UInt64MultiArray
 
 from asoc_ros.bag.format import BagError, BagMessage, read_messages
 from asoc_ros.bag.record import import_message
+from asoc_ros.ros_common import parse_journal
 
 #: The nodes replayed, in dependency order (each only consumes the ones before it).
 REGRESSION_NODES = ('terrain_estimator', 'odometry', 'controller')
@@ -123,12 +125,22 @@ class RegressionReport:
         return '\n'.join(lines)
 
 
+def make_node(name: str, context: Context):
+    """One of :data:`REGRESSION_NODES` as a replay runs it: no journal of its own, no
+    ``/clock``, and the controller triggered by joint_states (what a journal implies)."""
+    overrides = [Parameter('publish_input_journal', value=False),
+                 Parameter('use_sim_time', value=False)]
+    if name == 'controller':
+        overrides.append(Parameter('trigger', value='joint_states'))
+    return _node_class(name)(context=context, parameter_overrides=overrides)
+
+
 class _Replayed:
     """One node on the private context: its callbacks by topic, its publications caught."""
 
-    def __init__(self, name: str, context: Context, overrides: list[Parameter]) -> None:
+    def __init__(self, name: str, context: Context) -> None:
         self.name = name
-        self.node = _node_class(name)(context=context, parameter_overrides=overrides)
+        self.node = make_node(name, context)
         self.callbacks: dict[str, list] = {}
         for sub in self.node.subscriptions:
             if sub.topic_name not in ('/clock', '/parameter_events'):
@@ -140,7 +152,7 @@ class _Replayed:
                 continue
             self.outputs[topic] = []
             pub.publish = self.outputs[topic].append  # caught, never sent
-        self.journal: list[dict[str, tuple[str, int]]] = []
+        self.journal: list[tuple[tuple[str, int], list[tuple[str, int]]]] = []
         self.done = 0
         self.delivered: dict[str, int] = {}
 
@@ -181,23 +193,15 @@ class OfflineReplay:
         self.replayed: dict[str, _Replayed] = {}
         try:
             for name in REGRESSION_NODES:
-                if name not in nodes:
-                    continue
-                overrides = [Parameter('publish_input_journal', value=False),
-                             Parameter('use_sim_time', value=False)]
-                if name == 'controller':
-                    # Offline there is no timer; joint_states trigger (what a journal implies).
-                    overrides.append(Parameter('trigger', value='joint_states'))
-                self.replayed[name] = _Replayed(name, self.context, overrides)
+                if name in nodes:
+                    self.replayed[name] = _Replayed(name, self.context)
         except Exception:
             self.close()
             raise
         self.producer = {topic: r for r in self.replayed.values() for topic in r.outputs}
         for name, r in self.replayed.items():
             for m in journals[name]:
-                msg = deserialize_message(m.data, import_message(m.type_name))
-                r.journal.append({d.label.split(':', 1)[1]: (d.label.split(':', 1)[0], int(s))
-                                  for d, s in zip(msg.layout.dim, msg.data)})
+                r.journal.append(parse_journal(deserialize_message(m.data, UInt64MultiArray)))
             if journals[name] and journals[name][0].sequence != 1:
                 self.notes.append(f'{name}: the bag starts at its computation '
                                   f'#{journals[name][0].sequence}, not #1: its state before '
@@ -236,13 +240,10 @@ class OfflineReplay:
         return self._recorded(topic, seq).log_time, producer.outputs[topic][seq - 1]
 
     def _step(self, r: _Replayed) -> None:
-        entry = r.journal[r.done]
+        trigger, inputs = r.journal[r.done]
         r.done += 1
-        pending, trigger = [], None
-        for topic, (kind, seq) in entry.items():
-            if kind == 'trigger':
-                trigger = (topic, seq)
-                continue
+        pending = []
+        for topic, seq in inputs:
             for s in range(r.delivered.get(topic, 0) + 1, seq + 1):
                 log_time, msg = self._input(topic, s)
                 pending.append((log_time, topic, msg))
@@ -250,8 +251,6 @@ class OfflineReplay:
         pending.sort(key=lambda item: item[0])
         for _, topic, msg in pending:
             r.deliver(topic, msg)
-        if trigger is None:
-            raise BagError(f'{r.name}: a journal entry without a trigger topic')
         _, msg = self._input(*trigger)
         r.delivered[trigger[0]] = trigger[1]
         r.deliver(trigger[0], msg)
@@ -392,20 +391,15 @@ def journal_timed(messages: Sequence[BagMessage]) -> list[BagMessage]:
         last: dict[str, int] = {}
         for jm in sorted(by_topic.get(f'/{name}/input_journal', {}).values(),
                          key=lambda m: m.sequence):
-            entry = deserialize_message(jm.data, import_message(jm.type_name))
-            labels = [d.label.split(':', 1) for d in entry.layout.dim]
-            trigger = next(((t, int(q)) for (k, t), q in zip(labels, entry.data)
-                            if k == 'trigger'), None)
-            trigger_msg = by_topic.get(trigger[0], {}).get(trigger[1]) if trigger else None
+            trigger, inputs = parse_journal(deserialize_message(jm.data, UInt64MultiArray))
+            trigger_msg = by_topic.get(trigger[0], {}).get(trigger[1])
             if trigger_msg is None:
                 continue
-            for (kind, topic), seq in zip(labels, entry.data):
-                if kind != 'input':
-                    continue
-                for q in range(last.get(topic, 0) + 1, int(seq) + 1):
-                    t = trigger_msg.log_time - 1000  # 1 us before the trigger
+            t = trigger_msg.log_time - 1000  # 1 us before the trigger
+            for topic, seq in inputs:
+                for q in range(last.get(topic, 0) + 1, seq + 1):
                     before[(topic, q)] = min(before.get((topic, q), t), t)
-                last[topic] = max(last.get(topic, 0), int(seq))
+                last[topic] = max(last.get(topic, 0), seq)
     return [dataclasses.replace(m, log_time=before[(m.topic, m.sequence)])
             if (m.topic, m.sequence) in before else m for m in messages]
 
@@ -450,12 +444,7 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
     rclpy.init(context=context, args=['replay_live', *ros_args])
     nodes, executors, threads = [], [], []
     try:
-        for name in REGRESSION_NODES:
-            overrides = [Parameter('publish_input_journal', value=False),
-                         Parameter('use_sim_time', value=False)]
-            if name == 'controller':
-                overrides.append(Parameter('trigger', value='joint_states'))
-            nodes.append(_node_class(name)(context=context, parameter_overrides=overrides))
+        nodes.extend(make_node(name, context) for name in REGRESSION_NODES)
         produced = {p.topic_name for n in nodes for p in n.publishers}
         inputs = sorted({s.topic_name for n in nodes for s in n.subscriptions
                          if s.topic_name not in produced | {'/clock', '/parameter_events'}})
@@ -475,13 +464,18 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
             thread.start()
             executors.append(executor)
             threads.append(thread)
-        deadline = time.monotonic() + 20.0
+        # Every consumer matched on every input, and the probe on the controller's output,
+        # before the first message goes out.
+        controller = nodes[REGRESSION_NODES.index('controller')]
+        consumers = {t: sum(s.topic_name == t for n in nodes[:len(REGRESSION_NODES)]
+                            for s in n.subscriptions) for t in inputs}
         publishers = [p for p in player.publishers if p.topic_name in inputs]
+        deadline = time.monotonic() + 20.0
         while time.monotonic() < deadline and not (
-                all(p.get_subscription_count() > 0 for p in publishers)
-                and probe.count_publishers(WHEELS) > 0):
+                all(p.get_subscription_count() >= consumers[p.topic_name] for p in publishers)
+                and controller.pub_wheels.get_subscription_count() > 0
+                and controller.pub_out.get_subscription_count() > 0):
             time.sleep(0.05)
-        time.sleep(0.5)  # matched is not yet delivered-to: let the last handshakes finish
         client = probe.create_client(Trigger, '/replay/resume')
         if not client.wait_for_service(timeout_sec=10.0):
             raise BagError('the player did not offer ~/resume')

@@ -43,6 +43,18 @@ def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),
     return keep
 
 
+def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bool:
+    """Waits for ``time.perf_counter()`` to reach ``wall_target``: sleeps in 1 ms steps,
+    then spins (yielding the GIL) for the last 2 ms, since a sleep can overshoot by a
+    scheduler tick.  Returns False when ``stop`` was set first."""
+    while stop is None or not stop.is_set():
+        now = time.perf_counter()
+        if now >= wall_target:
+            return True
+        time.sleep(min(wall_target - now, 0.001) if wall_target - now > 0.002 else 0.0)
+    return False
+
+
 class PlayerNode(Node):
     """Publishes bag messages on their (remapped) topics with the recorded timing.
 
@@ -109,12 +121,7 @@ class PlayerNode(Node):
         return response
 
     def _wait_until(self, wall_target: float) -> bool:
-        while not self._stop.is_set():
-            now = time.perf_counter()
-            if now >= wall_target:
-                return True
-            time.sleep(min(wall_target - now, 0.001) if wall_target - now > 0.002 else 0.0)
-        return False
+        return wait_until(wall_target, self._stop)
 
     def _play(self) -> None:
         if not self.messages:
