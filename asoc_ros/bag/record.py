@@ -129,7 +129,11 @@ class RecorderNode(Node):
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         if self.failed:
             return
-        log_time = self.get_clock().now().nanoseconds
+        clock = self.get_clock()
+        # Receive time: the middleware's stamp, not when this callback (or a drained
+        # backlog) got to the message; with use_sim_time the sim's clock instead.
+        log_time = clock.now().nanoseconds if getattr(clock, 'ros_time_is_active', False) \
+            else info.get('received_timestamp') or clock.now().nanoseconds
         publish_time = info.get('source_timestamp') or log_time
         sequence = info.get('publication_sequence_number')
         try:
