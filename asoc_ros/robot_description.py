@@ -45,6 +45,8 @@ class RobotDescription:
         suspension_stiffness: Spring rate of each module's vertical travel, N/m.
         suspension_damping: Damping of that travel, N s/m.
         suspension_travel: Half range of the travel, m; 0 makes the modules rigid.
+        max_wheel_speed: The drive's physical wheel speed limit, rad/s: the emulated
+            motor driver saturates commands there, as a real one does.
     """
 
     num_modules: int = 4
@@ -62,6 +64,7 @@ class RobotDescription:
     suspension_stiffness: float = 1000.0
     suspension_damping: float = 60.0
     suspension_travel: float = 0.10
+    max_wheel_speed: float = 40.0
 
     def __post_init__(self) -> None:
         if isinstance(self.num_modules, bool) or not isinstance(self.num_modules, int):
@@ -72,7 +75,7 @@ class RobotDescription:
                 f'got {self.num_modules}')
         check_numbers(self, positive=('body_length', 'body_radius', 'l_offset', 'l_split',
                                       'wheel_radius', 'wheel_width', 'mass', 'wheel_mass',
-                                      'axle_mass', 'link_mass'),
+                                      'axle_mass', 'link_mass', 'max_wheel_speed'),
                       nonnegative=('h', 'suspension_stiffness', 'suspension_damping',
                                    'suspension_travel'))
         if self.body_mass <= 0.0:

@@ -15,11 +15,13 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.executors import ExternalShutdownException
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray
 
 from asoc_ros.robot_description import RobotDescription, load_robot_description
+from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 
 # --------------------------------------------------------------------------- parameters
 
@@ -39,6 +41,7 @@ _ROBOT_FIELD_DOC = {
     'suspension_stiffness': 'module suspension spring rate, N/m',
     'suspension_damping': 'module suspension damping, N s/m',
     'suspension_travel': 'module suspension half range, m (0 = rigid)',
+    'max_wheel_speed': "the drive's wheel speed limit, rad/s",
 }
 
 
@@ -84,20 +87,40 @@ def declare_robot(node: Node) -> RobotDescription:
     return RobotDescription.from_mapping(values)
 
 
-def reject_changes(node: Node, checks: dict[str, Callable[[Any], Optional[str]]]) -> None:
-    """Installs a set-parameters callback that runs cross-checks per parameter name.
+def runtime_parameters(node: Node, handlers: dict[str, Callable[[Any], Optional[str]]],
+                       safety: Sequence[str] = ()) -> None:
+    """Makes every writable parameter of ``node`` take effect at once, or refuses it.
+
+    Installs a set-parameters callback.  A parameter with a handler is applied by it (the
+    handler returns an error string to refuse the value, None to accept).  Any other
+    parameter that is not read-only is refused with a reason: a set that reports success
+    but changes nothing is what this rule exists to prevent.  Changes to the ``safety``
+    names (timeouts, limits) are logged at WARN, since they change when the robot stops.
+    Read-only parameters are refused by rcl itself.
 
     Args:
-        node: The node.
-        checks: name -> function returning an error string (rejects) or None (accepts).
+        node: The node (call after declaring every parameter).
+        handlers: name -> apply-and-validate function.
+        safety: Names whose changes are logged at WARN.
     """
+    node.runtime_parameters = frozenset(handlers)  # what tests and docs can read back
+
     def callback(params):
         for param in params:
-            check = checks.get(param.name)
-            if check is not None:
-                error = check(param.value)
-                if error:
-                    return SetParametersResult(successful=False, reason=f'{param.name}: {error}')
+            if not node.has_parameter(param.name):
+                continue  # being declared: its value is checked by the declaration
+            handler = handlers.get(param.name)
+            if handler is None:
+                if param.name == 'use_sim_time':
+                    continue  # rclpy applies it itself
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{param.name} cannot change at runtime: restart the node')
+            error = handler(param.value)
+            if error:
+                return SetParametersResult(successful=False, reason=f'{param.name}: {error}')
+            if param.name in safety:
+                node.get_logger().warning(f'{param.name} set to {param.value} at runtime')
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(callback)
@@ -124,8 +147,12 @@ def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray
     return msg
 
 
-def inclination_from_msg(msg: Float64MultiArray, num_modules: int) -> tuple[np.ndarray, np.ndarray]:
+def inclination_from_msg(msg: Float64MultiArray, num_modules: int,
+                         max_tilt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
     """Inverse of :func:`inclination_to_msg`, validating layout, sizes and values.
+
+    With ``max_tilt`` (rad), angles the robot cannot stand on are refused as a sensor
+    fault (:func:`asoc_ros.safety.check_tilt`) rather than clipped and used.
 
     Raises:
         ValueError: naming what is wrong.
@@ -142,7 +169,10 @@ def inclination_from_msg(msg: Float64MultiArray, num_modules: int) -> tuple[np.n
     data = np.asarray(msg.data, dtype=float)
     if not np.all(np.isfinite(data)):
         raise ValueError('terrain inclination holds non-finite values')
-    return data[:num_modules], data[num_modules:].reshape(num_modules, 2)
+    beta, gamma = data[:num_modules], data[num_modules:].reshape(num_modules, 2)
+    if max_tilt is not None:
+        check_tilt(beta, gamma, max_tilt)
+    return beta, gamma
 
 
 def stamp_to_msg(seconds: float):
@@ -163,7 +193,11 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
     SIGINT/SIGTERM shutdown (publishing on the context being torn down) ends the spin
     quietly; any other exception is a bug and is raised.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except RCLError as exc:  # an unreadable --params-file, a bad --ros-args
+        rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {_rcl_reason(exc)}')
+        return 1
     node = None
     status = 0
     try:
@@ -183,6 +217,12 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+def _rcl_reason(exc: Exception) -> str:
+    """The first line of an rcl error (it appends a C backtrace after it)."""
+    text = str(exc).strip().splitlines()
+    return text[0] if text else exc.__class__.__name__
 
 
 # --------------------------------------------------------------------------- input journal
@@ -308,8 +348,7 @@ class JointStateView:
         b = pos[[index[n] for n in self.beta_names]]
         wi = [index[n] for n in self.wheel_names]
         wv, we = vel[wi], eff[wi]
-        if not all(np.all(np.isfinite(x)) for x in (a, b, wv, we)):
-            raise ValueError('joint_states holds non-finite values')
+        check_joint_values(alpha=a, beta=b, wheel_velocity=wv, wheel_effort=we)
         self.alpha, self.beta, self.wheel_velocity, self.wheel_effort = a, b, wv, we
         self.stamp = stamp
 
@@ -336,5 +375,9 @@ def time_of(stamp) -> float:
 
 
 def yaw_from_quaternion(q) -> float:
-    """Yaw of a geometry_msgs Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Yaw of a geometry_msgs Quaternion, checked and normalised.
+
+    Raises:
+        ValueError: for a zero, non-finite or clearly non-unit quaternion.
+    """
+    return yaw_of_quaternion(q.w, q.x, q.y, q.z)

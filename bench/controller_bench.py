@@ -109,6 +109,9 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     while time.perf_counter() < end:
         cmd_pub.publish(twist)
         before = len(received)
+        # Stamped like a driver's: the controller runs on these stamps (an unchanged stamp
+        # is "no new data", and one far from its clock is refused).
+        msg.header.stamp = driver.get_clock().now().to_msg()
         t0 = time.perf_counter_ns()
         js_pub.publish(msg)
         # Pair each joint state with the next command that arrives after it.
@@ -146,6 +149,11 @@ def main() -> int:
         e50, e99, efrac = latency(rate, False)
         print(f'{rate:>5.0f}Hz | {c50:>14.0f} | {c99:>8.0f} | {cfrac:>7.0%} | '
               f'{e50:>9.0f} | {e99:>8.0f} | {efrac:>7.0%}')
+        # A latency of commands that never came is no figure: say so, fail the run.
+        if cfrac < 0.5 or efrac < 0.5:
+            print(f'  MISSED: only {cfrac:.0%} (controller) / {efrac:.0%} (echo) of joint '
+                  'states answered: the latency figures above are not measurements')
+            ok = False
     return 0 if ok else 1
 
 

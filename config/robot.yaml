@@ -20,3 +20,4 @@
       suspension_stiffness: 1000.0   # N/m, vertical travel of each module
       suspension_damping: 60.0      # N s/m
       suspension_travel: 0.10        # m, half range; 0.0 makes the modules rigid
+      max_wheel_speed: 40.0          # rad/s, the drive's limit (motor drivers saturate here)

@@ -76,11 +76,18 @@ def test_offline_replay_reproduces_the_recorded_run_bit_for_bit(colcon_ws, recor
     result = offline(colcon_ws, bag, params)
     assert result.returncode == 0, result.stdout + result.stderr
     rows = dict(re.findall(r'^  (/\S+): (.*)$', result.stdout, re.M))
+    counts = {}
     for topic in ('/wheel_velocity_controller/commands', '/controller/cmd_vel_out', '/odom',
                   '/terrain_inclination'):
         reproduced, recorded, identical = map(int, re.match(
             r'(\d+) reproduced / (\d+) recorded, (\d+) bit-identical', rows[topic]).groups())
-        assert reproduced == recorded == identical > 1000, (topic, rows[topic])
+        assert reproduced == recorded == identical > 0, (topic, rows[topic])
+        counts[topic] = recorded
+    computations = dict((name, int(n)) for name, n in
+                        re.findall(r'^  (\w+): (\d+) computations replayed$', result.stdout, re.M))
+    # Every computation the controller's journal recorded gave one command, compared bit
+    # for bit: the count is the run's own, whatever the machine's speed.
+    assert counts['/wheel_velocity_controller/commands'] == computations['controller'] > 0
     assert 'input journals' in result.stdout
 
 

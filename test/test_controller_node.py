@@ -112,6 +112,7 @@ def test_inertial_commands_turn_with_the_odometry_yaw(rig):
     odom.pose.pose.orientation.w = math.cos(math.pi / 4)  # yaw 90 degrees
     end = r.node.get_clock().now().nanoseconds * 1e-9 + 0.6
     while r.node.get_clock().now().nanoseconds * 1e-9 < end:
+        odom.header.stamp = r.node.get_clock().now().to_msg()  # unstamped odom is refused
         r.pub_odom.publish(odom)
         r.twist(0.3, 0.0, 0.0, r.pub_inertial)  # +x in the world is -y in the body
         wait_for(lambda: False, 0.02)
@@ -171,8 +172,19 @@ def test_stamped_twist_and_parameter_ranges(ros_context):
             r.pub_cmd.publish(msg)
             wait_for(lambda: False, 0.02)
         np.testing.assert_allclose(r.wheels, expected([0.0, 0.2, 0.0]), atol=1e-9)
+        # terrain_compensation off at runtime: terrain angles stop entering (flat eq 8).
         result = controller.set_parameters([Parameter('terrain_compensation', value=False)])
         assert result[0].successful
+        end = r.node.get_clock().now().nanoseconds * 1e-9 + 0.5
+        while r.node.get_clock().now().nanoseconds * 1e-9 < end:
+            msg = TwistStamped()
+            msg.twist.linear.y = 0.2
+            r.pub_cmd.publish(msg)
+            r.pub_terrain.publish(inclination_to_msg(BETA, np.full((4, 2), 0.3)))
+            wait_for(lambda: False, 0.02)
+        flat = AsocKinematics(ROBOT).wheel_speeds([0.0, 0.2, 0.0], ALPHA).reshape(-1)
+        np.testing.assert_allclose(r.wheels, flat, atol=1e-9)
+        assert not np.allclose(flat, expected([0.0, 0.2, 0.0], np.full((4, 2), 0.3)))
     finally:
         spinner.stop()
 

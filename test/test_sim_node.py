@@ -1,6 +1,7 @@
 """The sim node in-process on a private Context (tier 2), and the installed `sim`
 executable in its own process (tier 3)."""
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -87,14 +88,22 @@ def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
         wait_for(lambda: False, 0.02)
     assert x() - x0 > 0.3
     np.testing.assert_allclose(node.world.setpoints, 5.0)
-    # Stop commanding: after command_timeout (0.5 s sim time) every wheel is braked.
-    t_stop = probe.clock()
-    assert wait_for(lambda: probe.clock() > t_stop + 1.0, 10.0)
-    np.testing.assert_array_equal(node.world.setpoints, 0.0)
+    # Stop commanding: once the command is command_timeout (0.5 s) old in sim time *and*
+    # in wall time, every wheel is braked.  This sim free-runs (many times real time), so
+    # sim time alone would brake within a few wall milliseconds, under a healthy
+    # controller's feet.
+    t_stop, wall_stop = probe.clock(), time.monotonic()
+    assert wait_for(lambda: np.all(node.world.setpoints == 0.0), 10.0)
+    assert time.monotonic() - wall_stop >= 0.5 - 0.05  # the last send was <= 20 ms before
+    assert probe.clock() - t_stop >= 0.5
 
 
 def test_bad_commands_are_rejected_while_publishing_continues(sim):
     node, probe = sim
+    # A long timeout (a runtime parameter), so the good command is still held at the end
+    # whatever the machine's speed: the only thing that could change it is a bad command.
+    assert node.set_parameters([Parameter('command_timeout', value=60.0)])[0].successful
+    assert node.command_timeout == 60.0
     assert wait_for(lambda: probe.count['/joint_states'] > 0, 10.0)
     probe.send([2.0] * 8)
     assert wait_for(lambda: np.all(node.world.setpoints == 2.0), 10.0)
@@ -103,7 +112,7 @@ def test_bad_commands_are_rejected_while_publishing_continues(sim):
         probe.send(bad)
     assert wait_for(lambda: node.commands_rejected >= 4, 10.0)
     assert wait_for(lambda: probe.count['/joint_states'] > before + 20, 10.0)
-    assert np.all(node.world.setpoints == 2.0) or np.all(node.world.setpoints == 0.0)
+    np.testing.assert_array_equal(node.world.setpoints, 2.0)  # the last good one, held
 
 
 def test_reset_and_pause_services(sim):
@@ -162,3 +171,82 @@ def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
     assert 'Traceback' not in out, out
+
+
+def test_commands_beyond_the_drive_limit_are_clamped_like_a_motor_driver(sim):
+    node, probe = sim
+    assert node.set_parameters([Parameter('command_timeout', value=60.0)])[0].successful
+    assert wait_for(lambda: probe.count['/joint_states'] > 0, 10.0)
+    probe.send([1e9, -1e9] * 4)
+    limit = node.robot.max_wheel_speed
+    assert wait_for(lambda: np.all(np.abs(node.world.setpoints) == limit), 10.0)
+    np.testing.assert_array_equal(node.world.setpoints, [limit, -limit] * 4)
+
+
+def test_leaving_the_terrain_brakes_pauses_and_reset_recovers(ros_context):
+    from asoc_ros.sim.node import SimNode
+    # Started beyond the field's edge (x -2.79 .. 7.29 m): off the terrain at once.
+    node = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('real_time_factor', value=0.0), Parameter('start_x', value=8.0)])
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, node, probe.node)
+    try:
+        assert wait_for(lambda: node._off_terrain is not None, 10.0)
+        assert 'left the terrain' in node._off_terrain and node._paused
+        probe.send([5.0] * 8)  # refused while stopped
+        t = node.world.time
+        assert not wait_for(lambda: node.world.time > t, 0.3)  # paused: time stands still
+        np.testing.assert_array_equal(node.world.setpoints, 0.0)
+        resume = probe.node.create_client(SetBool, '/sim/pause')
+        assert resume.wait_for_service(timeout_sec=10.0)
+        assert not resume.call(SetBool.Request(data=False), timeout_sec=10.0).success
+        assert node.set_parameters([Parameter('start_x', value=0.0)])[0].successful
+        reset = probe.node.create_client(Trigger, '/sim/reset')
+        assert reset.wait_for_service(timeout_sec=10.0)
+        assert reset.call(Trigger.Request(), timeout_sec=10.0).success
+        assert wait_for(lambda: node.world.time > 0.5, 10.0)  # running again
+        assert node._off_terrain is None
+    finally:
+        spinner.stop()
+
+
+def test_the_world_knows_when_the_robot_is_off_the_field():
+    from asoc_ros.sim.world import World
+    world = World()
+    world.reset()
+    assert world.off_terrain() is None
+    q = world._free_qpos
+    world.data.qpos[q] = 8.0  # the field spans -2.79 .. 7.29 m (centred on the square)
+    assert 'left the terrain' in world.off_terrain()
+    world.data.qpos[q] = 1.0
+    world.data.qpos[q + 2] = -3.0
+    assert 'fell through' in world.off_terrain()
+
+
+def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context):
+    """Free-running, sim time outruns the controller many times over; a command timeout
+    measured in sim time alone fired dozens of times while commands kept coming."""
+    from geometry_msgs.msg import Twist
+
+    from asoc_ros.nodes.controller import ControllerNode
+    from asoc_ros.sim.node import SimNode
+    sim = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('real_time_factor', value=0.0)])
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('trigger', value='joint_states'),
+        Parameter('cmd_vel_timeout', value=60.0)])  # the teleop side is not under test
+    probe = Probe(ros_context)
+    cmd = probe.node.create_publisher(Twist, 'cmd_vel', 10)
+    spinner = Spinner(ros_context, sim, controller, probe.node)
+    try:
+        assert wait_for(lambda: cmd.get_subscription_count() > 0, 10.0)
+        twist = Twist()
+        twist.linear.x = 0.3
+        wall_end = time.monotonic() + 4.0
+        while time.monotonic() < wall_end:
+            cmd.publish(twist)
+            wait_for(lambda: False, 0.05)
+        assert sim.world.time > 8.0  # it did run faster than real time
+        assert sim.command_timeouts == 0
+    finally:
+        spinner.stop()

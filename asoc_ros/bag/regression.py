@@ -37,9 +37,12 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import UInt64MultiArray
 
-from asoc_ros.bag.format import BagError, BagMessage, read_messages
+from asoc_ros.bag.format import BagError
+from asoc_ros.bag.reader import BagMessage, read_messages
 from asoc_ros.bag.record import import_message
+from asoc_ros.nodes.controller import is_watchdog
 from asoc_ros.ros_common import parse_journal
+from asoc_ros.safety import Clocks
 
 #: The nodes replayed, in dependency order (each only consumes the ones before it).
 REGRESSION_NODES = ('terrain_estimator', 'odometry', 'controller')
@@ -106,6 +109,8 @@ class RegressionReport:
     mode: str
     results: list[TopicResult]
     notes: list[str]
+    #: Computations (journal entries) replayed per node.
+    computations: dict[str, int] = dataclasses.field(default_factory=dict)
 
     def ok(self, tolerance: float = 1e-9) -> bool:
         return bool(self.results) and all(r.ok(tolerance) for r in self.results)
@@ -119,28 +124,34 @@ class RegressionReport:
             lines.append(f'  {r.topic}: {r.reproduced} reproduced / {r.recorded} recorded, '
                          f'{r.identical} bit-identical, max |diff| {r.max_abs_diff:.3g}'
                          f'{"" if r.ok(tolerance) else "  MISMATCH"}')
+        lines.extend(f'  {name}: {count} computations replayed'
+                     for name, count in self.computations.items())
         lines.extend(f'  note: {n}' for n in self.notes)
         lines.append(f'  {"reproduced" if self.ok(tolerance) else "NOT reproduced"} '
                      f'(tolerance {tolerance:g})')
         return '\n'.join(lines)
 
 
-def make_node(name: str, context: Context):
-    """One of :data:`REGRESSION_NODES` as a replay runs it: no journal of its own, no
-    ``/clock``, and the controller triggered by joint_states (what a journal implies)."""
+def make_node(name: str, context: Context, clocks: Optional[Clocks] = None,
+              use_sim_time: bool = False):
+    """One of :data:`REGRESSION_NODES` as a replay runs it: no journal of its own, and the
+    controller triggered by joint_states (what a journal implies).  ``clocks`` replaces
+    the controller's ROS and steady clocks (offline, nothing spins: recorded time)."""
     overrides = [Parameter('publish_input_journal', value=False),
-                 Parameter('use_sim_time', value=False)]
+                 Parameter('use_sim_time', value=use_sim_time)]
+    kwargs = {}
     if name == 'controller':
         overrides.append(Parameter('trigger', value='joint_states'))
-    return _node_class(name)(context=context, parameter_overrides=overrides)
+        kwargs['clocks'] = clocks
+    return _node_class(name)(context=context, parameter_overrides=overrides, **kwargs)
 
 
 class _Replayed:
     """One node on the private context: its callbacks by topic, its publications caught."""
 
-    def __init__(self, name: str, context: Context) -> None:
+    def __init__(self, name: str, context: Context, clocks: Clocks) -> None:
         self.name = name
-        self.node = make_node(name, context)
+        self.node = make_node(name, context, clocks)
         self.callbacks: dict[str, list] = {}
         for sub in self.node.subscriptions:
             if sub.topic_name not in ('/clock', '/parameter_events'):
@@ -191,10 +202,15 @@ class OfflineReplay:
         self.context = Context()
         rclpy.init(context=self.context, args=['replay_offline', *ros_args])
         self.replayed: dict[str, _Replayed] = {}
+        # The nodes' clocks read the log time of the message being delivered: the
+        # recorder's receive time (sim time), as close as a bag gets to when the recorded
+        # node took it.  No timeout is near its limit in a healthy run, so decisions repeat.
+        self.now = 0.0
+        clocks = Clocks(ros=lambda: self.now, steady=lambda: self.now)
         try:
             for name in REGRESSION_NODES:
                 if name in nodes:
-                    self.replayed[name] = _Replayed(name, self.context)
+                    self.replayed[name] = _Replayed(name, self.context, clocks)
         except Exception:
             self.close()
             raise
@@ -249,10 +265,12 @@ class OfflineReplay:
                 pending.append((log_time, topic, msg))
             r.delivered[topic] = max(seq, r.delivered.get(topic, 0))
         pending.sort(key=lambda item: item[0])
-        for _, topic, msg in pending:
+        for log_time, topic, msg in pending:
+            self.now = log_time * 1e-9
             r.deliver(topic, msg)
-        _, msg = self._input(*trigger)
+        log_time, msg = self._input(*trigger)
         r.delivered[trigger[0]] = trigger[1]
+        self.now = log_time * 1e-9
         r.deliver(trigger[0], msg)
 
     # ------------------------------------------------------------------ run
@@ -275,6 +293,7 @@ class OfflineReplay:
                             key=lambda m: m.log_time)
             for m in stream:
                 msg = deserialize_message(m.data, import_message(m.type_name))
+                self.now = m.log_time * 1e-9
                 for r in self.replayed.values():
                     r.deliver(m.topic, msg)
         return self._compare()
@@ -286,10 +305,28 @@ class OfflineReplay:
             reproduced = producer.outputs[topic]
             if not recorded:
                 continue
+            journal = self.by_topic.get(f'/{producer.name}/input_journal')
+            if journal:
+                # A node publishes its outputs, then its journal entry: a recording that
+                # ends between the two holds outputs of a computation it has no entry
+                # for.  They are the recording's cut, not the node's: not compared.
+                last = max(m.publish_time for m in journal)
+                cut = [m for m in recorded if m.publish_time > last]
+                if cut:
+                    recorded = [m for m in recorded if m.publish_time <= last]
+                    self.notes.append(f'{topic}: {len(cut)} output(s) published after the '
+                                      f"last recorded journal entry of {producer.name} (the "
+                                      'recording ended between them) not compared')
             identical, worst = 0, 0.0
             cls = import_message(recorded[0].type_name)
-            for rec, out in zip(recorded, reproduced):
-                rec_msg = deserialize_message(rec.data, cls)
+            recorded = [deserialize_message(rec.data, cls) for rec in recorded]
+            if topic == WHEELS:  # the watchdog's zeros came from the steady clock, not a message
+                watchdog = sum(map(is_watchdog, recorded))
+                recorded = [m for m in recorded if not is_watchdog(m)]
+                if watchdog:
+                    self.notes.append(f'{watchdog} watchdog zero commands in the bag (no '
+                                      'joint_states for joint_state_timeout) not compared')
+            for rec_msg, out in zip(recorded, reproduced):
                 # Re-serialized, so alignment padding (whatever bytes the C serializer
                 # left there) does not count as a difference.
                 if serialize_message(out) == serialize_message(rec_msg):
@@ -300,7 +337,8 @@ class OfflineReplay:
                 worst = max(worst, float(np.max(np.abs(a - b))) if a.shape == b.shape
                             and a.size else math.inf)
             results.append(TopicResult(topic, len(recorded), len(reproduced), identical, worst))
-        return RegressionReport(self.mode, results, self.notes)
+        return RegressionReport(self.mode, results, self.notes,
+                                {name: r.done for name, r in self.replayed.items()})
 
     def close(self) -> None:
         for r in getattr(self, 'replayed', {}).values():
@@ -361,7 +399,9 @@ class LiveComparison:
 
 
 def commands_by_stamp(cmd_out: Sequence, wheels: Sequence) -> dict[int, np.ndarray]:
-    """Pairs the k-th ``~/cmd_vel_out`` with the k-th wheel command (same update)."""
+    """Pairs the k-th ``~/cmd_vel_out`` with the k-th wheel command (same update); the
+    watchdog's zeros have no ``cmd_vel_out`` and are left out."""
+    wheels = [w for w in wheels if not is_watchdog(w)]
     return {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec: np.asarray(w.data)
             for m, w in zip(cmd_out, wheels)}
 
@@ -444,7 +484,11 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
     rclpy.init(context=context, args=['replay_live', *ros_args])
     nodes, executors, threads = [], [], []
     try:
-        nodes.extend(make_node(name, context) for name in REGRESSION_NODES)
+        # Live nodes on sim time with no /clock: their ROS clock stays unset, so they run
+        # on the recorded sensor stamps alone (as offline).  The recorder's log times are
+        # no clock to check stamps against: they lag whenever the recorder drained a
+        # backlog before it took the /clock message that came with it.
+        nodes.extend(make_node(name, context, use_sim_time=True) for name in REGRESSION_NODES)
         produced = {p.topic_name for n in nodes for p in n.publishers}
         inputs = sorted({s.topic_name for n in nodes for s in n.subscriptions
                          if s.topic_name not in produced | {'/clock', '/parameter_events'}})
@@ -481,9 +525,11 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
             raise BagError('the player did not offer ~/resume')
         client.call_async(Trigger.Request())
         player.done.wait(timeout=timeout)
-        last = -1
-        while len(got[WHEELS]) != last:  # until the nodes have said everything
-            last = len(got[WHEELS])
+        # Until the nodes have said everything: the updates' cmd_vel_out stops growing
+        # (the watchdog's zeros, which go on once joint states stop, have none).
+        last, deadline = -1, time.monotonic() + 30.0
+        while len(got[CMD_OUT]) != last and time.monotonic() < deadline:
+            last = len(got[CMD_OUT])
             time.sleep(0.5)
         live = commands_by_stamp(list(got[CMD_OUT]), list(got[WHEELS]))
     finally:

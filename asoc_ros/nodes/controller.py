@@ -11,42 +11,68 @@ turned into the body frame with the odometry yaw), ``odom``, ``terrain_inclinati
 from __future__ import annotations
 
 import dataclasses
-import math
+import time
 from typing import Optional
 
 import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from asoc_ros.control import AsocController, AxisLimits, ControllerConfig, inertial_to_body
 from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
-                                 declare_robot, inclination_from_msg, reject_changes, run_node,
-                                 stamp_to_msg, time_of, wheel_joint_names,
+                                 declare_robot, inclination_from_msg, run_node,
+                                 runtime_parameters, stamp_to_msg, time_of, wheel_joint_names,
                                  yaw_from_quaternion)
+from asoc_ros.safety import Clocks, Freshness, stamp_error
+
+
+#: ``layout.dim[0].label`` of the zero commands the watchdog sends.
+WATCHDOG_LABEL = 'watchdog'
+
+
+def is_watchdog(msg: Float64MultiArray) -> bool:
+    """True for a wheel command sent by the watchdog rather than by an update."""
+    return bool(msg.layout.dim) and msg.layout.dim[0].label == WATCHDOG_LABEL
 
 
 class ControllerNode(Node):
-    """The controller.  Keyword arguments go to ``rclpy.node.Node``."""
+    """The controller.
 
-    def __init__(self, **kwargs) -> None:
+    Args:
+        clocks: The ROS and steady clocks inputs are aged with (default: the node's
+            clock and ``time.monotonic``); an offline replay injects recorded time.
+        kwargs: Passed to ``rclpy.node.Node``.
+    """
+
+    def __init__(self, clocks: Optional[Clocks] = None, **kwargs) -> None:
         super().__init__('controller', **kwargs)
         self.robot = declare_robot(self)
         n = self.robot.num_modules
         p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
         update_rate = p('update_rate', 100.0, 'wheel command rate, Hz', 1.0, 2000.0,
                         read_only=True)
-        self.cmd_vel_timeout = p('cmd_vel_timeout', 0.5, 'command age after which the '
-                                 'wheels go to zero, s', 0.01, 60.0)
+        self.cmd_vel_timeout = p('cmd_vel_timeout', 0.5, 'a command expires this long after '
+                                 'it arrived (steady and ROS clock), s', 0.01, 60.0)
         self.joint_state_timeout = p('joint_state_timeout', 0.2, 'joint_states age after '
                                      'which the wheels go to zero, s', 0.01, 10.0)
         self.terrain_timeout = p('terrain_timeout', 0.5, 'terrain_inclination age after which '
                                  'flat terrain is assumed, s', 0.01, 60.0)
         self.odom_timeout = p('odom_timeout', 0.5, 'odom age after which inertial commands '
                               'are refused, s', 0.01, 60.0)
+        self.stamp_tolerance = p('stamp_tolerance', 0.5, 'a message stamped further than this '
+                                 'in the future or past of the node clock is refused, s',
+                                 0.01, 60.0)
+        jump = p('time_jump_threshold', 1.0, 'a forward ROS clock step larger than this (or '
+                 'any backward step) clears every input, s', 0.05, 3600.0, read_only=True)
+        watchdog_rate = p('watchdog_rate', 10.0, 'rate of the zero commands sent while '
+                          'joint_states are missing (steady clock), Hz', 0.5, 100.0,
+                          read_only=True)
         self.use_stamped = p('use_stamped_vel', False, 'cmd_vel is TwistStamped', read_only=True)
         trigger = p('trigger', 'timer', "'timer' (update_rate) or 'joint_states' (one command "
                     'per joint state, lowest latency)', read_only=True)
@@ -57,9 +83,9 @@ class ControllerNode(Node):
         if self.journal.enabled and not self._on_joint_update:
             raise ValueError('publish_input_journal needs trigger: joint_states (timer '
                              'updates depend on when /clock arrives, which no bag can tell)')
-        self.reject_above = p('command_reject_above', 20.0, 'a command component larger than '
-                              'this (m/s or rad/s) is absurd: rejected, wheels to zero',
-                              0.1, 1e6)
+        self.command_reject_above = p('command_reject_above', 20.0, 'a command component '
+                                      'larger than this (m/s or rad/s) is absurd: rejected, '
+                                      'wheels to zero', 0.1, 1e6)
         limits = {}
         for axis, (v, a) in (('linear.x', (3.0, 5.0)), ('linear.y', (3.0, 5.0)),
                              ('angular.z', (3.0, 6.0))):
@@ -81,17 +107,22 @@ class ControllerNode(Node):
             raise ValueError(f'wheel_joints must name each of {wheel_joint_names(n)} once')
         self._order = np.array([wheel_joint_names(n).index(j) for j in self.wheel_joints])
         self.controller = AsocController(self.robot, config)
-        reject_changes(self, {
+        timeouts = ('cmd_vel_timeout', 'joint_state_timeout', 'terrain_timeout',
+                    'odom_timeout', 'stamp_tolerance', 'command_reject_above')
+        runtime_parameters(self, {
             'terrain_compensation': self._set_terrain_compensation,
-            'cmd_vel_timeout': lambda v: self._set('cmd_vel_timeout', v),
-        })
+            **{name: (lambda v, name=name: self._set(name, v)) for name in timeouts},
+        }, safety=timeouts + ('terrain_compensation',))
 
+        self.clocks = clocks or Clocks(ros=lambda: self.get_clock().now().nanoseconds * 1e-9,
+                                       steady=time.monotonic)
+        self.inputs = Freshness(jump)
         self.joints = JointStateView(n)
-        self._command: Optional[tuple[str, np.ndarray, float]] = None  # frame, twist, time
-        self._yaw: Optional[tuple[float, float]] = None
-        self._terrain: Optional[tuple[np.ndarray, np.ndarray, float]] = None
         self._last_update: Optional[float] = None
         self._sensor_time: Optional[float] = None  # joint_states stamp (trigger mode)
+        self._joints_arrived: Optional[float] = None  # steady time of the last joint state
+        self._starved = False  # the watchdog is sending zeros
+        self._joints_seen = False
         self._warned_flat = False
         self.rejected = 0
 
@@ -99,7 +130,7 @@ class ControllerNode(Node):
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         sub = self.journal.subscribe
         if self.use_stamped:
-            sub(TwistStamped, 'cmd_vel', lambda m: self._on_twist(m.twist, 'body'), any_qos)
+            sub(TwistStamped, 'cmd_vel', self._on_stamped_twist, any_qos)
         else:
             sub(Twist, 'cmd_vel', lambda m: self._on_twist(m, 'body'), any_qos)
         sub(Twist, 'cmd_vel_inertial', lambda m: self._on_twist(m, 'inertial'), any_qos)
@@ -112,6 +143,11 @@ class ControllerNode(Node):
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
         if not self._on_joint_update:
             self.create_timer(1.0 / update_rate, self._update)
+        # The watchdog runs on the steady clock: a dead, paused or reset sim stops /clock
+        # and /joint_states together, and a ros2_control velocity controller would hold
+        # the last command for ever.  Zeros at a low rate until joint states return.
+        self.create_timer(1.0 / watchdog_rate, self._watchdog,
+                          clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'controller at {update_rate} Hz, terrain compensation '
                                f'{"on" if config.terrain_compensation else "off"}')
 
@@ -126,50 +162,88 @@ class ControllerNode(Node):
             self.controller.config, terrain_compensation=bool(value)))
         return None
 
-    # ------------------------------------------------------------------ inputs
+    # ------------------------------------------------------------------ time
 
     def _now(self) -> float:
         # Triggered by joint_states, the controller runs on sensor time (their stamps):
         # its output is then a function of the messages alone, which replay can repeat.
         if self._on_joint_update:
-            return -math.inf if self._sensor_time is None else self._sensor_time
-        return self.get_clock().now().nanoseconds * 1e-9
+            return 0.0 if self._sensor_time is None else self._sensor_time
+        return self.clocks.ros()
+
+    def _stamp_ok(self, what: str, stamp) -> bool:
+        """Refuses a message whose stamp is far from the node clock (throttled error)."""
+        error = stamp_error(time_of(stamp), self.clocks.ros(), self.stamp_tolerance)
+        if error:
+            self.get_logger().error(f'ignored {what}: {error}', throttle_duration_sec=2.0)
+            return False
+        return True
+
+    def _observe_time(self, now: float) -> None:
+        jump = self.inputs.observe(now)
+        if jump is not None:
+            self.get_logger().warning(
+                f'time jumped {"back" if jump < 0 else "forward"} {abs(jump):.3f} s (sim '
+                'reset, restart or looped bag): every input cleared, wheels stopped until '
+                'fresh commands arrive')
+            self.controller.reset()
+            self._last_update = None
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_stamped_twist(self, msg: TwistStamped) -> None:
+        if msg.header.stamp.sec or msg.header.stamp.nanosec:  # zero: "unstamped"
+            if not self._stamp_ok('cmd_vel', msg.header.stamp):
+                return
+        self._on_twist(msg.twist, 'body')
 
     def _on_twist(self, msg: Twist, frame: str) -> None:
         twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
         if not np.all(np.isfinite(twist)):
             self._reject(f'non-finite {frame} command {twist.tolist()}')
             return
-        if np.max(np.abs(twist)) > self.reject_above:
+        if np.max(np.abs(twist)) > self.command_reject_above:
             self._reject(f'absurd {frame} command {twist.tolist()} '
-                         f'(> command_reject_above = {self.reject_above})')
+                         f'(> command_reject_above = {self.command_reject_above})')
             return
-        self._command = (frame, twist, self._now())
+        self.inputs.put('command', (frame, twist), self._now(), self.clocks.steady())
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
-        self._command = None  # wheels to zero
+        self.inputs.drop('command')  # wheels to zero
         self.get_logger().error(f'rejected {why}: wheels to zero', throttle_duration_sec=1.0)
 
     def _on_odom(self, msg: Odometry) -> None:
-        yaw = yaw_from_quaternion(msg.pose.pose.orientation)
-        if math.isfinite(yaw):
-            self._yaw = (yaw, self._now())
+        if not self._stamp_ok('odom', msg.header.stamp):
+            return
+        yaw = checked(self, 'odom', yaw_from_quaternion, msg.pose.pose.orientation)
+        if yaw is not None:
+            self.inputs.put('odom', yaw, self._now(), self.clocks.steady())
 
     def _on_terrain(self, msg: Float64MultiArray) -> None:
         angles = checked(self, 'terrain_inclination', inclination_from_msg, msg,
-                         self.robot.num_modules)
+                         self.robot.num_modules, self.controller.config.max_tilt)
         if angles is None:
             return
-        beta, gamma = angles
-        self._terrain = (beta, gamma, self._now())
+        self.inputs.put('terrain', angles[1], self._now(), self.clocks.steady())
 
     def _on_joints(self, msg: JointState) -> None:
-        stamp = time_of(msg.header.stamp) if self._on_joint_update else self._now()
+        if not self._stamp_ok('joint_states', msg.header.stamp):
+            return
+        stamp = time_of(msg.header.stamp)
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
+        self._joints_arrived = self.clocks.steady()
         if self._on_joint_update:
+            self._observe_time(stamp)
             self._sensor_time = stamp
+        self.inputs.put('joints', True, self._now(), self._joints_arrived)
+        if self._starved:
+            self._starved = False
+            self.get_logger().info('joint_states are back' if self._joints_seen
+                                   else 'joint_states arrived')
+        self._joints_seen = True
+        if self._on_joint_update:
             self._update()
 
     # ------------------------------------------------------------------ update
@@ -178,6 +252,7 @@ class ControllerNode(Node):
         self.pub_wheels.publish(Float64MultiArray(data=wheels[self._order].tolist()))
         out = TwistStamped()
         out.header.stamp = (stamp_to_msg(self._sensor_time) if self._on_joint_update
+                            and self._sensor_time is not None
                             else self.get_clock().now().to_msg())
         out.header.frame_id = 'base_link'
         out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = (float(v) for v in twist)
@@ -187,49 +262,65 @@ class ControllerNode(Node):
         self.controller.reset()
         self._publish(np.zeros(self.robot.num_wheels), np.zeros(3))
 
+    def _watchdog_stop(self) -> None:
+        # Only the wheel command: it is what stops the base.  Labelled, so a replay can
+        # tell these (driven by the steady clock, not by any message) from the updates.
+        self.controller.reset()
+        msg = Float64MultiArray(data=[0.0] * self.robot.num_wheels)
+        msg.layout.dim = [MultiArrayDimension(label=WATCHDOG_LABEL, size=self.robot.num_wheels,
+                                              stride=self.robot.num_wheels)]
+        self.pub_wheels.publish(msg)
+
+    def _watchdog(self) -> None:
+        arrived = self._joints_arrived
+        if arrived is not None and self.clocks.steady() - arrived <= self.joint_state_timeout:
+            return
+        if not self._starved:
+            self._starved = True
+            if arrived is None:
+                self.get_logger().warning('no joint_states yet: wheel commands are zero')
+            else:
+                self.get_logger().error(
+                    f'no joint_states for {self.joint_state_timeout} s (sim or drivers dead, '
+                    'paused or reset): sending zero wheel commands until they return')
+        self._watchdog_stop()
+
     def _update(self) -> None:
         now = self._now()
-        dt = 0.0 if self._last_update is None else now - self._last_update
-        if self._last_update is not None and dt < 0.0:
-            self.get_logger().info(f'time went back {-dt:.3f} s (sim reset or looped bag): '
-                                   'controller reset')
-            self.controller.reset()
-            dt = 0.0
-        elif self._last_update is not None and dt == 0.0:
+        if not self._on_joint_update:
+            self._observe_time(now)
+        if self._last_update is not None and now == self._last_update:
             return  # the (sim) clock has not moved
+        dt = 0.0 if self._last_update is None else now - self._last_update
         self._last_update = now
         dt = min(max(dt, 1e-4), 0.1)
-        joints = self.joints
-        if joints.stamp is None or now - joints.stamp > self.joint_state_timeout:
-            self.get_logger().warning('no fresh joint_states: wheels to zero',
-                                      throttle_duration_sec=5.0)
+        steady = self.clocks.steady()
+        fresh = lambda name, timeout: self.inputs.fresh(name, now, steady, timeout)  # noqa: E731
+        if fresh('joints', self.joint_state_timeout) is None:
+            return  # the watchdog sends the zeros (and says so)
+        command = fresh('command', self.cmd_vel_timeout)
+        if command is None:
             self._stop()
             return
-        command = self._command
-        if command is None or now - command[2] > self.cmd_vel_timeout:
-            self._stop()
-            return
-        frame, twist, _ = command
+        frame, twist = command
         if frame == 'inertial':
-            if self._yaw is None or now - self._yaw[1] > self.odom_timeout:
+            yaw = fresh('odom', self.odom_timeout)
+            if yaw is None:
                 self.get_logger().error('inertial command but no fresh odom: wheels to zero',
                                         throttle_duration_sec=2.0)
                 self._stop()
                 return
-            body = inertial_to_body(twist[:2], self._yaw[0])
+            body = inertial_to_body(twist[:2], yaw)
             twist = np.array([body[0], body[1], twist[2]])
+        joints = self.joints
         beta = gamma = None
         if self.controller.config.terrain_compensation:
-            terrain = self._terrain
-            if terrain is None or now - terrain[2] > self.terrain_timeout:
-                if not self._warned_flat:
-                    self.get_logger().warning('no fresh terrain_inclination: assuming flat '
-                                              'terrain until it returns')
-                    self._warned_flat = True
-                beta = joints.beta  # the axle roll is measured anyway
-            else:
-                self._warned_flat = False
-                beta, gamma = joints.beta, terrain[1]
+            beta = joints.beta  # the axle roll is measured anyway
+            gamma = fresh('terrain', self.terrain_timeout)
+            if gamma is None and not self._warned_flat:
+                self.get_logger().warning('no fresh terrain_inclination: assuming flat '
+                                          'terrain until it returns')
+            self._warned_flat = gamma is None
         try:
             out = self.controller.update(twist, joints.alpha, dt, beta, gamma)
         except ValueError as exc:

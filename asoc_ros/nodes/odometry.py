@@ -19,9 +19,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
+from asoc_ros.control import ControllerConfig
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
-                                 declare_robot, inclination_from_msg, run_node, time_of,
+                                 declare_robot, inclination_from_msg, run_node,
+                                 runtime_parameters, time_of,
                                  yaw_from_quaternion)
 
 
@@ -48,8 +50,11 @@ class OdometryNode(Node):
         self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
         self.diag_period = 1.0 / p('diagnostics_rate', 1.0, '/diagnostics rate, Hz', 0.01, 100.0,
                                    read_only=True)
-        start = (p('initial_x', 0.0, 'initial x, m'), p('initial_y', 0.0, 'initial y, m'),
-                 p('initial_yaw', 0.0, 'initial yaw, rad'))
+        start = (p('initial_x', 0.0, 'initial x, m', read_only=True),
+                 p('initial_y', 0.0, 'initial y, m', read_only=True),
+                 p('initial_yaw', 0.0, 'initial yaw, rad', read_only=True))
+        runtime_parameters(self, {'terrain_timeout': lambda v: setattr(self, 'terrain_timeout', v)},
+                           safety=('terrain_timeout',))
         self.estimator = OdometryEstimator(self.robot, config, pose=start)
         self.joints = JointStateView(self.robot.num_modules)
         self._last_stamp: Optional[float] = None
@@ -70,7 +75,7 @@ class OdometryNode(Node):
 
     def _on_terrain(self, msg) -> None:
         angles = checked(self, 'terrain_inclination', inclination_from_msg, msg,
-                         self.robot.num_modules)
+                         self.robot.num_modules, ControllerConfig.max_tilt)
         if angles is None:
             return
         beta, gamma = angles

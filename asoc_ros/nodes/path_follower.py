@@ -18,7 +18,8 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
-from asoc_ros.ros_common import declare, declare_robot, run_node, yaw_from_quaternion
+from asoc_ros.ros_common import (declare, declare_robot, run_node, runtime_parameters,
+                                 yaw_from_quaternion)
 
 
 class PathFollowerNode(Node):
@@ -45,6 +46,7 @@ class PathFollowerNode(Node):
                              read_only=True)
         gt_topic = p('ground_truth_topic', '/ground_truth/odom',
                      'score against this Odometry topic too ("" = off)', read_only=True)
+        runtime_parameters(self, {})  # every parameter is read-only: the path is fixed at start
         if len(self.waypoints) > 1 and (len(self.waypoints) % 2 or len(self.waypoints) < 4):
             raise ValueError('waypoints must hold x, y pairs, at least two points')
         self.follower: Optional[PathFollower] = None

@@ -23,7 +23,7 @@ from typing import Optional
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 
-from asoc_ros.ros_common import declare
+from asoc_ros.ros_common import declare, runtime_parameters
 
 # key -> (x, y, yaw) direction, as teleop_twist_keyboard.
 MOVE = {
@@ -75,6 +75,10 @@ class TeleopNode(Node):
         self.key_timeout = p('key_timeout', 0.6, 'stop after this long without a key, s '
                              '(0 = never)', 0.0, 60.0)
         rate = p('repeat_rate', 10.0, 'republish rate, Hz', 0.5, 100.0, read_only=True)
+        runtime_parameters(self, {
+            'speed': lambda v: setattr(self.state, 'speed', v),
+            'turn': lambda v: setattr(self.state, 'turn', v),
+            'key_timeout': lambda v: setattr(self, 'key_timeout', v)}, safety=('key_timeout',))
         self.pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', 10)
         self._last_key = time.monotonic()
         self._lock = threading.Lock()

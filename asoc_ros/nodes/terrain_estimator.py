@@ -19,6 +19,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
+                                 runtime_parameters,
                                  declare_robot, inclination_from_msg, inclination_to_msg,
                                  run_node, time_of)
 from asoc_ros.terrain_estimation import TerrainEstimator, TerrainEstimatorConfig
@@ -44,6 +45,8 @@ class TerrainEstimatorNode(Node):
             min_normal_force=p('min_normal_force', 3.0, 'below this a module is airborne, N',
                                0.0, 1e4, read_only=True))
         self.estimator = TerrainEstimator(self.robot, config)
+        runtime_parameters(self, {'wrench_timeout': lambda v: setattr(self, 'wrench_timeout', v)},
+                           safety=('wrench_timeout',))
         self.joints = JointStateView(n)
         self._wrench: list[Optional[tuple[np.ndarray, float]]] = [None] * n
         self._orientation = np.array([1.0, 0.0, 0.0, 0.0])

@@ -33,8 +33,8 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, reject_changes,
-                                 run_node, stamp_to_msg)
+from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, run_node,
+                                 runtime_parameters, stamp_to_msg)
 from asoc_ros.sim.model import SimConfig, joint_names
 from asoc_ros.kinematics import quat_to_matrix
 from asoc_ros.sim.noise import (FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS, PositionFixSource,
@@ -64,17 +64,21 @@ class SimNode(Node):
         self.terrain_config = TerrainConfig(
             sigma=p('terrain.sigma', 0.0, 'terrain elevation std, m (applied on ~/reset)',
                     0.0, 0.5),
-            spacing=p('terrain.spacing', 0.28, 'terrain grid spacing, m', 0.02, 2.0),
-            size=p('terrain.size', 10.08, 'terrain side, m', 1.0, 200.0),
-            seed=p('terrain.seed', 0, 'terrain seed', 0, 2 ** 31 - 1))
-        self.start = (p('start_x', 0.0, 'start x, m'), p('start_y', 0.0, 'start y, m'),
-                      p('start_yaw', 0.0, 'start yaw, rad', -math.pi, math.pi))
+            spacing=p('terrain.spacing', 0.28, 'terrain grid spacing, m', 0.02, 2.0,
+                      read_only=True),
+            size=p('terrain.size', 10.08, 'terrain side, m', 1.0, 200.0, read_only=True),
+            seed=p('terrain.seed', 0, 'terrain seed (applied on ~/reset)', 0, 2 ** 31 - 1))
+        self.start = (p('start_x', 0.0, 'start x, m (applied on ~/reset)'),
+                      p('start_y', 0.0, 'start y, m (applied on ~/reset)'),
+                      p('start_yaw', 0.0, 'start yaw, rad (applied on ~/reset)',
+                        -math.pi, math.pi))
         self.real_time_factor = p('real_time_factor', 1.0,
                                   'sim time per wall time; 0 = as fast as possible', 0.0, 1000.0)
         publish_rate = p('publish_rate', 100.0, 'sensor publish rate, Hz', 0.1, 1000.0,
                          read_only=True)
         self.command_timeout = p('command_timeout', 0.5, 'hold the last command this long '
-                                 '(sim time, s), then brake every wheel', 0.01, 60.0)
+                                 '(in sim time and in wall time, s), then brake every wheel',
+                                 0.01, 60.0)
         wheel_joints = p('wheel_joints', list(self.names['wheel']),
                          'order of the 2N values in a command', read_only=True)
         fd, nd = FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS
@@ -85,17 +89,19 @@ class SimNode(Node):
                           p('fix_yaw_noise', fd['yaw_noise'], 'position fix yaw std, rad',
                             0.0, 3.0))
         noise_on = p('noise', True, 'add sensor noise (false: exact sensors)')
-        self.noise_seed = p('noise_seed', 0, 'sensor noise seed', 0, 2 ** 31 - 1)
+        self.noise_seed = p('noise_seed', 0, 'sensor noise seed', 0, 2 ** 31 - 1,
+                            read_only=True)
+        q = lambda *a: p(*a, read_only=True)  # noqa: E731 - the noise model is built once
         self.noise_args = dict(
-            encoder_ticks=p('encoder_ticks', nd['encoder_ticks'], 'encoder counts per revolution',
+            encoder_ticks=q('encoder_ticks', nd['encoder_ticks'], 'encoder counts per revolution',
                             16, 2 ** 24),
-            wheel_velocity=p('wheel_velocity_noise', nd['wheel_velocity'],
+            wheel_velocity=q('wheel_velocity_noise', nd['wheel_velocity'],
                              'wheel velocity std, rad/s', 0.0, 10.0),
-            force=p('force_noise', nd['force'], 'axle force std, N', 0.0, 100.0),
-            torque=p('torque_noise', nd['torque'], 'axle torque std, N m', 0.0, 10.0),
-            gyro=p('gyro_noise', nd['gyro'], 'IMU angular velocity std, rad/s', 0.0, 1.0),
-            accel=p('accel_noise', nd['accel'], 'IMU acceleration std, m/s^2', 0.0, 10.0),
-            orientation=p('orientation_noise', nd['orientation'], 'IMU orientation std, rad',
+            force=q('force_noise', nd['force'], 'axle force std, N', 0.0, 100.0),
+            torque=q('torque_noise', nd['torque'], 'axle torque std, N m', 0.0, 10.0),
+            gyro=q('gyro_noise', nd['gyro'], 'IMU angular velocity std, rad/s', 0.0, 1.0),
+            accel=q('accel_noise', nd['accel'], 'IMU acceleration std, m/s^2', 0.0, 10.0),
+            orientation=q('orientation_noise', nd['orientation'], 'IMU orientation std, rad',
                           0.0, 1.0))
         self.frame_odom = p('odom_frame', 'odom', 'world-fixed frame', read_only=True)
         self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
@@ -110,12 +116,6 @@ class SimNode(Node):
             raise ValueError(f'1/publish_rate ({1.0 / publish_rate} s) must be a whole multiple '
                              f'of control_period ({config.control_period} s)')
         self._publish_every = int(round(steps))
-        reject_changes(self, {
-            'real_time_factor': self._set_rtf,
-            'command_timeout': lambda v: self._set_attr('command_timeout', v),
-            'fix_rate': self._set_fix_rate,
-        })
-
         self.noise = SensorNoise(noise_on, self.noise_seed, **self.noise_args)
         self.fixes = PositionFixSource(self.fix_rate, *self.fix_noise, seed=self.noise_seed + 1)
         self._lock = threading.Lock()
@@ -127,6 +127,20 @@ class SimNode(Node):
         self._paused = p('start_paused', False, 'start paused (~/pause false to run): lets '
                          'a recorder subscribe before the first step', read_only=True)
         self._steps = 0
+        self._command_wall: Optional[float] = None
+        self.command_timeouts = 0  # how often the brake fired
+        self._off_terrain: Optional[str] = None  # why the robot was stopped, until ~/reset
+        on_reset = lambda v: None  # noqa: E731 - read by ~/reset when it is called
+        runtime_parameters(self, {
+            'real_time_factor': self._set_rtf,
+            'command_timeout': lambda v: self._set_attr('command_timeout', v),
+            'fix_rate': self._set_fix_rate,
+            'fix_position_noise': lambda v: self._set_fix_noise(position_noise=v),
+            'fix_yaw_noise': lambda v: self._set_fix_noise(yaw_noise=v),
+            'noise': lambda v: setattr(self.noise, 'enabled', bool(v)),
+            'terrain.sigma': on_reset, 'terrain.seed': on_reset,
+            'start_x': on_reset, 'start_y': on_reset, 'start_yaw': on_reset,
+        }, safety=('command_timeout', 'real_time_factor'))
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
@@ -164,6 +178,11 @@ class SimNode(Node):
         self.fixes.rate = value
         return None
 
+    def _set_fix_noise(self, **values):
+        for name, value in values.items():
+            setattr(self.fixes, name, value)
+        return None
+
     def _set_rtf(self, value):
         self.real_time_factor = value
         self._pace_reset = True
@@ -182,9 +201,20 @@ class SimNode(Node):
             return
         command = np.empty_like(values)
         command[self._order] = values
+        limit = self.robot.max_wheel_speed
+        if np.max(np.abs(command)) > limit:
+            # What a motor driver does: saturate at the drive's limit, and say so.
+            self.get_logger().warning(
+                f'wheel command {float(np.max(np.abs(command))):.3g} rad/s beyond the drive '
+                f'limit robot.max_wheel_speed = {limit} rad/s: clamped',
+                throttle_duration_sec=2.0)
+            command = np.clip(command, -limit, limit)
         with self._lock:
+            if self._off_terrain:
+                return  # stopped until ~/reset
             self._command = command
             self._command_time = self.world.time
+            self._command_wall = time.monotonic()
 
     def _reject(self, why: str) -> None:
         self._commands_rejected += 1
@@ -202,6 +232,10 @@ class SimNode(Node):
                 self._command_time = None
                 self.fixes.reset()
                 self._pace_reset = True
+                if self._off_terrain:
+                    self.get_logger().info('reset: the robot is back on the terrain')
+                    self._paused = False  # it was paused by the fault, not by a user
+                self._off_terrain = None
             response.success = True
             response.message = f'reset on terrain sigma {sigma} m seed {seed}'
         except ValueError as exc:
@@ -210,6 +244,10 @@ class SimNode(Node):
         return response
 
     def _on_pause(self, request, response):
+        if not request.data and self._off_terrain:
+            response.success = False
+            response.message = f'{self._off_terrain}: call ~/reset first'
+            return response
         self._paused = bool(request.data)
         self._pace_reset = True
         response.success = True
@@ -227,15 +265,23 @@ class SimNode(Node):
                 continue
             with self._lock:
                 world = self.world
+                # Expired only when old in sim time *and* in wall time: a free-running sim
+                # outruns any controller in sim time, a slow one lags it in wall time.
                 if self._command_time is not None and \
-                        world.time - self._command_time > self.command_timeout:
+                        world.time - self._command_time > self.command_timeout and \
+                        time.monotonic() - self._command_wall > self.command_timeout:
                     self._command[:] = 0.0  # brake every wheel: command timed out
                     self._command_time = None
+                    self.command_timeouts += 1
                     self.get_logger().warning(
                         f'no wheel command for {self.command_timeout} s: braking',
                         throttle_duration_sec=5.0)
                 world.step(self._command)
                 self._steps += 1
+                off = world.off_terrain()
+                if off:
+                    self._stop_off_terrain(off)
+                    continue
                 if self._steps % self._publish_every == 0:
                     try:
                         self._publish(world)
@@ -252,6 +298,14 @@ class SimNode(Node):
                     time.sleep(ahead)
                 elif ahead < -0.5:  # cannot keep up: don't try to catch up in a burst
                     self._pace_reset = True
+
+    def _stop_off_terrain(self, why: str) -> None:
+        # Called with the lock held: brake, pause, say it once; ~/reset recovers.
+        self._command[:] = 0.0
+        self._command_time = None
+        self._off_terrain = why
+        self._paused = True
+        self.get_logger().error(f'{why}: wheels braked and the sim paused; call ~/reset')
 
     def _publish(self, world: World) -> None:
         raw = world.read()

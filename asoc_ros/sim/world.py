@@ -303,3 +303,22 @@ class World:
         q = self._free_qpos
         qpos = self.data.qpos
         return float(qpos[q]), float(qpos[q + 1]), yaw_of(qpos[q + 3:q + 7])
+
+    def off_terrain(self) -> Optional[str]:
+        """Why the robot is no longer on the height field (None while it is).
+
+        Off the field's edge (the body centre beyond it: the wheels are over nothing) or
+        below the ground (fallen through it) -- either way it would fall for ever.
+        """
+        q = self._free_qpos
+        x, y, z = (float(v) for v in self.data.qpos[q:q + 3])
+        terrain = self.terrain
+        rx, ry = terrain.half_extent
+        cx, cy = terrain.x0 + rx, terrain.y0 + ry
+        if not (abs(x - cx) <= rx and abs(y - cy) <= ry):
+            return (f'the robot left the terrain at ({x:.2f}, {y:.2f}) m (the field spans '
+                    f'+-{rx:.2f} m around ({cx:.2f}, {cy:.2f}))')
+        ground = float(self.terrain.height(x, y))
+        if z < ground - self.robot.wheel_radius:
+            return f'the robot fell through the terrain (z {z:.2f} m, ground {ground:.2f} m)'
+        return None
