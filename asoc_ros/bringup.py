@@ -23,6 +23,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from asoc_ros.cli import split_ros_args
+
 
 def _params(**values) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in values.items()]
@@ -123,7 +125,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         '(default name out-dir/rosbag2_<time>)')
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
-    args, ros_args = parser.parse_known_args(argv)
+    own, ros_args = split_ros_args(argv)
+    args = parser.parse_args(own)
     if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0:
         parser.error('--sigma-cm must be in [0, 50] and --rtf >= 0')
 
@@ -135,7 +138,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     rclpy.init(args=['bringup', *ros_args])
     nodes = []
-    executors: list[SingleThreadedExecutor] = []
+    executors: list[tuple[SingleThreadedExecutor, threading.Thread]] = []
     status = 0
     try:
         nodes.append(SimNode(parameter_overrides=_params(
@@ -180,8 +183,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        threading.Thread(target=executor.spin, daemon=True).start()
-        executors.append(executor)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        executors.append((executor, spinner))
         if recorder is not None:
             start_when_recording(nodes[0], recorder)
         if args.teleop:
@@ -212,8 +216,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f'bringup: cannot start: {exc}', file=sys.stderr)
         status = 1
     finally:
-        for executor in executors:
+        for executor, spinner in executors:
             executor.shutdown(timeout_sec=2.0)
+            # Joined before any node is destroyed: a spin thread still inside rcl's wait
+            # when the interpreter exits aborts the process ("terminate called ...").
+            spinner.join(timeout=5.0)
         if 'recorder' in locals() and recorder is not None:
             recorder.send_signal(signal.SIGINT)  # the recorder finalises the bag
             try:
@@ -223,7 +230,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 recorder.wait()
             if recorder.returncode not in (0, -signal.SIGINT):
                 # Killed, or it died: keep what reached the disk (like `ros2 bag reindex`).
-                from asoc_ros.bag.format import BagError, reindex
+                from asoc_ros.bag.format import BagError
+                from asoc_ros.bag.reader import reindex
                 try:
                     count = reindex(bag)['rosbag2_bagfile_information']['message_count']
                     print(f'bringup: the recorder ended with {recorder.returncode}; '

@@ -31,7 +31,8 @@ if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from asoc_ros.bag.format import BagWriter, read_messages  # noqa: E402
+from asoc_ros.bag.format import BagWriter  # noqa: E402
+from asoc_ros.bag.reader import read_messages  # noqa: E402
 from asoc_ros.ros_common import wheel_joint_names  # noqa: E402
 
 N = 20000

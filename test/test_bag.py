@@ -21,8 +21,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.bag import replay as replay_cli  # noqa: E402
-from asoc_ros.bag.format import (SEPARATOR, BagError, BagWriter, QosProfile,  # noqa: E402
-                                 read_messages, reindex)
+from asoc_ros.bag.format import SEPARATOR, BagError, BagWriter, QosProfile  # noqa: E402
+from asoc_ros.bag.reader import read_messages, reindex  # noqa: E402
 from asoc_ros.bag.record import RecorderNode  # noqa: E402
 
 
@@ -138,16 +138,16 @@ def test_clear_errors_for_bad_output_unknown_types_and_corrupt_bags(tmp_path):
     assert replay_cli.main([str(tmp_path / 'missing')]) == 2
 
 
-def test_a_cut_off_bag_keeps_its_complete_chunks_and_reindexes(tmp_path):
+def test_a_cut_off_bag_keeps_its_complete_chunks_and_reindexes(tmp_path, caplog):
     bag = tmp_path / 'run'
     write_sample(bag, n=2000, chunk_size=16_384)
     data = (bag / 'run_0.mcap').read_bytes()
     (bag / 'run_0.mcap').write_bytes(data[: len(data) // 2])  # a SIGKILL mid-write
     (bag / 'metadata.yaml').unlink()
-    with pytest.raises(BagError):
-        list(read_messages(bag))
-    survivors = list(read_messages(bag, tolerant=True))
+    with caplog.at_level('WARNING', logger='asoc_ros.bag'):
+        survivors = list(read_messages(bag))  # what survived, with one warning
     assert 500 < len(survivors) < 4000
+    assert len(caplog.records) == 1 and 'cut off' in caplog.records[0].getMessage()
     meta = reindex(bag)['rosbag2_bagfile_information']
     assert meta['message_count'] == len(survivors)
     assert (bag / 'metadata.yaml').is_file()
@@ -279,6 +279,6 @@ def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, m
     for _ in range(3):
         recorder._on_message('/joint_states', data, {'source_timestamp': 1})
     assert recorder.failed and 'No space left' in recorder.failed
-    assert len(Logger.errors) == 1 and 'recording stopped' in Logger.errors[0]
+    assert Logger.errors == []  # the recorder's owner says it, once (record: exit 1)
     with pytest.raises(BagError, match='--reindex'):
         writer.close()  # says what is kept, never a traceback

@@ -14,7 +14,8 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray  # noqa: E402
 
-from asoc_ros.bag.format import BagError, BagMessage, BagWriter, QosProfile  # noqa: E402
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile  # noqa: E402
+from asoc_ros.bag.reader import BagMessage  # noqa: E402
 from asoc_ros.bag.regression import (compare_commands, journal_timed,  # noqa: E402
                                      numeric_values, regress)
 from asoc_ros.ros_common import InputJournal  # noqa: E402

@@ -1,4 +1,9 @@
-"""rosbag2-compatible MCAP bags: writer, tolerant reader, reindex (no rclpy).
+"""rosbag2-compatible MCAP bags: type lookup, QoS and the writer (no rclpy).
+
+Reading, repair and reindex are in :mod:`asoc_ros.bag.reader`.  The writer is our own, on
+top of the ``mcap`` package's low-level ``Writer``, because rosbags' ``Writer.write``
+cannot store a message's ``publish_time`` nor its ``sequence``, and replay as regression
+needs both (the input journals name messages by their DDS publication sequence number).
 
 A bag is a directory ``NAME/`` with ``metadata.yaml`` (rosbag2 version 9) and
 ``NAME_0.mcap``, ``NAME_1.mcap``, ... written as rosbag2 Jazzy's MCAP storage plugin
@@ -14,17 +19,12 @@ time in integer nanoseconds; zstd chunks with message indexes and a summary; and
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import os
 from pathlib import Path
-from typing import Iterator, Optional, Sequence
+from typing import Optional, Sequence
 
 import yaml
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
-from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType, Writer
 
 SEPARATOR = '\n' + '=' * 80 + '\n'
@@ -285,6 +285,15 @@ class BagWriter:
             raise BagError(f'{self.failed}; what reached the disk is kept (`record '
                            f'--reindex {self.path}` makes it readable)')
 
+    def discard(self) -> None:
+        """Removes the bag directory of a recording that never started (nothing in it)."""
+        if self._writer is not None or any(t.count for t in self.topics.values()):
+            raise BagError(f'{self.path} holds a recording: not discarding it')
+        self.closed = True
+        for child in self.path.iterdir():
+            child.unlink()
+        self.path.rmdir()
+
     def metadata(self) -> dict:
         """The rosbag2 v9 metadata of what was written so far."""
         return build_metadata(
@@ -330,207 +339,16 @@ def build_metadata(topics: Sequence[tuple], files: Sequence[tuple]) -> dict:
 
 
 def write_metadata(bag: Path, metadata: dict) -> None:
-    """Writes ``metadata.yaml`` atomically (a crash never leaves half a file)."""
+    """Writes ``metadata.yaml`` atomically: a crash or a full disk never leaves half a
+    file, nor replaces a good one with it.
+
+    Raises:
+        OSError: when it cannot be written (the old file, if any, is untouched).
+    """
     tmp = bag / 'metadata.yaml.tmp'
-    tmp.write_text(yaml.safe_dump(metadata, sort_keys=False))
-    os.replace(tmp, bag / 'metadata.yaml')
-
-
-# --------------------------------------------------------------------------- reading
-
-
-@dataclasses.dataclass(frozen=True)
-class BagMessage:
-    """One message read back."""
-
-    topic: str
-    type_name: str
-    data: bytes
-    log_time: int
-    publish_time: int
-    qos: QosProfile
-    sequence: int = 0
-
-
-def mcap_files(path: os.PathLike | str) -> list[Path]:
-    """The MCAP files of a bag directory (metadata order) or a bare ``.mcap`` file.
-
-    Raises:
-        BagError: when the path holds no bag.
-    """
-    path = Path(path)
-    if path.is_file():
-        return [path]
-    if not path.is_dir():
-        raise BagError(f'no bag at {path}')
-    meta = path / 'metadata.yaml'
-    if meta.is_file():
-        try:
-            info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
-            files = [path / f for f in info['relative_file_paths']]
-            if all(f.is_file() for f in files):
-                return files
-        except (yaml.YAMLError, KeyError, TypeError):
-            pass  # fall back to the files themselves
-    files = sorted(path.glob('*.mcap'), key=lambda p: (len(p.name), p.name))
-    if not files:
-        raise BagError(f'{path} holds no .mcap file')
-    return files
-
-
-def read_messages(path: os.PathLike | str, tolerant: bool = False) -> Iterator[BagMessage]:
-    """Messages of a bag in log-time order per file.
-
-    Args:
-        path: Bag directory or ``.mcap`` file.
-        tolerant: Read a file front to back and stop quietly at the first damaged record
-            (a recorder killed mid-chunk), instead of raising.
-
-    Raises:
-        BagError: for a corrupt or non-MCAP file (unless ``tolerant``).
-    """
-    for file in mcap_files(path):
-        yield from _read_file(file, tolerant)
-
-
-def _read_file(file: Path, tolerant: bool) -> Iterator[BagMessage]:
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
     try:
-        with open(file, 'rb') as stream:
-            if not tolerant:
-                reader = make_reader(stream)
-                for schema, channel, message in reader.iter_messages(log_time_order=True):
-                    yield _message(schema, channel, message)
-                return
-            try:
-                for record in StreamReader(stream, skip_magic=False).records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record
-                    elif isinstance(record, Message):
-                        channel = channels.get(record.channel_id)
-                        if channel is not None:
-                            yield _message(schemas.get(channel.schema_id), channel, record)
-            except Exception:  # noqa: BLE001 - a cut-off file ends where the damage starts
-                return
-    except OSError as exc:
-        raise BagError(f'cannot read {file}: {exc.strerror}') from exc
-    except (McapError, ValueError, EOFError, KeyError) as exc:
-        raise BagError(f'{file} is not a readable MCAP file ({exc.__class__.__name__}: {exc}); '
-                       f'after a crash try `record --reindex`') from exc
-
-
-@functools.lru_cache(maxsize=256)
-def _qos_of(text: str) -> QosProfile:
-    return QosProfile.from_yaml(text)  # parsed once per channel, not once per message
-
-
-def _message(schema: Optional[Schema], channel: Channel, message: Message) -> BagMessage:
-    return BagMessage(channel.topic, schema.name if schema else '', message.data,
-                      message.log_time, message.publish_time,
-                      _qos_of(channel.metadata.get('offered_qos_profiles', '')),
-                      message.sequence)
-
-
-def _complete(file: Path) -> bool:
-    try:
-        with open(file, 'rb') as stream:
-            return make_reader(stream).get_summary() is not None
-    except Exception:  # noqa: BLE001 - any damage means: not complete
-        return False
-
-
-def repair(file: Path) -> int:
-    """Rewrites a cut-off MCAP file as a complete one (summary, indexes, end magic).
-
-    Everything readable is kept; the damaged original stays beside it as
-    ``<name>.damaged``, so nothing is lost.  Returns the number of messages kept.
-    """
-    records = []
-    with open(file, 'rb') as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, (Schema, Channel, Message)):
-                    records.append(record)
-        except Exception:  # noqa: BLE001 - the damage: keep what came before
-            pass
-    damaged = file.with_name(file.name + '.damaged')
-    os.replace(file, damaged)
-    count = 0
-    with open(file, 'wb') as out:
-        writer = Writer(out, compression=CompressionType.ZSTD)
-        writer.start(profile='ros2', library='asoc_ros reindex')
-        schema_ids, channel_ids = {}, {}
-        for record in records:
-            if isinstance(record, Schema):
-                schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
-                                                               record.data)
-            elif isinstance(record, Channel):
-                channel_ids[record.id] = writer.register_channel(
-                    record.topic, record.message_encoding, schema_ids.get(record.schema_id, 0),
-                    dict(record.metadata))
-            elif record.channel_id in channel_ids:
-                writer.add_message(channel_ids[record.channel_id], record.log_time,
-                                   record.data, record.publish_time, record.sequence)
-                count += 1
-        writer.finish()
-    return count
-
-
-def reindex(bag: os.PathLike | str) -> dict:
-    """Rebuilds ``metadata.yaml`` from the MCAP files, like ``ros2 bag reindex``.
-
-    Reads each file front to back, tolerating a damaged end (everything up to the last
-    complete chunk counts); a cut-off file is first rewritten complete (:func:`repair`) so
-    every MCAP reader opens it.
-
-    Returns:
-        The metadata written.
-
-    Raises:
-        BagError: when the directory holds no MCAP file.
-    """
-    bag = Path(bag)
-    files = sorted(bag.glob('*.mcap'), key=lambda p: (len(p.name), p.name))
-    if not files:
-        raise BagError(f'{bag} holds no .mcap file to reindex')
-    for file in files:
-        if not _complete(file):
-            repair(file)
-    topics: dict[str, list] = {}
-    file_rows = []
-    for file in files:
-        start = end = None
-        count = 0
-        schemas: dict[int, Schema] = {}
-        channel_topic: dict[int, str] = {}  # channel ids are per file
-        with open(file, 'rb') as stream:
-            try:
-                for record in StreamReader(stream).records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record
-                    elif isinstance(record, Channel):
-                        channel_topic[record.id] = record.topic
-                        if record.topic not in topics:
-                            schema = schemas.get(record.schema_id)
-                            topics[record.topic] = [
-                                record.topic, schema.name if schema else '',
-                                record.metadata.get('offered_qos_profiles',
-                                                    QosProfile().to_yaml()),
-                                record.metadata.get('topic_type_hash', ''), 0]
-                    elif isinstance(record, Message):
-                        topic = channel_topic.get(record.channel_id)
-                        if topic is None:
-                            continue
-                        topics[topic][4] += 1
-                        count += 1
-                        start = record.log_time if start is None else min(start, record.log_time)
-                        end = record.log_time if end is None else max(end, record.log_time)
-            except Exception:  # noqa: BLE001 - a cut-off file ends where the damage starts
-                pass
-        file_rows.append((file.name, start, end, count))
-    metadata = build_metadata([tuple(r) for r in topics.values()], file_rows)
-    write_metadata(bag, metadata)
-    return metadata
+        tmp.write_text(yaml.safe_dump(metadata, sort_keys=False))
+        os.replace(tmp, bag / 'metadata.yaml')
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise

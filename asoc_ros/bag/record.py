@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import importlib
+import logging
 import re
 import sys
 import threading
@@ -23,12 +24,15 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from asoc_ros.bag.format import BagError, BagWriter, QosProfile, reindex
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile
+from asoc_ros.bag.reader import reindex
+from asoc_ros.cli import split_ros_args
 
 #: Topics every ROS node has; recorded only when named explicitly.
 IMPLICIT = {'/rosout', '/parameter_events'}
@@ -141,9 +145,9 @@ class RecorderNode(Node):
                 self.writer.write(topic, data, log_time, publish_time,
                                   sequence if sequence is not None and sequence < 2**63 else None)
         except BagError as exc:
-            # Full disk, say: stop writing, keep what is there, say so once.
+            # Full disk, say: stop writing, keep what is there.  The node's owner says
+            # so (record's main prints one line and exits 1).
             self.failed = str(exc)
-            self.get_logger().error(f'recording stopped: {exc}')
 
     def drain(self) -> int:
         """Takes every message waiting on every subscription and writes it; returns how
@@ -198,7 +202,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help='stop after this many seconds of wall time (0 = until Ctrl-C)')
     parser.add_argument('--reindex', type=Path, metavar='BAG', default=None,
                         help='rebuild BAG/metadata.yaml from its MCAP files and exit')
-    args, ros_args = parser.parse_known_args(argv)
+    own, ros_args = split_ros_args(argv)
+    args = parser.parse_args(own)
+    logging.basicConfig(format='record: %(message)s')
     if args.reindex is not None:
         try:
             meta = reindex(args.reindex)
@@ -218,13 +224,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except re.error as exc:
         parser.error(f'--exclude-regex: {exc}')
     try:
+        rclpy.init(args=['record', *ros_args])
+    except RCLError as exc:
+        print(f'record: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return 2
+    try:
         writer = BagWriter(args.output or Path(default_name()), max_bytes=args.max_bag_size,
                            max_duration_ns=int(args.max_bag_duration * 1e9))
     except BagError as exc:
         print(f'record: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
         return 2
-    rclpy.init(args=['record', *ros_args])
     node = None
+    failed: Optional[str] = None
     try:
         node = RecorderNode(writer, args.topics, args.all, args.exclude_regex,
                             parameter_overrides=[rclpy.parameter.Parameter(
@@ -232,28 +244,36 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
-        node.spin(executor, lambda: not rclpy.ok() or (
+        # A write failure (a full disk) ends the recording at once: nothing more can be
+        # kept, and a recorder that lingers would only hide it.
+        node.spin(executor, lambda: not rclpy.ok() or node.failed is not None or (
             args.duration > 0 and node.get_clock().now().nanoseconds >= end))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except (ValueError, rclpy.exceptions.ROSInterruptException, RCLError,
+            rclpy.exceptions.ParameterException) as exc:
+        failed = f'cannot start: {str(exc).splitlines()[0]}'
     finally:
-        try:
-            writer.close()
-        except BagError as exc:
-            print(f'record: {exc}', file=sys.stderr)
         if node is not None:
-            failed = node.failed
+            failed = failed or node.failed
             node.destroy_node()
-        else:
-            failed = None
         rclpy.try_shutdown()
+    if node is None:
+        writer.discard()  # a failed start leaves nothing behind
+        print(f'record: {failed}', file=sys.stderr)
+        return 1
+    try:
+        writer.close()
+    except BagError as exc:
+        failed = failed or str(exc)
     info = writer.metadata()['rosbag2_bagfile_information']
+    if failed or writer.failed:
+        print(f'record: stopped: {writer.failed or failed}; the {info["message_count"]} '
+              f'messages written before are in {writer.path} up to its last complete chunk '
+              f'(`record --reindex {writer.path}` makes them readable)', file=sys.stderr)
+        return 1
     print(f'record: wrote {info["message_count"]} messages on '
           f'{len(info["topics_with_message_count"])} topics to {writer.path}')
-    failed = failed or writer.failed
-    if failed:
-        print(f'record: stopped early: {failed}', file=sys.stderr)
-        return 1
     return 0
 
 

@@ -12,6 +12,7 @@ Publishes the recorded serialized bytes with the recorded timing and QoS:
 from __future__ import annotations
 
 import argparse
+import logging
 import re
 import sys
 import threading
@@ -20,14 +21,17 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from asoc_ros.bag.format import BagError, BagMessage, read_messages
+from asoc_ros.bag.format import BagError
+from asoc_ros.bag.reader import BagMessage, read_messages
 from asoc_ros.bag.record import import_message
+from asoc_ros.cli import split_ros_args
 
 
 def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),
@@ -204,13 +208,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         'with the recorded ones; exit 1 when they differ')
     parser.add_argument('--tolerance', type=float, default=1e-9,
                         help='--offline: largest accepted difference (default 1e-9)')
-    args, ros_args = parser.parse_known_args(argv)
+    own, ros_args = split_ros_args(argv)
+    args = parser.parse_args(own)
+    logging.basicConfig(format='replay: %(message)s')
     if args.offline:
         from asoc_ros.bag.regression import regress
         try:
             report = regress(args.bag, ros_args)
         except (BagError, ValueError, rclpy.exceptions.ParameterException) as exc:
             print(f'replay: {exc}', file=sys.stderr)
+            return 2
+        except RCLError as exc:  # an unreadable --params-file
+            print(f'replay: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
             return 2
         print(report.format(args.tolerance))
         return 0 if report.ok(args.tolerance) else 1
@@ -223,7 +232,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (BagError, ValueError, re.error) as exc:
         print(f'replay: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=['replay', *ros_args])
+    try:
+        rclpy.init(args=['replay', *ros_args])
+    except RCLError as exc:
+        print(f'replay: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
+        return 2
     node = None
     try:
         node = PlayerNode(messages, args.rate, args.loop, remap, args.clock, args.start_paused)
