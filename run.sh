@@ -47,6 +47,10 @@ export PYTHONPATH="$here${PYTHONPATH:+:$PYTHONPATH}"
 # Network rule: discovery and traffic stay on 127.0.0.1, on a domain of our own.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 1 + $$ % 100 ))}"
+# Fast DDS receives on 127.0.0.1 only (config/fastdds_loopback.xml; README "Network" says
+# how to open it to a LAN on purpose).  A profile the caller chose is kept.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/config/fastdds_loopback.xml}"
+export FASTDDS_DEFAULT_PROFILES_FILE="${FASTDDS_DEFAULT_PROFILES_FILE:-$FASTRTPS_DEFAULT_PROFILES_FILE}"
 export MPLBACKEND=Agg
 
 cmd="${1:-main}"
@@ -66,17 +70,8 @@ case "$cmd" in
     done
     exit $status ;;
   run)
-    exe="${1:-}"
-    [ $# -gt 0 ] && shift
-    # The console scripts of setup.py, run from the source tree (test_run_sh checks the list).
-    case "$exe" in
-      isotropy|experiments|bringup) module="asoc_ros.$exe" ;;
-      sim) module="asoc_ros.sim.node" ;;
-      controller|odometry|terrain_estimator|path_follower|teleop) module="asoc_ros.nodes.$exe" ;;
-      record|replay) module="asoc_ros.bag.$exe" ;;
-      *) echo "run.sh: unknown executable '$exe'" >&2; exit 2 ;;
-    esac
-    exec python -m "$module" "$@" ;;
+    # The console scripts of setup.py (asoc_ros/executables.py lists them), from the tree.
+    exec python -m asoc_ros.executables "$@" ;;
   exec)
     exec "$@" ;;
   *)

@@ -10,6 +10,10 @@ from pathlib import Path
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # A domain of our own (1..100) unless the caller chose one, so parallel runs don't mix.
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+# Fast DDS receives on 127.0.0.1 only (test_network checks the sockets).
+LOOPBACK_PROFILE = str(Path(__file__).resolve().parent.parent / 'config' / 'fastdds_loopback.xml')
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', LOOPBACK_PROFILE)
+os.environ.setdefault('FASTDDS_DEFAULT_PROFILES_FILE', LOOPBACK_PROFILE)
 if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
     os.environ['AMENT_PREFIX_PATH'] = os.environ['VIRTUAL_ENV']
 

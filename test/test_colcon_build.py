@@ -1,6 +1,5 @@
 """The package builds with colcon as on a Jazzy install, and `ros2 run` would find every
 executable: `ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE."""
-import ast
 import json
 import os
 import subprocess
@@ -12,12 +11,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def console_scripts():
-    tree = ast.parse((REPO / 'setup.py').read_text())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and any(
-                isinstance(t, ast.Name) and t.id == 'CONSOLE_SCRIPTS' for t in node.targets):
-            return ast.literal_eval(node.value)
-    raise AssertionError('setup.py has no CONSOLE_SCRIPTS dict')
+    from asoc_ros.executables import CONSOLE_SCRIPTS
+    return CONSOLE_SCRIPTS
 
 
 @pytest.fixture(scope='module')
@@ -59,15 +54,14 @@ def test_installed_isotropy_runs(workspace, tmp_path):
     assert rows[0] == {'terrain_deg_max': 0.0, 'max_isotropy': 1.0, 'optimum_ratio': 2.0}
 
 
-def test_run_sh_knows_every_executable():
-    """`./run.sh run EXE` maps each console script to its module (no install needed)."""
-    text = (REPO / 'run.sh').read_text()
-    for exe, target in console_scripts().items():
-        module = target.split(':')[0]
-        assert exe in text, exe
-        mapped = {'asoc_ros.$exe': f'asoc_ros.{exe}', 'asoc_ros.nodes.$exe': f'asoc_ros.nodes.{exe}',
-                  'asoc_ros.bag.$exe': f'asoc_ros.bag.{exe}', 'asoc_ros.sim.node': 'asoc_ros.sim.node'}
-        assert module in mapped.values(), (exe, module)
+def test_run_sh_runs_every_executable_from_the_one_list():
+    """`./run.sh run EXE` and setup.py read the same list; every entry resolves."""
+    from asoc_ros.executables import entry_point
+    for exe in console_scripts():
+        assert callable(entry_point(exe)), exe
     result = subprocess.run(['bash', str(REPO / 'run.sh'), 'run', 'isotropy', '--help'],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0 and '--json' in result.stdout, result.stderr
+    result = subprocess.run(['bash', str(REPO / 'run.sh'), 'run', 'no_such_exe'],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 2 and 'unknown executable' in result.stderr

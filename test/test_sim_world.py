@@ -82,11 +82,12 @@ def test_hfield_matches_the_terrain_model():
     model, data = world.model, world.data
     geom = np.zeros(1, np.int32)
     terrain_group = np.array([1, 0, 0, 0, 0, 0], np.uint8)  # hit group 0 geoms only
-    for x, y in rng.uniform(-2.0, 6.5, (50, 2)):
+    # Away from the robot (at the origin, 0.7 m reach), every downward ray hits the ground.
+    for x, y in rng.uniform(1.5, 6.5, (50, 2)):
         dist = mujoco.mj_ray(model, data, np.array([x, y, 3.0]), np.array([0.0, 0.0, -1.0]),
                              terrain_group, 1, -1, geom)
-        if geom[0] == model.geom('terrain').id:
-            assert 3.0 - dist == pytest.approx(float(world.terrain.height(x, y)), abs=1e-6)
+        assert geom[0] == model.geom('terrain').id, (x, y)
+        assert 3.0 - dist == pytest.approx(float(world.terrain.height(x, y)), abs=1e-6)
     n = world.terrain.normal(1.0, 1.0)
     assert n[2] > 0 and np.linalg.norm(n) == pytest.approx(1.0)
 

@@ -1,0 +1,53 @@
+"""Every executable of the package, listed once (no rclpy at import).
+
+``setup.py`` installs these as console scripts into ``lib/asoc_ros/`` (where
+``ros2 run asoc_ros EXE`` looks), and ``./run.sh run EXE`` runs them from the source tree
+through :func:`main` (``python -m asoc_ros.executables EXE [args]``).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from typing import Optional, Sequence
+
+#: executable name -> ``module:function``.
+CONSOLE_SCRIPTS = {
+    'isotropy': 'asoc_ros.isotropy:main',
+    'sim': 'asoc_ros.sim.node:main',
+    'controller': 'asoc_ros.nodes.controller:main',
+    'odometry': 'asoc_ros.nodes.odometry:main',
+    'terrain_estimator': 'asoc_ros.nodes.terrain_estimator:main',
+    'path_follower': 'asoc_ros.nodes.path_follower:main',
+    'teleop': 'asoc_ros.nodes.teleop:main',
+    'bringup': 'asoc_ros.bringup:main',
+    'experiments': 'asoc_ros.experiments:main',
+    'record': 'asoc_ros.bag.record:main',
+    'replay': 'asoc_ros.bag.replay:main',
+}
+
+
+def entry_point(name: str):
+    """The function an executable runs.
+
+    Raises:
+        KeyError: for an unknown executable.
+    """
+    module, function = CONSOLE_SCRIPTS[name].split(':')
+    return getattr(importlib.import_module(module), function)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m asoc_ros.executables EXE [args]``: runs EXE as its console script would."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    if not args or args[0] not in CONSOLE_SCRIPTS:
+        print(f'unknown executable {args[0]!r}; one of: {", ".join(CONSOLE_SCRIPTS)}'
+              if args else f'usage: EXE [args]; one of: {", ".join(CONSOLE_SCRIPTS)}',
+              file=sys.stderr)
+        return 2
+    sys.argv = [args[0], *args[1:]]  # what the console script would have seen
+    return entry_point(args[0])() or 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
