@@ -274,3 +274,23 @@ def test_every_writable_parameter_of_every_node_is_applied_or_refused(ros_contex
             assert not result[0].successful and result[0].reason
         finally:
             node.destroy_node()
+
+
+def test_joint_states_stamped_far_in_the_past_are_refused(graph):
+    from asoc_ros.nodes.controller import is_watchdog
+    controller, rig = graph
+    rig.hold(0.5, 0.3)
+    assert moving(rig.last_wheels())
+    with rig.lock:
+        rig.running = False  # only stale joint states from now on, with /clock running
+    start = time.monotonic()
+    while time.monotonic() < start + 1.0:
+        with rig.lock:
+            rig.t += 0.01
+            t = rig.t
+        rig.pub_clock.publish(Clock(clock=stamp_to_msg(t)))
+        rig.pub_js.publish(rig.joint_state(t - 10.0))  # a replayed or delayed stream
+        rig.twist(0.3)
+        time.sleep(0.01)
+    late = rig.wheels_since(start + 0.4)
+    assert late and all(is_watchdog(m) for m in late)  # none was taken as fresh

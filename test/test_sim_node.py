@@ -84,6 +84,7 @@ def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
     x0 = x()
     t_end = probe.clock() + 2.0
     while probe.clock() < t_end:  # keep commanding (faster than command_timeout)
+        last_send = time.monotonic()  # the sim takes it at or after this instant
         probe.send([5.0] * 8)
         wait_for(lambda: False, 0.02)
     assert x() - x0 > 0.3
@@ -92,9 +93,9 @@ def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
     # in wall time, every wheel is braked.  This sim free-runs (many times real time), so
     # sim time alone would brake within a few wall milliseconds, under a healthy
     # controller's feet.
-    t_stop, wall_stop = probe.clock(), time.monotonic()
+    t_stop = probe.clock()
     assert wait_for(lambda: np.all(node.world.setpoints == 0.0), 10.0)
-    assert time.monotonic() - wall_stop >= 0.5 - 0.05  # the last send was <= 20 ms before
+    assert time.monotonic() - last_send >= 0.5
     assert probe.clock() - t_stop >= 0.5
 
 
@@ -250,3 +251,26 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         assert sim.command_timeouts == 0
     finally:
         spinner.stop()
+
+
+def test_runtime_parameters_of_the_sim_change_what_it_does(sim):
+    node, probe = sim
+    assert wait_for(lambda: probe.count['/position_fix'] > 2, 20.0)
+    # fix_rate 0: position fixes stop.
+    assert node.set_parameters([Parameter('fix_rate', value=0.0)])[0].successful
+    wait_for(lambda: False, 0.2)  # let a fix already in flight arrive
+    fixes, t = probe.count['/position_fix'], probe.clock()
+    assert wait_for(lambda: probe.clock() > t + 3.0, 20.0)  # 3 s of sim time, 2 Hz before
+    assert probe.count['/position_fix'] == fixes
+    # noise off: exact sensors, and the IMU says so in its covariance.
+    assert probe.last['/imu/data'].orientation_covariance[0] > 1e-10
+    assert node.set_parameters([Parameter('noise', value=False)])[0].successful
+    t = probe.clock()
+    assert wait_for(lambda: probe.clock() > t + 0.5, 20.0)
+    assert probe.last['/imu/data'].orientation_covariance[0] == pytest.approx(1e-12)
+    # real_time_factor 1: sim time now runs at wall speed (it free-ran before).
+    assert node.set_parameters([Parameter('real_time_factor', value=1.0)])[0].successful
+    wait_for(lambda: False, 0.2)
+    t, wall = probe.clock(), time.monotonic()
+    assert wait_for(lambda: probe.clock() > t + 1.0, 10.0)
+    assert 0.7 < (probe.clock() - t) / (time.monotonic() - wall) < 1.3

@@ -1,0 +1,138 @@
+"""Fault injection on the real graph, every node in its own process as the launch file
+starts them: kill -9 of each node, and a sim restarted under a running controller (tier 3).
+
+In a module of its own so that no other graph shares the domain with it.
+"""
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import REPO, Spinner, wait_for
+
+pytest.importorskip('rclpy')
+from geometry_msgs.msg import Twist  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from asoc_ros.nodes.controller import is_watchdog  # noqa: E402
+
+pytestmark = pytest.mark.e2e
+SIM_TIME = ['-p', 'use_sim_time:=true']
+NODES = {
+    'sim': ['asoc_ros.sim.node', '--ros-args', '-p', 'real_time_factor:=1.0'],
+    'controller': ['asoc_ros.nodes.controller', '--ros-args', *SIM_TIME,
+                   '-p', 'trigger:=joint_states'],
+    'odometry': ['asoc_ros.nodes.odometry', '--ros-args', *SIM_TIME],
+    'terrain_estimator': ['asoc_ros.nodes.terrain_estimator', '--ros-args', *SIM_TIME],
+}
+
+
+class Driver:
+    """Sends cmd_vel (or cmd_vel_inertial) at 20 Hz; records wheel commands and joint
+    states with their wall arrival times."""
+
+    def __init__(self, context):
+        import rclpy
+        self.node = rclpy.create_node('fault_driver', context=context)
+        self.lock = threading.Lock()
+        self.twist = None
+        self.inertial = False
+        self.commands = []  # (wall, msg)
+        self.joints = []    # (wall, wheel velocities)
+        self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
+        self.pub_inertial = self.node.create_publisher(Twist, 'cmd_vel_inertial', 10)
+        self.node.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
+                                      self._on_command, 100)
+        self.node.create_subscription(JointState, '/joint_states', self._on_joints, 100)
+        self.node.create_timer(0.05, self._tick)
+
+    def _tick(self):
+        if self.twist is not None:
+            msg = Twist()
+            msg.linear.x = self.twist
+            (self.pub_inertial if self.inertial else self.pub).publish(msg)
+
+    def _on_command(self, msg):
+        with self.lock:
+            self.commands.append((time.monotonic(), msg))
+
+    def _on_joints(self, msg):
+        with self.lock:
+            self.joints.append((time.monotonic(), np.array(msg.velocity[:8])))
+
+    def commands_since(self, wall):
+        with self.lock:
+            return [m for t, m in self.commands if t >= wall]
+
+    def moving_since(self, wall):
+        return [m for m in self.commands_since(wall)
+                if not is_watchdog(m) and np.any(np.abs(m.data) > 1e-6)]
+
+    def wheel_speed_since(self, wall):
+        with self.lock:
+            return [float(np.max(np.abs(v))) for t, v in self.joints if t >= wall]
+
+
+def start(name):
+    return subprocess.Popen([sys.executable, '-m', *NODES[name]], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(ros_context):
+    procs = {name: start(name) for name in NODES}
+    driver = Driver(ros_context)
+    spinner = Spinner(ros_context, driver.node)
+    try:
+        driver.twist = 0.3
+        t0 = time.monotonic()
+        assert wait_for(lambda: len(driver.moving_since(t0)) > 50, 60.0), 'the graph never drove'
+
+        # The terrain estimator dies: flat terrain is assumed, the robot keeps driving.
+        procs['terrain_estimator'].send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        assert wait_for(lambda: len(driver.moving_since(killed + 1.0)) > 20, 10.0)
+
+        # The odometry dies under inertial commands: refused after odom_timeout.
+        driver.inertial = True
+        switched = time.monotonic()
+        assert wait_for(lambda: len(driver.moving_since(switched)) > 20, 10.0)
+        procs['odometry'].send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        assert wait_for(lambda: len(driver.commands_since(killed + 1.0)) > 20, 10.0)
+        assert driver.moving_since(killed + 1.0) == []
+        driver.inertial = False
+
+        # The sim dies (kill -9): no joint states, and the watchdog sends zeros at 10 Hz.
+        procs['sim'].send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        assert wait_for(lambda: len(driver.commands_since(killed + 0.4)) >= 10, 5.0)
+        late = driver.commands_since(killed + 0.4)
+        assert all(is_watchdog(m) and not np.any(m.data) for m in late)
+
+        # The sim restarts (its time starts again at zero) with no command on the wire:
+        # nothing from before the restart drives the robot.
+        driver.twist = None
+        procs['sim'] = start('sim')
+        restarted = time.monotonic()
+        assert wait_for(lambda: len([m for m in driver.commands_since(restarted)
+                                     if not is_watchdog(m)]) > 100, 60.0)
+        assert driver.moving_since(restarted) == []
+        driver.twist = 0.3
+        resumed = time.monotonic()
+        assert wait_for(lambda: len(driver.moving_since(resumed)) > 20, 10.0)
+
+        # The controller dies while it commands: the sim brakes after command_timeout.
+        procs['controller'].send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        assert wait_for(lambda: len(driver.wheel_speed_since(killed + 2.0)) > 20, 10.0)
+        assert max(driver.wheel_speed_since(killed + 2.0)) < 0.5  # rad/s: braked
+    finally:
+        spinner.stop()
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait(timeout=10)
