@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
 
 
@@ -21,8 +22,8 @@ from asoc_ros.robot_description import RobotDescription
 class AxisLimits:
     """ros2_controllers-style limits of one twist axis (``max_velocity``, ``max_acceleration``)."""
 
-    max_velocity: float = math.inf
-    max_acceleration: float = math.inf
+    max_velocity: float = param(math.inf, 'velocity limit', 1e-3, 100.0)
+    max_acceleration: float = param(math.inf, 'acceleration limit', 1e-3, 1e4)
 
     def __post_init__(self) -> None:
         for name in ('max_velocity', 'max_acceleration'):
@@ -45,11 +46,12 @@ class ControllerConfig:
             singular at 90 degrees.
     """
 
-    linear_x: AxisLimits = AxisLimits(3.0, 5.0)
-    linear_y: AxisLimits = AxisLimits(3.0, 5.0)
-    angular_z: AxisLimits = AxisLimits(3.0, 6.0)
-    max_wheel_speed: float = 40.0
-    terrain_compensation: bool = True
+    linear_x: AxisLimits = nested(lambda: AxisLimits(3.0, 5.0), 'linear.x.')
+    linear_y: AxisLimits = nested(lambda: AxisLimits(3.0, 5.0), 'linear.y.')
+    angular_z: AxisLimits = nested(lambda: AxisLimits(3.0, 6.0), 'angular.z.')
+    max_wheel_speed: float = param(40.0, 'wheel speed saturation, rad/s', 0.1, 1000.0)
+    terrain_compensation: bool = param(True, 'eq 9 with terrain angles (false: flat eq 8)',
+                                       runtime=True, safety=True)
     max_tilt: float = math.radians(60.0)
 
     def __post_init__(self) -> None:

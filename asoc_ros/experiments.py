@@ -25,11 +25,12 @@ from typing import Optional, Sequence
 import numpy as np
 
 from asoc_ros.control import AsocController, ControllerConfig, inertial_to_body
+from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.robot_description import RobotDescription, load_robot_description
 from asoc_ros.sim.model import SimConfig
-from asoc_ros.sim.noise import PositionFixSource, SensorNoise
+from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World, yaw_of
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
@@ -52,8 +53,8 @@ class TrialConfig:
         seed: Terrain seed (sensor noise and fixes are seeded from it too).
         absolute_position: Fuse 0.5 Hz position fixes into the odometry.
         terrain: Controller and odometry use terrain angles (False: flat assumption).
-        terrain_source: ``'ground_truth'`` (the paper's perfect knowledge) or
-            ``'estimated'`` (the force-sensor estimator).
+        terrain_source: The paper's perfect knowledge (ground truth) or the force-sensor
+            estimator, as the terrain_estimator node's ``source``.
         noise: Sensor noise on.
         fix_rate: Absolute position rate, Hz.
         imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
@@ -64,15 +65,20 @@ class TrialConfig:
     seed: int = 0
     absolute_position: bool = True
     terrain: bool = True
-    terrain_source: str = 'ground_truth'
+    terrain_source: TerrainSource = TerrainSource.GROUND_TRUTH
     noise: bool = True
-    fix_rate: float = 0.5
+    fix_rate: float = FixConfig.rate
     imu_yaw: bool = True
 
     def __post_init__(self) -> None:
-        if self.terrain_source not in ('ground_truth', 'estimated'):
-            raise ValueError(f'terrain_source must be ground_truth or estimated, '
-                             f'got {self.terrain_source!r}')
+        if not isinstance(self.terrain_source, TerrainSource):
+            try:
+                source = TerrainSource(self.terrain_source)
+            except ValueError:
+                raise ValueError(f'terrain_source must be one of '
+                                 f'{[s.value for s in TerrainSource]}, got '
+                                 f'{self.terrain_source!r}') from None
+            object.__setattr__(self, 'terrain_source', source)
 
 
 @dataclasses.dataclass
@@ -99,8 +105,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     world.reset(x=float(trajectory.points[0, 0]), y=float(trajectory.points[0, 1]))
     # The sim node's default sensors, seeded per trial.
     noise = SensorNoise(config.noise, seed=1000 + config.seed)
-    fixes = PositionFixSource(config.fix_rate if config.absolute_position else 0.0,
-                              seed=2000 + config.seed)
+    fixes = PositionFixSource(FixConfig(rate=config.fix_rate if config.absolute_position
+                                        else 0.0), seed=2000 + config.seed)
     start = world.base_pose()
     odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain,
                                                        use_gyro=config.imu_yaw), pose=start)
@@ -114,7 +120,7 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         reading = noise(world.read())
         t = reading.stamp
         true_beta, true_gamma = world.terrain_inclination()
-        if config.terrain_source == 'estimated':
+        if config.terrain_source is TerrainSource.FORCE:
             gamma = estimator.update(reading.axle_force, reading.wheel_effort, reading.alpha,
                                      reading.beta, reading.imu_orientation, dt)
         else:
@@ -227,7 +233,7 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
 
 def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
     """The force-sensor terrain estimator against ground truth, per sigma (abs. position on)."""
-    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source='estimated')
+    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []

@@ -16,6 +16,7 @@ from typing import Optional
 import numpy as np
 
 from asoc_ros.checks import check_numbers
+from asoc_ros.params import param
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.robot_description import RobotDescription
 
@@ -39,11 +40,13 @@ class OdometryConfig:
             re-weighted least squares (0 = plain least squares).
     """
 
-    terrain_compensation: bool = True
-    use_gyro: bool = True
-    robust_scale: float = 0.1
-    distance_noise: float = 0.05
-    yaw_noise: float = 0.02
+    terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
+    use_gyro: bool = param(True, 'take the yaw rate from /imu/data', name='use_imu')
+    robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
+                                '(0 = plain least squares)', 0.0, 10.0)
+    distance_noise: float = param(0.05, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
+    yaw_noise: float = param(0.02, 'yaw drift, rad per sqrt(rad turned + m travelled)',
+                             0.0, 10.0)
     slip_noise_gain: float = 0.5
 
     def __post_init__(self) -> None:

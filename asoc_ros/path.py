@@ -14,6 +14,7 @@ from typing import Sequence
 import numpy as np
 
 from asoc_ros.odometry import wrap_angle
+from asoc_ros.params import param
 
 
 class Trajectory:
@@ -82,9 +83,9 @@ class FollowerConfig:
             feedback stays on the reference at t.
     """
 
-    position_gain: float = 3.0
-    yaw_gain: float = 2.0
-    lead_time: float = 0.2
+    position_gain: float = param(3.0, 'position feedback gain, 1/s', 0.0, 100.0)
+    yaw_gain: float = param(2.0, 'heading feedback gain, 1/s', 0.0, 100.0)
+    lead_time: float = param(0.2, 'velocity feed-forward lead, s', 0.0, 5.0)
 
     def __post_init__(self) -> None:
         if not (self.position_gain >= 0.0 and self.yaw_gain >= 0.0 and self.lead_time >= 0.0):

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import yaml
 
 from asoc_ros.checks import check_numbers
+from asoc_ros.params import param
 
 PACKAGE = 'asoc_ros'
 #: Prefix of the robot parameters inside ``ros__parameters``.
@@ -26,45 +27,30 @@ PARAM_PREFIX = 'robot'
 class RobotDescription:
     """Geometry of an N-module ASOC robot (paper Table I and §VI).
 
-    Attributes:
-        num_modules: N, the number of ASOC modules (at least 2, paper §II).
-        body_length: Longest side of the body in m; the isotropy figures normalise
-            l_split and l_offset by it.
-        body_radius: r, body centre to each module's alpha axis, in m.
-        h: Vertical distance from the alpha-joint base on the body down to the axle
-            plane, in m (Table I, d of joint 2).
-        l_offset: Horizontal distance from the alpha axis to the axle midpoint, in m.
-        l_split: Distance between the two wheels of a module, in m.
-        wheel_radius: R, in m.
-        wheel_width: Tyre width in m (used only by the simulation).
-        mass: Total robot mass in kg.
-        wheel_mass: Mass of one wheel, kg.
-        axle_mass: Mass of one axle (between the beta joint and the wheels), kg.
-        link_mass: Mass of one offset link with its suspension carriage, kg.  The body
-            gets ``mass - N * (2 wheel_mass + axle_mass + link_mass)``.
-        suspension_stiffness: Spring rate of each module's vertical travel, N/m.
-        suspension_damping: Damping of that travel, N s/m.
-        suspension_travel: Half range of the travel, m; 0 makes the modules rigid.
-        max_wheel_speed: The drive's physical wheel speed limit, rad/s: the emulated
-            motor driver saturates commands there, as a real one does.
+    Each field's meaning and unit is its :func:`~asoc_ros.params.param` description (the
+    ``robot.*`` parameters, ``config/robot.yaml`` and ``doc/parameters.md`` say the same,
+    generated from here).  N >= 2: one ASOC cannot control body yaw.  The body gets
+    ``mass - N * (2 wheel_mass + axle_mass + link_mass)``.
     """
 
-    num_modules: int = 4
-    body_length: float = 1.0
-    body_radius: float = 0.5
-    h: float = 0.10
-    l_offset: float = 0.10
-    l_split: float = 0.20
-    wheel_radius: float = 0.10
-    wheel_width: float = 0.04
-    mass: float = 22.0
-    wheel_mass: float = 0.4
-    axle_mass: float = 0.3
-    link_mass: float = 0.3
-    suspension_stiffness: float = 1000.0
-    suspension_damping: float = 60.0
-    suspension_travel: float = 0.10
-    max_wheel_speed: float = 40.0
+    num_modules: int = param(4, 'number of ASOC modules N, at zeta_n = 2 pi (n-1)/N')
+    body_length: float = param(1.0, 'longest side of the body, m (isotropy normalisation)')
+    body_radius: float = param(0.5, 'r: body centre to each alpha axis, m')
+    h: float = param(0.10, 'alpha-joint base to the axle plane, m (Table I, d_2)')
+    l_offset: float = param(0.10, 'alpha axis to axle midpoint, m')
+    l_split: float = param(0.20, 'distance between the two wheels of a module, m')
+    wheel_radius: float = param(0.10, 'R, m')
+    wheel_width: float = param(0.04, 'tyre width, m (simulation only)')
+    mass: float = param(22.0, 'total robot mass, kg')
+    wheel_mass: float = param(0.4, 'mass of one wheel, kg')
+    axle_mass: float = param(0.3, 'mass of one axle (below the axle force sensor, with its '
+                             'wheels), kg')
+    link_mass: float = param(0.3, 'mass of one offset link and suspension carriage, kg')
+    suspension_stiffness: float = param(1000.0, 'module suspension spring rate, N/m')
+    suspension_damping: float = param(60.0, 'module suspension damping, N s/m')
+    suspension_travel: float = param(0.10, 'module suspension half range, m (0 = rigid)')
+    max_wheel_speed: float = param(40.0, "the drive's wheel speed limit, rad/s (motor "
+                                   'drivers saturate here)')
 
     def __post_init__(self) -> None:
         if isinstance(self.num_modules, bool) or not isinstance(self.num_modules, int):

@@ -6,7 +6,6 @@ core modules never import it.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, Callable, Optional, Sequence
 
@@ -20,30 +19,12 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray
 
+from asoc_ros.params import build, replace
+from asoc_ros.params import parameters as params_of
 from asoc_ros.robot_description import RobotDescription, load_robot_description
 from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 
 # --------------------------------------------------------------------------- parameters
-
-_ROBOT_FIELD_DOC = {
-    'num_modules': 'number of ASOC modules N',
-    'body_length': 'longest side of the body, m',
-    'body_radius': 'r: body centre to each alpha axis, m',
-    'h': 'alpha-joint base to the axle plane, m',
-    'l_offset': 'alpha axis to axle midpoint, m',
-    'l_split': 'distance between the two wheels of a module, m',
-    'wheel_radius': 'R, m',
-    'wheel_width': 'tyre width, m',
-    'mass': 'total robot mass, kg',
-    'wheel_mass': 'mass of one wheel, kg',
-    'axle_mass': 'mass of one axle, kg',
-    'link_mass': 'mass of one offset link and carriage, kg',
-    'suspension_stiffness': 'module suspension spring rate, N/m',
-    'suspension_damping': 'module suspension damping, N s/m',
-    'suspension_travel': 'module suspension half range, m (0 = rigid)',
-    'max_wheel_speed': "the drive's wheel speed limit, rad/s",
-}
-
 
 def declare(node: Node, name: str, default: Any, description: str,
             low: Optional[float] = None, high: Optional[float] = None,
@@ -69,6 +50,46 @@ def declare(node: Node, name: str, default: Any, description: str,
     return node.declare_parameter(name, default, descriptor).value
 
 
+def declare_parameters(node: Node, cls, derived: Optional[dict] = None,
+                       on_change: Optional[Callable[[str, Any], None]] = None):
+    """Declares every parameter of the parameter dataclass ``cls`` (see
+    :mod:`asoc_ros.params`) and returns the frozen instance they make.
+
+    Runtime parameters update ``node.params`` (a new frozen instance, validated by the
+    dataclass) when set, then call ``on_change(name, value)``; every other parameter is
+    read-only (:func:`runtime_parameters`).
+
+    Args:
+        node: The node; its ``params`` attribute is set.
+        cls: The parameter dataclass (:mod:`asoc_ros.node_parameters`).
+        derived: ROS defaults computed by the node (``wheel_joints`` from the robot).
+        on_change: Called after a runtime change took effect.
+
+    Raises:
+        ValueError: when the declared values make an invalid configuration.
+    """
+    derived = derived or {}
+    values = {p.name: declare(node, p.name, derived.get(p.name, p.default), p.spec.description,
+                              p.spec.low, p.spec.high, read_only=not p.spec.runtime)
+              for p in params_of(cls)}
+    node.params = build(cls, values)
+
+    def apply(name):
+        def handler(value):
+            try:
+                node.params = replace(node.params, name, value)
+            except ValueError as exc:
+                return str(exc)
+            if on_change is not None:
+                on_change(name, value)
+            return None
+        return handler
+    specs = list(params_of(cls))
+    runtime_parameters(node, {p.name: apply(p.name) for p in specs if p.spec.runtime},
+                       safety=[p.name for p in specs if p.spec.safety])
+    return node.params
+
+
 def declare_robot(node: Node) -> RobotDescription:
     """Declares ``robot.*`` (defaults from ``config/robot.yaml``) and returns the robot.
 
@@ -78,13 +99,9 @@ def declare_robot(node: Node) -> RobotDescription:
         ValueError: if the resulting description is invalid (the message names the field).
     """
     defaults = load_robot_description()
-    values = {}
-    for field in dataclasses.fields(RobotDescription):
-        default = getattr(defaults, field.name)
-        values[field.name] = declare(node, f'robot.{field.name}', default,
-                                     _ROBOT_FIELD_DOC.get(field.name, field.name),
-                                     read_only=True)
-    return RobotDescription.from_mapping(values)
+    values = {p.name: declare(node, p.name, p.default, p.spec.description, read_only=True)
+              for p in params_of(RobotDescription, 'robot.', defaults=defaults)}
+    return RobotDescription.from_parameters(values)
 
 
 def runtime_parameters(node: Node, handlers: dict[str, Callable[[Any], Optional[str]]],
@@ -300,13 +317,6 @@ def parse_journal(msg) -> tuple[tuple[str, int], list[tuple[str, int]]]:
     if trigger is None:
         raise ValueError('an input journal entry without a trigger topic')
     return trigger, inputs
-
-
-def declare_journal(node: Node) -> InputJournal:
-    """The ``publish_input_journal`` parameter and the node's :class:`InputJournal`."""
-    return InputJournal(node, declare(
-        node, 'publish_input_journal', False, 'publish ~/input_journal (which input '
-        'messages each computation took), for replay as regression', read_only=True))
 
 
 # --------------------------------------------------------------------------- joint states

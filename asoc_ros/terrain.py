@@ -17,6 +17,7 @@ import dataclasses
 import numpy as np
 
 from asoc_ros.checks import check_numbers
+from asoc_ros.params import param
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,12 +36,13 @@ class TerrainConfig:
         seed: Seed of the elevation draw.
     """
 
-    sigma: float = 0.0
-    spacing: float = 0.28
-    size: float = 10.08
+    sigma: float = param(0.0, 'terrain elevation std, m (applied on ~/reset)', 0.0, 0.5,
+                         runtime=True)
+    spacing: float = param(0.28, 'terrain grid spacing, m', 0.02, 2.0)
+    size: float = param(10.08, 'terrain side, m', 1.0, 200.0)
     center_x: float = 2.25
     center_y: float = 2.25
-    seed: int = 0
+    seed: int = param(0, 'terrain seed (applied on ~/reset)', 0, 2 ** 31 - 1, runtime=True)
 
     def __post_init__(self) -> None:
         check_numbers(self, positive=('spacing', 'size'), nonnegative=('sigma',),

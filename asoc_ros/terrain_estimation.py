@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from asoc_ros.kinematics import quat_to_matrix
+from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
 
 GRAVITY = 9.81
@@ -38,8 +39,8 @@ class TerrainEstimatorConfig:
         max_angle: Estimates are clipped to +-this, rad.
     """
 
-    time_constant: float = 0.05
-    min_normal_force: float = 3.0
+    time_constant: float = param(0.05, 'low-pass time constant, s', 0.0, 10.0)
+    min_normal_force: float = param(3.0, 'below this a module is airborne, N', 0.0, 1e4)
     max_angle: float = math.radians(60.0)
 
     def __post_init__(self) -> None:

@@ -104,7 +104,7 @@ def test_bad_commands_are_rejected_while_publishing_continues(sim):
     # A long timeout (a runtime parameter), so the good command is still held at the end
     # whatever the machine's speed: the only thing that could change it is a bad command.
     assert node.set_parameters([Parameter('command_timeout', value=60.0)])[0].successful
-    assert node.command_timeout == 60.0
+    assert node.params.command_timeout == 60.0
     assert wait_for(lambda: probe.count['/joint_states'] > 0, 10.0)
     probe.send([2.0] * 8)
     assert wait_for(lambda: np.all(node.world.setpoints == 2.0), 10.0)

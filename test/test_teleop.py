@@ -37,7 +37,7 @@ def test_speed_and_turn_parameters_apply_at_runtime(ros_context):
         assert node.state.twist() == pytest.approx((0.5, 0, 0))
         assert node.set_parameters([Parameter('speed', value=2.0),
                                     Parameter('key_timeout', value=3.0)])[0].successful
-        assert node.state.twist() == pytest.approx((2.0, 0, 0)) and node.key_timeout == 3.0
+        assert node.state.twist() == pytest.approx((2.0, 0, 0)) and node.params.key_timeout == 3.0
         assert not node.set_parameters([Parameter('repeat_rate', value=5.0)])[0].successful
     finally:
         node.destroy_node()

@@ -10,7 +10,6 @@ turned into the body frame with the odometry yaw), ``odom``, ``terrain_inclinati
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from typing import Optional
 
@@ -24,11 +23,11 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from asoc_ros.control import AsocController, AxisLimits, ControllerConfig, inertial_to_body
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
-                                 declare_robot, inclination_from_msg, run_node,
-                                 runtime_parameters, stamp_to_msg, time_of, wheel_joint_names,
-                                 yaw_from_quaternion)
+from asoc_ros.control import AsocController, inertial_to_body
+from asoc_ros.node_parameters import ControllerParameters, Trigger
+from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
+                                 declare_robot, inclination_from_msg, run_node, stamp_to_msg,
+                                 time_of, wheel_joint_names, yaw_from_quaternion)
 from asoc_ros.safety import Clocks, Freshness, stamp_error
 
 
@@ -54,69 +53,22 @@ class ControllerNode(Node):
         super().__init__('controller', **kwargs)
         self.robot = declare_robot(self)
         n = self.robot.num_modules
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        update_rate = p('update_rate', 100.0, 'wheel command rate, Hz', 1.0, 2000.0,
-                        read_only=True)
-        self.cmd_vel_timeout = p('cmd_vel_timeout', 0.5, 'a command expires this long after '
-                                 'it arrived (steady and ROS clock), s', 0.01, 60.0)
-        self.joint_state_timeout = p('joint_state_timeout', 0.2, 'joint_states age after '
-                                     'which the wheels go to zero, s', 0.01, 10.0)
-        self.terrain_timeout = p('terrain_timeout', 0.5, 'terrain_inclination age after which '
-                                 'flat terrain is assumed, s', 0.01, 60.0)
-        self.odom_timeout = p('odom_timeout', 0.5, 'odom age after which inertial commands '
-                              'are refused, s', 0.01, 60.0)
-        self.stamp_tolerance = p('stamp_tolerance', 0.5, 'a message stamped further than this '
-                                 'in the future or past of the node clock is refused, s',
-                                 0.01, 60.0)
-        jump = p('time_jump_threshold', 1.0, 'a forward ROS clock step larger than this (or '
-                 'any backward step) clears every input, s', 0.05, 3600.0, read_only=True)
-        watchdog_rate = p('watchdog_rate', 10.0, 'rate of the zero commands sent while '
-                          'joint_states are missing (steady clock), Hz', 0.5, 100.0,
-                          read_only=True)
-        self.use_stamped = p('use_stamped_vel', False, 'cmd_vel is TwistStamped', read_only=True)
-        trigger = p('trigger', 'timer', "'timer' (update_rate) or 'joint_states' (one command "
-                    'per joint state, lowest latency)', read_only=True)
-        if trigger not in ('timer', 'joint_states'):
-            raise ValueError(f"trigger must be 'timer' or 'joint_states', got {trigger!r}")
-        self._on_joint_update = trigger == 'joint_states'
-        self.journal = declare_journal(self)
+        params = declare_parameters(self, ControllerParameters, on_change=self._changed,
+                                    derived={'wheel_joints': wheel_joint_names(n)})
+        self._on_joint_update = params.trigger is Trigger.JOINT_STATES
+        self.journal = InputJournal(self, params.publish_input_journal)
         if self.journal.enabled and not self._on_joint_update:
             raise ValueError('publish_input_journal needs trigger: joint_states (timer '
                              'updates depend on when /clock arrives, which no bag can tell)')
-        self.command_reject_above = p('command_reject_above', 20.0, 'a command component '
-                                      'larger than this (m/s or rad/s) is absurd: rejected, '
-                                      'wheels to zero', 0.1, 1e6)
-        limits = {}
-        for axis, (v, a) in (('linear.x', (3.0, 5.0)), ('linear.y', (3.0, 5.0)),
-                             ('angular.z', (3.0, 6.0))):
-            limits[axis] = AxisLimits(
-                p(f'{axis}.max_velocity', v, f'{axis} velocity limit', 1e-3, 100.0,
-                  read_only=True),
-                p(f'{axis}.max_acceleration', a, f'{axis} acceleration limit', 1e-3, 1e4,
-                  read_only=True))
-        config = ControllerConfig(
-            linear_x=limits['linear.x'], linear_y=limits['linear.y'],
-            angular_z=limits['angular.z'],
-            max_wheel_speed=p('max_wheel_speed', 40.0, 'wheel speed saturation, rad/s',
-                              0.1, 1000.0, read_only=True),
-            terrain_compensation=p('terrain_compensation', True,
-                                   'eq 9 with terrain angles (false: flat eq 8)'))
-        self.wheel_joints = p('wheel_joints', wheel_joint_names(n),
-                              'order of the values in a wheel command', read_only=True)
+        self.wheel_joints = list(params.wheel_joints)
         if sorted(self.wheel_joints) != sorted(wheel_joint_names(n)):
             raise ValueError(f'wheel_joints must name each of {wheel_joint_names(n)} once')
         self._order = np.array([wheel_joint_names(n).index(j) for j in self.wheel_joints])
-        self.controller = AsocController(self.robot, config)
-        timeouts = ('cmd_vel_timeout', 'joint_state_timeout', 'terrain_timeout',
-                    'odom_timeout', 'stamp_tolerance', 'command_reject_above')
-        runtime_parameters(self, {
-            'terrain_compensation': self._set_terrain_compensation,
-            **{name: (lambda v, name=name: self._set(name, v)) for name in timeouts},
-        }, safety=timeouts + ('terrain_compensation',))
+        self.controller = AsocController(self.robot, params.control)
 
         self.clocks = clocks or Clocks(ros=lambda: self.get_clock().now().nanoseconds * 1e-9,
                                        steady=time.monotonic)
-        self.inputs = Freshness(jump)
+        self.inputs = Freshness(params.time_jump_threshold)
         self.joints = JointStateView(n)
         self._last_update: Optional[float] = None
         self._sensor_time: Optional[float] = None  # joint_states stamp (trigger mode)
@@ -129,7 +81,7 @@ class ControllerNode(Node):
         # Best effort subscribers match reliable and best-effort publishers alike.
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         sub = self.journal.subscribe
-        if self.use_stamped:
+        if params.use_stamped_vel:
             sub(TwistStamped, 'cmd_vel', self._on_stamped_twist, any_qos)
         else:
             sub(Twist, 'cmd_vel', lambda m: self._on_twist(m, 'body'), any_qos)
@@ -142,25 +94,22 @@ class ControllerNode(Node):
             Float64MultiArray, '/wheel_velocity_controller/commands', 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
         if not self._on_joint_update:
-            self.create_timer(1.0 / update_rate, self._update)
+            self.create_timer(1.0 / params.update_rate, self._update)
         # The watchdog runs on the steady clock: a dead, paused or reset sim stops /clock
         # and /joint_states together, and a ros2_control velocity controller would hold
         # the last command for ever.  Zeros at a low rate until joint states return.
-        self.create_timer(1.0 / watchdog_rate, self._watchdog,
+        self.create_timer(1.0 / params.watchdog_rate, self._watchdog,
                           clock=RclClock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f'controller at {update_rate} Hz, terrain compensation '
-                               f'{"on" if config.terrain_compensation else "off"}')
+        self.get_logger().info(
+            f'controller on {params.trigger.value}'
+            f'{f" at {params.update_rate} Hz" if not self._on_joint_update else ""}, terrain '
+            f'compensation {"on" if params.control.terrain_compensation else "off"}')
 
     # ------------------------------------------------------------------ parameters
 
-    def _set(self, name, value):
-        setattr(self, name, value)
-        return None
-
-    def _set_terrain_compensation(self, value):
-        self.controller = AsocController(self.robot, dataclasses.replace(
-            self.controller.config, terrain_compensation=bool(value)))
-        return None
+    def _changed(self, name, value) -> None:
+        if name == 'terrain_compensation':  # the control law's own configuration
+            self.controller = AsocController(self.robot, self.params.control)
 
     # ------------------------------------------------------------------ time
 
@@ -173,7 +122,7 @@ class ControllerNode(Node):
 
     def _stamp_ok(self, what: str, stamp) -> bool:
         """Refuses a message whose stamp is far from the node clock (throttled error)."""
-        error = stamp_error(time_of(stamp), self.clocks.ros(), self.stamp_tolerance)
+        error = stamp_error(time_of(stamp), self.clocks.ros(), self.params.stamp_tolerance)
         if error:
             self.get_logger().error(f'ignored {what}: {error}', throttle_duration_sec=2.0)
             return False
@@ -202,9 +151,9 @@ class ControllerNode(Node):
         if not np.all(np.isfinite(twist)):
             self._reject(f'non-finite {frame} command {twist.tolist()}')
             return
-        if np.max(np.abs(twist)) > self.command_reject_above:
+        if np.max(np.abs(twist)) > self.params.command_reject_above:
             self._reject(f'absurd {frame} command {twist.tolist()} '
-                         f'(> command_reject_above = {self.command_reject_above})')
+                         f'(> command_reject_above = {self.params.command_reject_above})')
             return
         self.inputs.put('command', (frame, twist), self._now(), self.clocks.steady())
 
@@ -273,7 +222,8 @@ class ControllerNode(Node):
 
     def _watchdog(self) -> None:
         arrived = self._joints_arrived
-        if arrived is not None and self.clocks.steady() - arrived <= self.joint_state_timeout:
+        timeout = self.params.joint_state_timeout
+        if arrived is not None and self.clocks.steady() - arrived <= timeout:
             return
         if not self._starved:
             self._starved = True
@@ -281,8 +231,8 @@ class ControllerNode(Node):
                 self.get_logger().warning('no joint_states yet: wheel commands are zero')
             else:
                 self.get_logger().error(
-                    f'no joint_states for {self.joint_state_timeout} s (sim or drivers dead, '
-                    'paused or reset): sending zero wheel commands until they return')
+                    f'no joint_states for {timeout} s (sim or drivers dead, paused or '
+                    'reset): sending zero wheel commands until they return')
         self._watchdog_stop()
 
     def _update(self) -> None:
@@ -296,15 +246,15 @@ class ControllerNode(Node):
         dt = min(max(dt, 1e-4), 0.1)
         steady = self.clocks.steady()
         fresh = lambda name, timeout: self.inputs.fresh(name, now, steady, timeout)  # noqa: E731
-        if fresh('joints', self.joint_state_timeout) is None:
+        if fresh('joints', self.params.joint_state_timeout) is None:
             return  # the watchdog sends the zeros (and says so)
-        command = fresh('command', self.cmd_vel_timeout)
+        command = fresh('command', self.params.cmd_vel_timeout)
         if command is None:
             self._stop()
             return
         frame, twist = command
         if frame == 'inertial':
-            yaw = fresh('odom', self.odom_timeout)
+            yaw = fresh('odom', self.params.odom_timeout)
             if yaw is None:
                 self.get_logger().error('inertial command but no fresh odom: wheels to zero',
                                         throttle_duration_sec=2.0)
@@ -316,7 +266,7 @@ class ControllerNode(Node):
         beta = gamma = None
         if self.controller.config.terrain_compensation:
             beta = joints.beta  # the axle roll is measured anyway
-            gamma = fresh('terrain', self.terrain_timeout)
+            gamma = fresh('terrain', self.params.terrain_timeout)
             if gamma is None and not self._warned_flat:
                 self.get_logger().warning('no fresh terrain_inclination: assuming flat '
                                           'terrain until it returns')

@@ -20,10 +20,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.control import ControllerConfig
-from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
-                                 declare_robot, inclination_from_msg, run_node,
-                                 runtime_parameters, time_of,
+from asoc_ros.odometry import OdometryEstimator
+from asoc_ros.node_parameters import OdometryParameters
+from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
+                                 declare_robot, inclination_from_msg, run_node, time_of,
                                  yaw_from_quaternion)
 
 
@@ -33,29 +33,10 @@ class OdometryNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('odometry', **kwargs)
         self.robot = declare_robot(self)
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        config = OdometryConfig(
-            terrain_compensation=p('terrain_compensation', True,
-                                   'use terrain_inclination in the kinematics', read_only=True),
-            use_gyro=p('use_imu', True, 'take the yaw rate from /imu/data', read_only=True),
-            robust_scale=p('robust_scale', 0.1, 'residual (m/s) halving a slipping module\'s '
-                           'weight (0 = plain least squares)', 0.0, 10.0, read_only=True),
-            distance_noise=p('distance_noise', 0.05, 'position drift, m per sqrt(m) travelled',
-                             0.0, 10.0, read_only=True),
-            yaw_noise=p('yaw_noise', 0.02, 'yaw drift, rad per sqrt(rad turned + m travelled)',
-                        0.0, 10.0, read_only=True))
-        self.use_fix = p('use_position_fix', True, 'fuse /position_fix', read_only=True)
-        self.terrain_timeout = p('terrain_timeout', 0.5, 'terrain data age limit, s', 0.01, 60.0)
-        self.frame_odom = p('odom_frame', 'odom', 'odometry frame', read_only=True)
-        self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
-        self.diag_period = 1.0 / p('diagnostics_rate', 1.0, '/diagnostics rate, Hz', 0.01, 100.0,
-                                   read_only=True)
-        start = (p('initial_x', 0.0, 'initial x, m', read_only=True),
-                 p('initial_y', 0.0, 'initial y, m', read_only=True),
-                 p('initial_yaw', 0.0, 'initial yaw, rad', read_only=True))
-        runtime_parameters(self, {'terrain_timeout': lambda v: setattr(self, 'terrain_timeout', v)},
-                           safety=('terrain_timeout',))
-        self.estimator = OdometryEstimator(self.robot, config, pose=start)
+        params = declare_parameters(self, OdometryParameters)
+        self.diag_period = 1.0 / params.diagnostics_rate
+        start = (params.initial_x, params.initial_y, params.initial_yaw)
+        self.estimator = OdometryEstimator(self.robot, params.estimator, pose=start)
         self.joints = JointStateView(self.robot.num_modules)
         self._last_stamp: Optional[float] = None
         self._terrain = None
@@ -63,11 +44,11 @@ class OdometryNode(Node):
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.journal = declare_journal(self)
+        self.journal = InputJournal(self, params.publish_input_journal)
         sub = self.journal.subscribe
         sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
         sub(Imu, '/imu/data', self._on_imu, any_qos)
-        if self.use_fix:
+        if params.use_position_fix:
             sub(PoseWithCovarianceStamped, '/position_fix', self._on_fix, any_qos)
         sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
@@ -110,7 +91,7 @@ class OdometryNode(Node):
             return
         gamma = None
         if self._terrain is not None and self._terrain[1] is not None and \
-                abs(stamp - self._terrain[1]) <= self.terrain_timeout:
+                abs(stamp - self._terrain[1]) <= self.params.terrain_timeout:
             gamma = self._terrain[0]
         j = self.joints
         try:
@@ -129,8 +110,8 @@ class OdometryNode(Node):
         est = self.estimator
         msg = Odometry()
         msg.header.stamp = stamp
-        msg.header.frame_id = self.frame_odom
-        msg.child_frame_id = self.frame_base
+        msg.header.frame_id = self.params.odom_frame
+        msg.child_frame_id = self.params.base_frame
         x, y, yaw = est.pose
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
         msg.pose.pose.orientation.z = float(np.sin(yaw / 2))

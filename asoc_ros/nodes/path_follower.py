@@ -17,9 +17,9 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
-from asoc_ros.ros_common import (declare, declare_robot, run_node, runtime_parameters,
-                                 yaw_from_quaternion)
+from asoc_ros.node_parameters import PathFollowerParameters
+from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.ros_common import declare_parameters, declare_robot, run_node, yaw_from_quaternion
 
 
 class PathFollowerNode(Node):
@@ -28,25 +28,11 @@ class PathFollowerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('path_follower', **kwargs)
         self.robot = declare_robot(self)
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        self.side = p('side', 4.5, 'square side, m', 0.1, 1000.0, read_only=True)
-        self.speed = p('speed', 1.5, 'path speed, m/s', 0.01, 20.0, read_only=True)
-        self.waypoints = p('waypoints', [0.0], 'x0, y0, x1, y1, ... relative to the start '
-                           '(a single value: use the square)', read_only=True)
-        self.start_delay = p('start_delay', 1.0, 'wait after the first odom, s', 0.0, 600.0,
-                             read_only=True)
-        rate = p('rate', 100.0, 'command rate, Hz', 1.0, 1000.0, read_only=True)
-        self.follower_config = FollowerConfig(
-            position_gain=p('position_gain', 3.0, 'position feedback gain, 1/s', 0.0, 100.0,
-                            read_only=True),
-            yaw_gain=p('yaw_gain', 2.0, 'heading feedback gain, 1/s', 0.0, 100.0, read_only=True),
-            lead_time=p('lead_time', 0.2, 'velocity feed-forward lead, s', 0.0, 5.0,
-                        read_only=True))
-        self.report_file = p('report_file', '', 'write the trace here as JSON at the end',
-                             read_only=True)
-        gt_topic = p('ground_truth_topic', '/ground_truth/odom',
-                     'score against this Odometry topic too ("" = off)', read_only=True)
-        runtime_parameters(self, {})  # every parameter is read-only: the path is fixed at start
+        params = declare_parameters(self, PathFollowerParameters)
+        self.side, self.speed, self.waypoints = params.side, params.speed, params.waypoints
+        self.start_delay, self.report_file = params.start_delay, params.report_file
+        self.follower_config = params.follower
+        rate, gt_topic = params.rate, params.ground_truth_topic
         if len(self.waypoints) > 1 and (len(self.waypoints) % 2 or len(self.waypoints) < 4):
             raise ValueError('waypoints must hold x, y pairs, at least two points')
         self.follower: Optional[PathFollower] = None

@@ -23,7 +23,8 @@ from typing import Optional
 from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 
-from asoc_ros.ros_common import declare, runtime_parameters
+from asoc_ros.node_parameters import TeleopParameters
+from asoc_ros.ros_common import declare_parameters
 
 # key -> (x, y, yaw) direction, as teleop_twist_keyboard.
 MOVE = {
@@ -68,21 +69,18 @@ class TeleopNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__('teleop', **kwargs)
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        self.state = TeleopState(p('speed', 0.5, 'linear speed, m/s', 0.0, 20.0),
-                                 p('turn', 1.0, 'yaw rate, rad/s', 0.0, 20.0))
-        self.stamped = p('stamped', False, 'publish TwistStamped', read_only=True)
-        self.key_timeout = p('key_timeout', 0.6, 'stop after this long without a key, s '
-                             '(0 = never)', 0.0, 60.0)
-        rate = p('repeat_rate', 10.0, 'republish rate, Hz', 0.5, 100.0, read_only=True)
-        runtime_parameters(self, {
-            'speed': lambda v: setattr(self.state, 'speed', v),
-            'turn': lambda v: setattr(self.state, 'turn', v),
-            'key_timeout': lambda v: setattr(self, 'key_timeout', v)}, safety=('key_timeout',))
+        params = declare_parameters(self, TeleopParameters, on_change=self._changed)
+        self.state = TeleopState(params.speed, params.turn)
+        self.stamped = params.stamped
+        rate = params.repeat_rate
         self.pub = self.create_publisher(TwistStamped if self.stamped else Twist, 'cmd_vel', 10)
         self._last_key = time.monotonic()
         self._lock = threading.Lock()
         self.create_timer(1.0 / rate, self._publish)
+
+    def _changed(self, name, value) -> None:
+        if name in ('speed', 'turn'):
+            setattr(self.state, name, value)
 
     def press(self, k: str) -> None:
         """Feeds one key (the terminal loop calls this; tests may too)."""
@@ -93,7 +91,7 @@ class TeleopNode(Node):
 
     def _publish(self, zero: bool = False) -> None:
         with self._lock:
-            idle = self.key_timeout > 0 and time.monotonic() - self._last_key > self.key_timeout
+            idle = self.params.key_timeout > 0 and time.monotonic() - self._last_key > self.params.key_timeout
             if idle:
                 self.state.direction = (0, 0, 0)
             x, y, yaw = (0.0, 0.0, 0.0) if zero else self.state.twist()

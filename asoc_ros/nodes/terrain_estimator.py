@@ -18,13 +18,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
-from asoc_ros.ros_common import (JointStateView, checked, declare, declare_journal,
-                                 runtime_parameters,
+from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
+from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
                                  declare_robot, inclination_from_msg, inclination_to_msg,
                                  run_node, time_of)
-from asoc_ros.terrain_estimation import TerrainEstimator, TerrainEstimatorConfig
-
-SOURCES = ('force', 'ground_truth')
+from asoc_ros.safety import unit_quaternion
+from asoc_ros.terrain_estimation import TerrainEstimator
 
 
 class TerrainEstimatorNode(Node):
@@ -34,28 +33,18 @@ class TerrainEstimatorNode(Node):
         super().__init__('terrain_estimator', **kwargs)
         self.robot = declare_robot(self)
         n = self.robot.num_modules
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        self.source = p('source', 'force', f'one of {SOURCES}', read_only=True)
-        if self.source not in SOURCES:
-            raise ValueError(f'source must be one of {SOURCES}, got {self.source!r}')
-        self.wrench_timeout = p('wrench_timeout', 0.1, 'axle wrench age limit, s', 0.001, 10.0)
-        config = TerrainEstimatorConfig(
-            time_constant=p('time_constant', 0.05, 'low-pass time constant, s', 0.0, 10.0,
-                            read_only=True),
-            min_normal_force=p('min_normal_force', 3.0, 'below this a module is airborne, N',
-                               0.0, 1e4, read_only=True))
-        self.estimator = TerrainEstimator(self.robot, config)
-        runtime_parameters(self, {'wrench_timeout': lambda v: setattr(self, 'wrench_timeout', v)},
-                           safety=('wrench_timeout',))
+        params = declare_parameters(self, TerrainEstimatorParameters)
+        self.source = params.source
+        self.estimator = TerrainEstimator(self.robot, params.estimator)
         self.joints = JointStateView(n)
         self._wrench: list[Optional[tuple[np.ndarray, float]]] = [None] * n
         self._orientation = np.array([1.0, 0.0, 0.0, 0.0])
         self._last_stamp: Optional[float] = None
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.pub = self.create_publisher(Float64MultiArray, 'terrain_inclination', 10)
-        self.journal = declare_journal(self)
+        self.journal = InputJournal(self, params.publish_input_journal)
         sub = self.journal.subscribe
-        if self.source == 'ground_truth':
+        if self.source is TerrainSource.GROUND_TRUTH:
             sub(Float64MultiArray, '/ground_truth/terrain_inclination', self._relay, any_qos,
                 trigger=True)
         else:
@@ -64,7 +53,7 @@ class TerrainEstimatorNode(Node):
                     lambda m, k=k: self._on_wrench(k, m), any_qos)
             sub(Imu, '/imu/data', self._on_imu, any_qos)
             sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
-        self.get_logger().info(f'terrain source: {self.source}')
+        self.get_logger().info(f'terrain source: {self.source.value}')
 
     def _relay(self, msg: Float64MultiArray) -> None:
         try:
@@ -82,8 +71,8 @@ class TerrainEstimatorNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation
-        quat = np.array([q.w, q.x, q.y, q.z])
-        if np.all(np.isfinite(quat)) and np.linalg.norm(quat) > 0.5:
+        quat = checked(self, 'imu orientation', unit_quaternion, q.w, q.x, q.y, q.z)
+        if quat is not None:
             self._orientation = quat
 
     def _on_joints(self, msg: JointState) -> None:
@@ -94,7 +83,7 @@ class TerrainEstimatorNode(Node):
         self._last_stamp = stamp
         if dt <= 0.0:
             return
-        fresh = [w is not None and abs(stamp - w[1]) <= self.wrench_timeout for w in self._wrench]
+        fresh = [w is not None and abs(stamp - w[1]) <= self.params.wrench_timeout for w in self._wrench]
         if not all(fresh):
             self.get_logger().warning('axle wrenches missing or stale: terrain estimate held',
                                       throttle_duration_sec=5.0)

@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from asoc_ros.checks import check_numbers
+from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain import Terrain
 
@@ -55,12 +56,13 @@ class SimConfig:
         beta_limit_deg: Range of the axle roll joints, degrees.
     """
 
-    timestep: float = 0.002
-    control_period: float = 0.01
-    friction: float = 1.0
-    kp: float = 7.3
-    kd: float = 0.02
-    torque_limit: float = 10.0
+    timestep: float = param(0.002, 'physics timestep, s', 1e-4, 0.01)
+    control_period: float = param(0.01, 'setpoint hold period, s (a multiple of timestep)',
+                                  1e-4, 0.1)
+    friction: float = param(1.0, 'Coulomb friction mu', 0.05, 3.0)
+    kp: float = param(7.3, 'wheel PD velocity loop Kp, N m s/rad', 0.01, 1000.0)
+    kd: float = param(0.02, 'wheel PD velocity loop Kd, N m s^2/rad', 0.0, 10.0)
+    torque_limit: float = param(10.0, 'wheel torque limit, N m', 0.01, 1000.0)
     impratio: float = 10.0
     alpha_damping: float = 0.02
     beta_damping: float = 0.05

@@ -33,14 +33,13 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from asoc_ros.ros_common import (declare, declare_robot, inclination_to_msg, run_node,
-                                 runtime_parameters, stamp_to_msg)
-from asoc_ros.sim.model import SimConfig, joint_names
+from asoc_ros.node_parameters import SimParameters
+from asoc_ros.ros_common import (declare_parameters, declare_robot, inclination_to_msg,
+                                 run_node, stamp_to_msg)
+from asoc_ros.sim.model import joint_names
 from asoc_ros.kinematics import quat_to_matrix
-from asoc_ros.sim.noise import (FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS, PositionFixSource,
-                                 SensorNoise)
+from asoc_ros.sim.noise import PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World, yaw_of
-from asoc_ros.terrain import TerrainConfig
 
 
 class SimNode(Node):
@@ -51,60 +50,11 @@ class SimNode(Node):
         self.robot = declare_robot(self)
         n = self.robot.num_modules
         self.names = joint_names(n)
-        p = lambda *a, **k: declare(self, *a, **k)  # noqa: E731
-        config = SimConfig(
-            timestep=p('timestep', 0.002, 'physics timestep, s', 1e-4, 0.01, read_only=True),
-            control_period=p('control_period', 0.01, 'setpoint hold period, s (a multiple '
-                             'of timestep)', 1e-4, 0.1, read_only=True),
-            friction=p('friction', 1.0, 'Coulomb friction mu', 0.05, 3.0, read_only=True),
-            kp=p('kp', 7.3, 'wheel PD velocity loop Kp, N m s/rad', 0.01, 1000.0, read_only=True),
-            kd=p('kd', 0.02, 'wheel PD velocity loop Kd, N m s^2/rad', 0.0, 10.0, read_only=True),
-            torque_limit=p('torque_limit', 10.0, 'wheel torque limit, N m', 0.01, 1000.0,
-                           read_only=True))
-        self.terrain_config = TerrainConfig(
-            sigma=p('terrain.sigma', 0.0, 'terrain elevation std, m (applied on ~/reset)',
-                    0.0, 0.5),
-            spacing=p('terrain.spacing', 0.28, 'terrain grid spacing, m', 0.02, 2.0,
-                      read_only=True),
-            size=p('terrain.size', 10.08, 'terrain side, m', 1.0, 200.0, read_only=True),
-            seed=p('terrain.seed', 0, 'terrain seed (applied on ~/reset)', 0, 2 ** 31 - 1))
-        self.start = (p('start_x', 0.0, 'start x, m (applied on ~/reset)'),
-                      p('start_y', 0.0, 'start y, m (applied on ~/reset)'),
-                      p('start_yaw', 0.0, 'start yaw, rad (applied on ~/reset)',
-                        -math.pi, math.pi))
-        self.real_time_factor = p('real_time_factor', 1.0,
-                                  'sim time per wall time; 0 = as fast as possible', 0.0, 1000.0)
-        publish_rate = p('publish_rate', 100.0, 'sensor publish rate, Hz', 0.1, 1000.0,
-                         read_only=True)
-        self.command_timeout = p('command_timeout', 0.5, 'hold the last command this long '
-                                 '(in sim time and in wall time, s), then brake every wheel',
-                                 0.01, 60.0)
-        wheel_joints = p('wheel_joints', list(self.names['wheel']),
-                         'order of the 2N values in a command', read_only=True)
-        fd, nd = FIX_DEFAULTS, SENSOR_NOISE_DEFAULTS
-        self.fix_rate = p('fix_rate', fd['rate'], 'absolute position fix rate, Hz (0 = off)',
-                          0.0, 100.0)
-        self.fix_noise = (p('fix_position_noise', fd['position_noise'], 'position fix std, m',
-                            0.0, 10.0),
-                          p('fix_yaw_noise', fd['yaw_noise'], 'position fix yaw std, rad',
-                            0.0, 3.0))
-        noise_on = p('noise', True, 'add sensor noise (false: exact sensors)')
-        self.noise_seed = p('noise_seed', 0, 'sensor noise seed', 0, 2 ** 31 - 1,
-                            read_only=True)
-        q = lambda *a: p(*a, read_only=True)  # noqa: E731 - the noise model is built once
-        self.noise_args = dict(
-            encoder_ticks=q('encoder_ticks', nd['encoder_ticks'], 'encoder counts per revolution',
-                            16, 2 ** 24),
-            wheel_velocity=q('wheel_velocity_noise', nd['wheel_velocity'],
-                             'wheel velocity std, rad/s', 0.0, 10.0),
-            force=q('force_noise', nd['force'], 'axle force std, N', 0.0, 100.0),
-            torque=q('torque_noise', nd['torque'], 'axle torque std, N m', 0.0, 10.0),
-            gyro=q('gyro_noise', nd['gyro'], 'IMU angular velocity std, rad/s', 0.0, 1.0),
-            accel=q('accel_noise', nd['accel'], 'IMU acceleration std, m/s^2', 0.0, 10.0),
-            orientation=q('orientation_noise', nd['orientation'], 'IMU orientation std, rad',
-                          0.0, 1.0))
-        self.frame_odom = p('odom_frame', 'odom', 'world-fixed frame', read_only=True)
-        self.frame_base = p('base_frame', 'base_link', 'body frame', read_only=True)
+        params = declare_parameters(self, SimParameters, on_change=self._changed,
+                                    derived={'wheel_joints': list(self.names['wheel'])})
+        config = params.physics
+        wheel_joints = list(params.wheel_joints)
+        publish_rate = params.publish_rate
 
         if sorted(wheel_joints) != sorted(self.names['wheel']):
             raise ValueError(f'wheel_joints must name each of {self.names["wheel"]} once, '
@@ -116,31 +66,19 @@ class SimNode(Node):
             raise ValueError(f'1/publish_rate ({1.0 / publish_rate} s) must be a whole multiple '
                              f'of control_period ({config.control_period} s)')
         self._publish_every = int(round(steps))
-        self.noise = SensorNoise(noise_on, self.noise_seed, **self.noise_args)
-        self.fixes = PositionFixSource(self.fix_rate, *self.fix_noise, seed=self.noise_seed + 1)
+        self.noise = SensorNoise(params.noise, params.noise_seed, params.sensors)
+        self.fixes = PositionFixSource(params.fixes, seed=params.noise_seed + 1)
         self._lock = threading.Lock()
-        self.world = World(self.robot, config, self.terrain_config)
-        self.world.reset(x=self.start[0], y=self.start[1], yaw=self.start[2])
+        self.world = World(self.robot, config, params.terrain)
+        self.world.reset(x=params.start_x, y=params.start_y, yaw=params.start_yaw)
         self._command = np.zeros(self.robot.num_wheels)
         self._command_time: Optional[float] = None
         self._commands_rejected = 0
-        self._paused = p('start_paused', False, 'start paused (~/pause false to run): lets '
-                         'a recorder subscribe before the first step', read_only=True)
+        self._paused = params.start_paused
         self._steps = 0
         self._command_wall: Optional[float] = None
         self.command_timeouts = 0  # how often the brake fired
         self._off_terrain: Optional[str] = None  # why the robot was stopped, until ~/reset
-        on_reset = lambda v: None  # noqa: E731 - read by ~/reset when it is called
-        runtime_parameters(self, {
-            'real_time_factor': self._set_rtf,
-            'command_timeout': lambda v: self._set_attr('command_timeout', v),
-            'fix_rate': self._set_fix_rate,
-            'fix_position_noise': lambda v: self._set_fix_noise(position_noise=v),
-            'fix_yaw_noise': lambda v: self._set_fix_noise(yaw_noise=v),
-            'noise': lambda v: setattr(self.noise, 'enabled', bool(v)),
-            'terrain.sigma': on_reset, 'terrain.seed': on_reset,
-            'start_x': on_reset, 'start_y': on_reset, 'start_yaw': on_reset,
-        }, safety=('command_timeout', 'real_time_factor'))
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
@@ -163,30 +101,24 @@ class SimNode(Node):
         self._thread = threading.Thread(target=self._loop, name='sim_physics', daemon=True)
         self._thread.start()
         self.get_logger().info(
-            f'ASOC robot, {n} modules, terrain sigma {self.terrain_config.sigma * 100:.1f} cm '
-            f'seed {self.terrain_config.seed}, real-time factor {self.real_time_factor} '
-            f'({"free-running" if self.real_time_factor == 0 else "paced"}), '
+            f'ASOC robot, {n} modules, terrain sigma {params.terrain.sigma * 100:.1f} cm '
+            f'seed {params.terrain.seed}, real-time factor {params.real_time_factor} '
+            f'({"free-running" if params.real_time_factor == 0 else "paced"}), '
             f'publishing at {publish_rate} Hz')
 
     # ------------------------------------------------------------------ parameters
 
-    def _set_attr(self, name, value):
-        setattr(self, name, value)
-        return None
-
-    def _set_fix_rate(self, value):
-        self.fixes.rate = value
-        return None
-
-    def _set_fix_noise(self, **values):
-        for name, value in values.items():
-            setattr(self.fixes, name, value)
-        return None
-
-    def _set_rtf(self, value):
-        self.real_time_factor = value
-        self._pace_reset = True
-        return None
+    def _changed(self, name, value) -> None:
+        # Most runtime parameters are read where they are used (self.params); these feed
+        # objects built once.  terrain.* and start_* wait for ~/reset.
+        if name == 'real_time_factor':
+            self._pace_reset = True
+        elif name == 'noise':
+            self.noise.enabled = bool(value)
+        elif name.startswith('fix_'):
+            fixes = self.params.fixes
+            self.fixes.rate = fixes.rate
+            self.fixes.position_noise, self.fixes.yaw_noise = fixes.position_noise, fixes.yaw_noise
 
     # ------------------------------------------------------------------ inputs
 
@@ -223,9 +155,9 @@ class SimNode(Node):
 
     def _on_reset(self, request, response):
         try:
-            sigma = self.get_parameter('terrain.sigma').value
-            seed = self.get_parameter('terrain.seed').value
-            start = [self.get_parameter(k).value for k in ('start_x', 'start_y', 'start_yaw')]
+            params = self.params
+            sigma, seed = params.terrain.sigma, params.terrain.seed
+            start = (params.start_x, params.start_y, params.start_yaw)
             with self._lock:
                 self.world.reset(seed=seed, sigma=sigma, x=start[0], y=start[1], yaw=start[2])
                 self._command[:] = 0.0
@@ -268,13 +200,13 @@ class SimNode(Node):
                 # Expired only when old in sim time *and* in wall time: a free-running sim
                 # outruns any controller in sim time, a slow one lags it in wall time.
                 if self._command_time is not None and \
-                        world.time - self._command_time > self.command_timeout and \
-                        time.monotonic() - self._command_wall > self.command_timeout:
+                        world.time - self._command_time > self.params.command_timeout and \
+                        time.monotonic() - self._command_wall > self.params.command_timeout:
                     self._command[:] = 0.0  # brake every wheel: command timed out
                     self._command_time = None
                     self.command_timeouts += 1
                     self.get_logger().warning(
-                        f'no wheel command for {self.command_timeout} s: braking',
+                        f'no wheel command for {self.params.command_timeout} s: braking',
                         throttle_duration_sec=5.0)
                 world.step(self._command)
                 self._steps += 1
@@ -290,10 +222,11 @@ class SimNode(Node):
                             return  # shutting down (Ctrl-C): the context is gone
                         self.get_logger().error(f'publishing failed: {exc}',
                                                 throttle_duration_sec=1.0)
-            if self.real_time_factor > 0.0:
+            rtf = self.params.real_time_factor
+            if rtf > 0.0:
                 if self._pace_reset:
                     wall0, sim0, self._pace_reset = time.monotonic(), self.world.time, False
-                ahead = (self.world.time - sim0) / self.real_time_factor - (time.monotonic() - wall0)
+                ahead = (self.world.time - sim0) / rtf - (time.monotonic() - wall0)
                 if ahead > 0:
                     time.sleep(ahead)
                 elif ahead < -0.5:  # cannot keep up: don't try to catch up in a burst
@@ -335,7 +268,7 @@ class SimNode(Node):
 
         imu = Imu()
         imu.header.stamp = stamp
-        imu.header.frame_id = self.frame_base
+        imu.header.frame_id = self.params.base_frame
         q = r.imu_orientation
         imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = q.tolist()
         g = r.imu_angular_velocity
@@ -350,8 +283,8 @@ class SimNode(Node):
 
         odom = Odometry()
         odom.header.stamp = stamp
-        odom.header.frame_id = self.frame_odom
-        odom.child_frame_id = self.frame_base
+        odom.header.frame_id = self.params.odom_frame
+        odom.child_frame_id = self.params.base_frame
         pos, quat = raw.base_position, raw.base_orientation
         pose = odom.pose.pose
         pose.position.x, pose.position.y, pose.position.z = pos.tolist()
@@ -374,7 +307,7 @@ class SimNode(Node):
             fx, fy, fyaw, cov = sample
             fix = PoseWithCovarianceStamped()
             fix.header.stamp = stamp
-            fix.header.frame_id = self.frame_odom
+            fix.header.frame_id = self.params.odom_frame
             fix.pose.pose.position.x, fix.pose.pose.position.y = fx, fy
             fix.pose.pose.position.z = float(pos[2])
             fix.pose.pose.orientation.w = math.cos(fyaw / 2)

@@ -5,10 +5,12 @@ Shared by the ``sim`` node and the headless experiments, so both see the same se
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
+from asoc_ros.params import param
 from asoc_ros.sim.world import Reading
 
 
@@ -23,11 +25,31 @@ def _small_rotation(q, angles):
                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
-#: Sensor noise defaults, shared by the sim node's parameters and the experiments.
-SENSOR_NOISE_DEFAULTS = dict(encoder_ticks=4096, wheel_velocity=0.01, force=0.5, torque=0.02,
-                             gyro=0.002, accel=0.02, orientation=0.001)
-#: Absolute position fix defaults (the paper's 0.5 Hz update).
-FIX_DEFAULTS = dict(rate=0.5, position_noise=0.02, yaw_noise=0.01)
+@dataclasses.dataclass(frozen=True)
+class SensorNoiseConfig:
+    """The emulated sensors' noise (the sim node's parameters, and the experiments')."""
+
+    encoder_ticks: int = param(4096, 'encoder counts per revolution', 16, 2 ** 24)
+    wheel_velocity: float = param(0.01, 'wheel velocity std, rad/s', 0.0, 10.0,
+                                  name='wheel_velocity_noise')
+    force: float = param(0.5, 'axle force std, N', 0.0, 100.0, name='force_noise')
+    torque: float = param(0.02, 'axle torque std, N m', 0.0, 10.0, name='torque_noise')
+    gyro: float = param(0.002, 'IMU angular velocity std, rad/s', 0.0, 1.0, name='gyro_noise')
+    accel: float = param(0.02, 'IMU acceleration std, m/s^2', 0.0, 10.0, name='accel_noise')
+    orientation: float = param(0.001, 'IMU orientation std, rad', 0.0, 1.0,
+                               name='orientation_noise')
+
+
+@dataclasses.dataclass(frozen=True)
+class FixConfig:
+    """The paper's absolute position updates (0.5 Hz)."""
+
+    rate: float = param(0.5, 'absolute position fix rate, Hz (0 = off)', 0.0, 100.0,
+                        runtime=True, name='fix_rate')
+    position_noise: float = param(0.02, 'position fix std, m', 0.0, 10.0, runtime=True,
+                                  name='fix_position_noise')
+    yaw_noise: float = param(0.01, 'position fix yaw std, rad', 0.0, 3.0, runtime=True,
+                             name='fix_yaw_noise')
 
 
 class SensorNoise:
@@ -36,28 +58,17 @@ class SensorNoise:
     Args:
         enabled: False returns every reading unchanged.
         seed: Generator seed.
-        encoder_ticks: Encoder counts per revolution (positions are quantised).
-        wheel_velocity: Std of wheel velocity noise, rad/s.
-        force: Std of axle force noise, N.
-        torque: Std of axle torque noise, N m.
-        gyro: Std of IMU angular velocity noise, rad/s.
-        accel: Std of IMU acceleration noise, m/s^2.
-        orientation: Std of IMU orientation noise, rad.
+        config: The noise levels.
     """
 
     def __init__(self, enabled: bool, seed: int,
-                 encoder_ticks: int = SENSOR_NOISE_DEFAULTS['encoder_ticks'],
-                 wheel_velocity: float = SENSOR_NOISE_DEFAULTS['wheel_velocity'],
-                 force: float = SENSOR_NOISE_DEFAULTS['force'],
-                 torque: float = SENSOR_NOISE_DEFAULTS['torque'],
-                 gyro: float = SENSOR_NOISE_DEFAULTS['gyro'],
-                 accel: float = SENSOR_NOISE_DEFAULTS['accel'],
-                 orientation: float = SENSOR_NOISE_DEFAULTS['orientation']) -> None:
+                 config: SensorNoiseConfig = SensorNoiseConfig()) -> None:
         self.enabled = enabled
         self.rng = np.random.default_rng(seed)
-        self.tick = 2.0 * math.pi / encoder_ticks
-        self.std = dict(wheel_velocity=wheel_velocity, force=force, torque=torque, gyro=gyro,
-                        accel=accel, orientation=orientation)
+        self.tick = 2.0 * math.pi / config.encoder_ticks
+        self.std = dict(wheel_velocity=config.wheel_velocity, force=config.force,
+                        torque=config.torque, gyro=config.gyro, accel=config.accel,
+                        orientation=config.orientation)
 
     def __call__(self, r: Reading) -> Reading:
         if not self.enabled:
@@ -85,19 +96,16 @@ class PositionFixSource:
     """The paper's absolute position updates: a noisy pose at ``rate`` Hz (0 = none).
 
     Args:
-        rate: Fix rate, Hz (paper: 0.5).
-        position_noise: Std of x and y, m.
-        yaw_noise: Std of yaw, rad.
+        config: Rate (Hz, paper 0.5; 0 = none) and noise.
         seed: Generator seed.
     """
 
-    def __init__(self, rate: float = FIX_DEFAULTS['rate'],
-                 position_noise: float = FIX_DEFAULTS['position_noise'],
-                 yaw_noise: float = FIX_DEFAULTS['yaw_noise'], seed: int = 0) -> None:
-        if not (rate >= 0.0 and position_noise >= 0.0 and yaw_noise >= 0.0):
+    def __init__(self, config: FixConfig = FixConfig(), seed: int = 0) -> None:
+        if not (config.rate >= 0.0 and config.position_noise >= 0.0
+                and config.yaw_noise >= 0.0):
             raise ValueError('rate and noise must be >= 0')
-        self.rate = rate
-        self.position_noise, self.yaw_noise = position_noise, yaw_noise
+        self.rate = config.rate
+        self.position_noise, self.yaw_noise = config.position_noise, config.yaw_noise
         self.rng = np.random.default_rng(seed)
         self.next_time = 0.0
 

@@ -1,0 +1,218 @@
+"""The ROS parameters of every node, each stated once (no rclpy).
+
+One frozen dataclass per node.  Fields declared with :func:`asoc_ros.params.param` are the
+node's own parameters; :func:`asoc_ros.params.nested` fields pull in a core config whose
+fields are parameters too (the controller's limits, the odometry's noise model, ...), so a
+core default is never written again in a node.  Every node declares ``robot.*`` as well
+(:class:`asoc_ros.robot_description.RobotDescription`, read-only).
+
+``python -m asoc_ros.params`` prints the tables of ``doc/parameters.md``; the tests check
+that the nodes declare exactly these parameters and that ``config/*.yaml`` and the docs
+agree with them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+
+from asoc_ros.control import ControllerConfig
+from asoc_ros.odometry import OdometryConfig
+from asoc_ros.params import nested, param, parameters, table
+from asoc_ros.path import FollowerConfig
+from asoc_ros.robot_description import RobotDescription
+from asoc_ros.sim.model import SimConfig
+from asoc_ros.sim.noise import FixConfig, SensorNoiseConfig
+from asoc_ros.terrain import TerrainConfig
+from asoc_ros.terrain_estimation import TerrainEstimatorConfig
+
+JOURNAL = ('publish ~/input_journal (which input messages each computation took), for '
+           'replay as regression')
+WHEEL_ORDER = ('order of the 2N values in a wheel command (empty: asoc_1_wheel_1, '
+               'asoc_1_wheel_2, asoc_2_wheel_1, ...)')
+
+
+class Trigger(str, enum.Enum):
+    """What makes the controller compute."""
+
+    TIMER = 'timer'                 # update_rate, the ros2_control way
+    JOINT_STATES = 'joint_states'   # one command per joint state, on sensor time
+
+
+class TerrainSource(str, enum.Enum):
+    """Where the terrain angles come from."""
+
+    FORCE = 'force'                 # the axle force sensors (the paper's estimator)
+    GROUND_TRUTH = 'ground_truth'   # the sim's /ground_truth/terrain_inclination
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerParameters:
+    """``controller``: the Fig. 8 control scheme."""
+
+    update_rate: float = param(100.0, 'wheel command rate with trigger timer, Hz', 1.0, 2000.0)
+    trigger: Trigger = param(Trigger.TIMER, "'timer' (update_rate) or 'joint_states' (one "
+                             'command per joint state, lowest latency, on sensor time)')
+    publish_input_journal: bool = param(False, JOURNAL)
+    cmd_vel_timeout: float = param(0.5, 'a command expires this long after it arrived '
+                                   '(steady and ROS clock), s', 0.01, 60.0,
+                                   runtime=True, safety=True)
+    joint_state_timeout: float = param(0.2, 'no joint_states this long: the watchdog sends '
+                                       'zero wheel commands, s', 0.01, 10.0,
+                                       runtime=True, safety=True)
+    terrain_timeout: float = param(0.5, 'terrain_inclination age after which flat terrain '
+                                   'is assumed, s', 0.01, 60.0, runtime=True, safety=True)
+    odom_timeout: float = param(0.5, 'odom age after which inertial commands are refused, s',
+                                0.01, 60.0, runtime=True, safety=True)
+    stamp_tolerance: float = param(0.5, 'a message stamped further than this in the future '
+                                   'or past of the node clock is refused, s', 0.01, 60.0,
+                                   runtime=True, safety=True)
+    time_jump_threshold: float = param(1.0, 'a forward ROS clock step larger than this (or '
+                                       'any backward step) clears every input, s',
+                                       0.05, 3600.0)
+    watchdog_rate: float = param(10.0, 'rate of the zero commands sent while joint_states '
+                                 'are missing (steady clock), Hz', 0.5, 100.0)
+    use_stamped_vel: bool = param(False, 'cmd_vel is TwistStamped')
+    command_reject_above: float = param(20.0, 'a command component larger than this (m/s or '
+                                        'rad/s) is absurd: rejected, wheels to zero',
+                                        0.1, 1e6, runtime=True, safety=True)
+    wheel_joints: tuple[str, ...] = param([], WHEEL_ORDER)
+    control: ControllerConfig = nested(ControllerConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class OdometryParameters:
+    """``odometry``: dead reckoning fused with absolute position fixes."""
+
+    estimator: OdometryConfig = nested(OdometryConfig)
+    use_position_fix: bool = param(True, 'fuse /position_fix')
+    terrain_timeout: float = param(0.5, 'terrain data age limit (sensor time), s', 0.01, 60.0,
+                                   runtime=True, safety=True)
+    odom_frame: str = param('odom', 'odometry frame')
+    base_frame: str = param('base_link', 'body frame')
+    diagnostics_rate: float = param(1.0, '/diagnostics rate, Hz', 0.01, 100.0)
+    initial_x: float = param(0.0, 'initial x, m')
+    initial_y: float = param(0.0, 'initial y, m')
+    initial_yaw: float = param(0.0, 'initial yaw, rad')
+    publish_input_journal: bool = param(False, JOURNAL)
+
+
+@dataclasses.dataclass(frozen=True)
+class TerrainEstimatorParameters:
+    """``terrain_estimator``: gamma from the axle force sensors (or the sim's truth)."""
+
+    source: TerrainSource = param(TerrainSource.FORCE, "'force' (axle force sensors) or "
+                                  "'ground_truth' (relay the sim's)")
+    wrench_timeout: float = param(0.1, 'axle wrench age limit, s', 0.001, 10.0, runtime=True,
+                                  safety=True)
+    estimator: TerrainEstimatorConfig = nested(TerrainEstimatorConfig)
+    publish_input_journal: bool = param(False, JOURNAL)
+
+
+@dataclasses.dataclass(frozen=True)
+class PathFollowerParameters:
+    """``path_follower``: the paper's square (or waypoints), scored at the end."""
+
+    side: float = param(4.5, 'square side, m', 0.1, 1000.0)
+    speed: float = param(1.5, 'path speed, m/s', 0.01, 20.0)
+    waypoints: tuple[float, ...] = param([0.0], 'x0, y0, x1, y1, ... relative to the start '
+                                         '(a single value: use the square)')
+    start_delay: float = param(1.0, 'wait after the first odom, s', 0.0, 600.0)
+    rate: float = param(100.0, 'command rate, Hz', 1.0, 1000.0)
+    follower: FollowerConfig = nested(FollowerConfig)
+    report_file: str = param('', 'write the trace here as JSON at the end')
+    ground_truth_topic: str = param('/ground_truth/odom', 'score against this Odometry topic '
+                                    'too ("" = off)')
+
+
+@dataclasses.dataclass(frozen=True)
+class TeleopParameters:
+    """``teleop``: keyboard teleop (teleop_twist_keyboard's holonomic keys)."""
+
+    speed: float = param(0.5, 'linear speed, m/s', 0.0, 20.0, runtime=True)
+    turn: float = param(1.0, 'yaw rate, rad/s', 0.0, 20.0, runtime=True)
+    stamped: bool = param(False, 'publish TwistStamped')
+    key_timeout: float = param(0.6, 'stop after this long without a key, s (0 = never)',
+                               0.0, 60.0, runtime=True, safety=True)
+    repeat_rate: float = param(10.0, 'republish rate, Hz', 0.5, 100.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SimParameters:
+    """``sim``: the MuJoCo robot behind the topics a real robot exposes."""
+
+    physics: SimConfig = nested(SimConfig)
+    terrain: TerrainConfig = nested(TerrainConfig, 'terrain.')
+    start_x: float = param(0.0, 'start x, m (applied on ~/reset)', runtime=True)
+    start_y: float = param(0.0, 'start y, m (applied on ~/reset)', runtime=True)
+    start_yaw: float = param(0.0, 'start yaw, rad (applied on ~/reset)', -3.141592653589793,
+                             3.141592653589793, runtime=True)
+    real_time_factor: float = param(1.0, 'sim time per wall time; 0 = as fast as possible',
+                                    0.0, 1000.0, runtime=True, safety=True)
+    publish_rate: float = param(100.0, 'sensor publish rate, Hz', 0.1, 1000.0)
+    command_timeout: float = param(0.5, 'hold the last command this long (in sim time and in '
+                                   'wall time, s), then brake every wheel', 0.01, 60.0,
+                                   runtime=True, safety=True)
+    wheel_joints: tuple[str, ...] = param([], WHEEL_ORDER)
+    fixes: FixConfig = nested(FixConfig)
+    noise: bool = param(True, 'add sensor noise (false: exact sensors)', runtime=True)
+    noise_seed: int = param(0, 'sensor noise seed', 0, 2 ** 31 - 1)
+    sensors: SensorNoiseConfig = nested(SensorNoiseConfig)
+    odom_frame: str = param('odom', 'world-fixed frame')
+    base_frame: str = param('base_link', 'body frame')
+    start_paused: bool = param(False, 'start paused (~/pause false to run): lets a recorder '
+                               'subscribe before the first step')
+
+
+#: node name -> its parameters.
+NODE_PARAMETERS = {
+    'controller': ControllerParameters,
+    'odometry': OdometryParameters,
+    'terrain_estimator': TerrainEstimatorParameters,
+    'path_follower': PathFollowerParameters,
+    'teleop': TeleopParameters,
+    'sim': SimParameters,
+}
+
+
+def runtime_names(cls) -> frozenset:
+    """The parameters of ``cls`` that may change while the node runs."""
+    return frozenset(p.name for p in parameters(cls) if p.spec.runtime)
+
+
+def document() -> str:
+    """``doc/parameters.md``: every node's table, generated from the dataclasses."""
+    parts = ['# Parameters',
+             '',
+             'Generated from `asoc_ros/node_parameters.py` by `python -m asoc_ros.params`; '
+             'do not edit. "runtime" parameters take effect at once when set (WARN: the '
+             'change is logged as safety-relevant); read-only ones are refused with a '
+             'reason. Every node also declares the read-only `robot.*` parameters of '
+             '`config/robot.yaml`.', '']
+    for node, cls in NODE_PARAMETERS.items():
+        what = cls.__doc__.split(':', 1)[1].strip()
+        parts += [f'## `{node}`', '', what[0].upper() + what[1:], '', table(cls), '']
+    parts += ['## `robot.*` (every node)', '', table(RobotDescription, 'robot.'), '']
+    return '\n'.join(parts)
+
+
+#: The parameter files under config/ this module generates (name -> node, class, prefix).
+CONFIG_FILES = {
+    'robot.yaml': ('/**', RobotDescription, 'robot.'),
+    'controller.yaml': ('controller', ControllerParameters, ''),
+}
+CONFIG_HEADER = {
+    'robot.yaml': ('The one robot description every asoc_ros node and tool reads (paper §VI).\n'
+                   'An ordinary ROS 2 parameter file: `/**` gives every node the `robot.*`\n'
+                   'parameters, so `--params-file config/robot.yaml` works for any node.'),
+    'controller.yaml': 'Defaults of the controller node (ros2_controllers\' names where they exist).',
+}
+
+
+def config_file(name: str) -> str:
+    """The text of ``config/<name>``, generated from the dataclasses."""
+    from asoc_ros.params import yaml_text
+    node, cls, prefix = CONFIG_FILES[name]
+    header = CONFIG_HEADER[name] + ('\nGenerated from asoc_ros/node_parameters.py by `python -m '
+                                     'asoc_ros.params --write`; edit the dataclasses, not this.')
+    return yaml_text(node, cls, prefix, header)
