@@ -57,7 +57,7 @@ cmd="${1:-main}"
 [ $# -gt 0 ] && shift
 case "$cmd" in
   main)
-    exec python -m asoc_ros.bringup "$@" ;;
+    exec python -m asoc_ros.nodes.bringup "$@" ;;
   test)
     cd "$here"
     exec python -m pytest test "$@" ;;

@@ -14,16 +14,17 @@ from typing import Optional, Sequence
 #: executable name -> ``module:function``.
 CONSOLE_SCRIPTS = {
     'isotropy': 'asoc_ros.isotropy:main',
-    'sim': 'asoc_ros.sim.node:main',
+    'sim': 'asoc_ros.nodes.sim:main',
     'controller': 'asoc_ros.nodes.controller:main',
     'odometry': 'asoc_ros.nodes.odometry:main',
     'terrain_estimator': 'asoc_ros.nodes.terrain_estimator:main',
     'path_follower': 'asoc_ros.nodes.path_follower:main',
     'teleop': 'asoc_ros.nodes.teleop:main',
-    'bringup': 'asoc_ros.bringup:main',
+    'bringup': 'asoc_ros.nodes.bringup:main',
     'experiments': 'asoc_ros.experiments:main',
     'record': 'asoc_ros.bag.record:main',
     'replay': 'asoc_ros.bag.replay:main',
+    'regress': 'asoc_ros.bag.regress:main',
 }
 
 

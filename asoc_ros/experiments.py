@@ -1,5 +1,8 @@
 """The paper's simulation study (§VI, Tables III and IV), headless: no DDS.
 
+Longer than 350 lines by the ``experiments`` command line and its table printing, kept
+beside the trial they report on.
+
 Each trial composes the same core objects the ROS nodes use, in the order the ROS graph
 runs them every control period: sensors (with the sim node's noise model) ->
 terrain angles (ground truth, or the force-sensor estimator) -> odometry (dead

@@ -1,5 +1,9 @@
 """Isotropy analysis of ASOC robots (paper §IV, Figs. 3, 4, 6 and Table II).
 
+Longer than 350 lines: the metric, the batched closed form behind Fig. 6, the three
+terrain models of Table II and the ``isotropy`` executable that draws them are one study;
+splitting the CLI out is the next step when it grows.
+
 The metric.  The paper calls it "the ratio of the smallest to largest eigenvalues of the
 Jacobian"; the Jacobian of a robot with 2N wheels is 2N x 3 and has no eigenvalues, so we
 use the ratio of its smallest to largest **singular value** (the inverse condition

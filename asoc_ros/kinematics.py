@@ -1,5 +1,9 @@
 """ASOC robot kinematics: the paper's eqs 1-9, vectorised over modules (pure numpy).
 
+Longer than 350 lines because eqs 1-9 are one chain (each equation's function is short
+and uses the ones before it); the tests check it against geometry built from the D-H
+chain, which is easiest to follow in one file.
+
 Conventions (REP-103: x forward, y left, z up, angles counter-clockwise):
 
 * Module n sits at ``zeta_n = 2*pi*(n-1)/N`` on radius r (Table I, joint 1).

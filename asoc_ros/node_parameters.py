@@ -6,7 +6,7 @@ fields are parameters too (the controller's limits, the odometry's noise model, 
 core default is never written again in a node.  Every node declares ``robot.*`` as well
 (:class:`asoc_ros.robot_description.RobotDescription`, read-only).
 
-``python -m asoc_ros.params`` prints the tables of ``doc/parameters.md``; the tests check
+``python -m asoc_ros.node_parameters`` prints the tables of ``doc/parameters.md``; the tests check
 that the nodes declare exactly these parameters and that ``config/*.yaml`` and the docs
 agree with them.
 """
@@ -184,7 +184,7 @@ def document() -> str:
     """``doc/parameters.md``: every node's table, generated from the dataclasses."""
     parts = ['# Parameters',
              '',
-             'Generated from `asoc_ros/node_parameters.py` by `python -m asoc_ros.params`; '
+             'Generated from `asoc_ros/node_parameters.py` by `python -m asoc_ros.node_parameters`; '
              'do not edit. "runtime" parameters take effect at once when set (WARN: the '
              'change is logged as safety-relevant); read-only ones are refused with a '
              'reason. Every node also declares the read-only `robot.*` parameters of '
@@ -216,3 +216,23 @@ def config_file(name: str) -> str:
     header = CONFIG_HEADER[name] + ('\nGenerated from asoc_ros/node_parameters.py by `python -m '
                                      'asoc_ros.params --write`; edit the dataclasses, not this.')
     return yaml_text(node, cls, prefix, header)
+
+
+def main(argv=None) -> int:
+    """Prints doc/parameters.md; with ``--write`` (re)writes it and config/*.yaml."""
+    import sys
+    from pathlib import Path
+    args = sys.argv[1:] if argv is None else argv
+    if '--write' not in args:
+        print(document())
+        return 0
+    root = Path(__file__).resolve().parent.parent
+    (root / 'doc').mkdir(exist_ok=True)
+    (root / 'doc' / 'parameters.md').write_text(document())
+    for name in CONFIG_FILES:
+        (root / 'config' / name).write_text(config_file(name))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -5,7 +5,7 @@ with :func:`param` carries its ROS name, type (the field's), default, descriptio
 and whether it may change at runtime.  The nodes declare their ROS parameters from these
 dataclasses (:func:`asoc_ros.nodes.common.declare_parameters`), ``config/*.yaml`` is
 checked against them, and the parameter tables of the README and ``doc/parameters.md``
-are generated from them (``python -m asoc_ros.params``).  A field declared with
+are generated from them (``python -m asoc_ros.node_parameters --write``).  A field declared with
 :func:`nested` holds another such dataclass (a core config inside a node's parameters).
 """
 
@@ -203,24 +203,3 @@ def yaml_text(node: str, cls, prefix: str = '', header: str = '') -> str:
             continue
         lines.append('    ' + '  ' * len(opened) + f'{leaf}: {text}  # {p.spec.description}')
     return '\n'.join(lines) + '\n'
-
-
-def main(argv=None) -> int:
-    """Prints doc/parameters.md; with ``--write`` (re)writes it and config/*.yaml."""
-    from pathlib import Path
-
-    from asoc_ros.node_parameters import CONFIG_FILES, config_file, document
-    args = sys.argv[1:] if argv is None else argv
-    if '--write' not in args:
-        print(document())
-        return 0
-    root = Path(__file__).resolve().parent.parent
-    (root / 'doc').mkdir(exist_ok=True)
-    (root / 'doc' / 'parameters.md').write_text(document())
-    for name in CONFIG_FILES:
-        (root / 'config' / name).write_text(config_file(name))
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

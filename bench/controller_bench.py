@@ -61,7 +61,7 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     from std_msgs.msg import Float64MultiArray
     from geometry_msgs.msg import Twist
 
-    from asoc_ros.ros_common import wheel_joint_names
+    from asoc_ros.nodes.messages import wheel_joint_names
 
     context = Context()
     rclpy.init(context=context)

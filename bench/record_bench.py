@@ -33,7 +33,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from asoc_ros.bag.format import BagWriter  # noqa: E402
 from asoc_ros.bag.reader import read_messages  # noqa: E402
-from asoc_ros.ros_common import wheel_joint_names  # noqa: E402
+from asoc_ros.nodes.messages import wheel_joint_names  # noqa: E402
 
 N = 20000
 
@@ -145,7 +145,7 @@ def replay_lateness(tmp: Path):
     import rclpy
     from rclpy.context import Context
 
-    from asoc_ros.bag.replay import PlayerNode, select
+    from asoc_ros.bag.player import PlayerNode, select
     bag = tmp / 'play'
     w = BagWriter(bag)
     w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
@@ -166,7 +166,7 @@ def replay_lateness(tmp: Path):
 def pacing_baseline(n: int = 2000, period: float = 0.001):
     """The same wait as the player (sleep, then spin the last 2 ms), nothing published:
     how late this machine wakes a Python thread at all."""
-    from asoc_ros.bag.replay import wait_until
+    from asoc_ros.bag.player import wait_until
     late = []
     start = time.perf_counter()
     for i in range(n):

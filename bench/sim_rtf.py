@@ -62,7 +62,7 @@ def node_rtf(sigma: float) -> float:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     context = Context()
     rclpy.init(context=context)
     node = SimNode(context=context, parameter_overrides=[

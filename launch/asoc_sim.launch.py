@@ -2,7 +2,7 @@
 
     ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth
 
-Kept thin on purpose: bringup (asoc_ros/bringup.py) is the reference, tested in CI; this
+Kept thin on purpose: bringup (asoc_ros/nodes/bringup.py) is the reference, tested in CI; this
 file only starts the same executables with the same parameters.
 """
 import os

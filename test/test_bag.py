@@ -1,7 +1,5 @@
 """rosbag2-compatible MCAP bags: written here, read back by two independent readers."""
 import os
-import signal
-import subprocess
 import threading
 import time
 from pathlib import Path
@@ -9,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import Spinner, sourced_env, wait_for
+from conftest import Spinner, wait_for
 
 pytest.importorskip('rclpy')
 from geometry_msgs.msg import Twist  # noqa: E402
@@ -22,8 +20,11 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.bag import replay as replay_cli  # noqa: E402
 from asoc_ros.bag.format import SEPARATOR, BagError, BagWriter, QosProfile  # noqa: E402
-from asoc_ros.bag.reader import read_messages, reindex  # noqa: E402
+from asoc_ros.bag.reader import read_messages  # noqa: E402
+from asoc_ros.bag.repair import reindex  # noqa: E402
 from asoc_ros.bag.record import RecorderNode  # noqa: E402
+
+pytestmark = pytest.mark.node
 
 
 def joint_state(i):
@@ -189,7 +190,7 @@ def test_recorder_node_records_what_was_published(ros_context, tmp_path):
 def test_player_publishes_everything_in_order_with_remap(ros_context, tmp_path):
     write_sample(tmp_path / 'run', n=100)
     import rclpy
-    from asoc_ros.bag.replay import PlayerNode, select
+    from asoc_ros.bag.player import PlayerNode, select
     listener = rclpy.create_node('listener', context=ros_context)
     got = []
     lock = threading.Lock()
@@ -213,37 +214,6 @@ def test_player_publishes_everything_in_order_with_remap(ros_context, tmp_path):
         if player is not None:
             player.destroy_node()
         spinner.stop()
-
-
-def test_installed_recorder_finalises_on_sigint_and_survives_sigkill(colcon_ws, tmp_path):
-    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros'
-    env = sourced_env(colcon_ws)
-    sim = subprocess.Popen([str(exe / 'sim'), '--ros-args', '-p', 'real_time_factor:=1.0'],
-                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        for name, sig in (('interrupted', signal.SIGINT), ('killed', signal.SIGKILL)):
-            bag = tmp_path / name
-            rec = subprocess.Popen([str(exe / 'record'), '-a', '-o', str(bag)], env=env,
-                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-            time.sleep(6.0)  # discovery, then a few seconds of 100 Hz topics
-            rec.send_signal(sig)
-            out, _ = rec.communicate(timeout=30)
-            if sig == signal.SIGINT:
-                assert rec.returncode == 0, out
-                assert 'Traceback' not in out
-                counts, types, decoded, mcap_counts = read_both(bag)
-                assert counts == mcap_counts and counts['/joint_states'] > 100
-                assert types['/joint_states'] == 'sensor_msgs/msg/JointState'
-            else:
-                assert not (bag / 'metadata.yaml').exists()
-                result = subprocess.run([str(exe / 'record'), '--reindex', str(bag)], env=env,
-                                        capture_output=True, text=True, timeout=60)
-                assert result.returncode == 0, result.stderr
-                counts, _, decoded, mcap_counts = read_both(bag)
-                assert counts == mcap_counts and counts['/joint_states'] > 0
-    finally:
-        sim.terminate()
-        sim.wait(timeout=30)
 
 
 def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, monkeypatch):

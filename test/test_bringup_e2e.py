@@ -10,6 +10,8 @@ import pytest
 
 from conftest import sourced_env
 
+pytestmark = pytest.mark.e2e
+
 
 def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
@@ -64,9 +66,11 @@ def test_bringup_record_writes_a_bag_both_readers_open(recorded_run):
     assert mcap_count == sum(counts.values())
 
 
-def offline(colcon_ws, bag, params, *extra):
-    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'replay'
-    return subprocess.run([str(exe), str(bag), '--offline', '--ros-args', '--params-file',
+def offline(colcon_ws, bag, params, *extra, exe='regress'):
+    """The installed `regress` (or `replay --offline`, the same check)."""
+    path = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / exe
+    flag = ['--offline'] if exe == 'replay' else []
+    return subprocess.run([str(path), str(bag), *flag, '--ros-args', '--params-file',
                            str(params), *extra], env=sourced_env(colcon_ws),
                           capture_output=True, text=True, timeout=300)
 
@@ -95,14 +99,14 @@ def test_offline_replay_catches_a_changed_parameter(colcon_ws, recorded_run):
     bag, params = recorded_run
     # The odometry without its robust weighting is a different estimator: the replay
     # must say so (this is what makes the check above able to fail).
-    result = offline(colcon_ws, bag, params, '-p', 'robust_scale:=0.0')
+    result = offline(colcon_ws, bag, params, '-p', 'robust_scale:=0.0', exe='replay')
     assert result.returncode == 1, result.stdout + result.stderr
     assert re.search(r'/odom: .* MISMATCH', result.stdout)
     assert 'NOT reproduced' in result.stdout
 
 
 def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorded_run):
-    from asoc_ros.bag.regression import replay_live
+    from asoc_ros.bag.live_replay import replay_live
     bag, params = recorded_run
     live = replay_live(bag, ['--ros-args', '--params-file', str(params)])
     print(live.format())

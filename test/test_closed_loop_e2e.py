@@ -18,7 +18,10 @@ from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
-from asoc_ros.ros_common import yaw_from_quaternion  # noqa: E402
+from asoc_ros.nodes.messages import yaw_from_quaternion  # noqa: E402
+from test_sim_node import Probe  # noqa: E402
+
+pytestmark = pytest.mark.e2e
 
 SIM_TIME = ['-p', 'use_sim_time:=true']
 
@@ -146,3 +149,24 @@ def test_controller_survives_nan_huge_and_stale_commands(operator, graph):
     # Stale: stop publishing; the wheels go to zero after cmd_vel_timeout.
     assert wait_for(lambda: np.all(operator.wheels == 0.0), 10.0)
     assert all(proc.poll() is None for proc in graph), 'a node died'
+
+
+def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context):
+    """Tier 3: `ros2 run asoc_ros sim` is install/asoc_ros/lib/asoc_ros/sim."""
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'sim'
+    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=2.0'],
+                            env=sourced_env(colcon_ws), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, probe.node)
+    try:
+        assert wait_for(lambda: probe.count['/joint_states'] > 10 and probe.clock(), 30.0), \
+            probe.count
+        t0 = probe.clock()
+        assert wait_for(lambda: probe.clock() > t0 + 1.0, 10.0)
+    finally:
+        spinner.stop()
+        proc.terminate()
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert 'Traceback' not in out, out

@@ -12,6 +12,8 @@ from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain_estimation import TerrainEstimator
 
+pytestmark = pytest.mark.unit
+
 ROBOT = RobotDescription()
 
 

@@ -15,7 +15,9 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.kinematics import AsocKinematics  # noqa: E402
 from asoc_ros.robot_description import load_robot_description  # noqa: E402
-from asoc_ros.ros_common import inclination_to_msg, wheel_joint_names  # noqa: E402
+from asoc_ros.nodes.messages import inclination_to_msg, wheel_joint_names  # noqa: E402
+
+pytestmark = pytest.mark.node
 
 ROBOT = load_robot_description()
 ALPHA = np.array([0.2, -0.5, 1.0, 2.5])

@@ -19,7 +19,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.kinematics import AsocKinematics  # noqa: E402
 from asoc_ros.robot_description import load_robot_description  # noqa: E402
-from asoc_ros.ros_common import inclination_to_msg, stamp_to_msg, wheel_joint_names  # noqa: E402
+from asoc_ros.nodes.messages import (inclination_to_msg, stamp_to_msg, wheel_joint_names)  # noqa: E402
 
 pytestmark = pytest.mark.node
 ROBOT = load_robot_description()
@@ -258,7 +258,7 @@ def test_every_writable_parameter_of_every_node_is_applied_or_refused(ros_contex
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     for cls in (ControllerNode, OdometryNode, PathFollowerNode, TerrainEstimatorNode, SimNode):
         node = cls(context=ros_context)
         try:

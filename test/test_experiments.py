@@ -7,6 +7,8 @@ import pytest
 from asoc_ros import experiments
 from asoc_ros.experiments import TrialConfig, run_trial
 
+pytestmark = pytest.mark.unit
+
 
 def test_trial_is_deterministic_and_scored_against_ground_truth():
     a = run_trial(TrialConfig(sigma_cm=1.5, seed=2))

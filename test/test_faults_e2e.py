@@ -23,7 +23,7 @@ from asoc_ros.nodes.controller import is_watchdog  # noqa: E402
 pytestmark = pytest.mark.e2e
 SIM_TIME = ['-p', 'use_sim_time:=true']
 NODES = {
-    'sim': ['asoc_ros.sim.node', '--ros-args', '-p', 'real_time_factor:=1.0'],
+    'sim': ['asoc_ros.nodes.sim', '--ros-args', '-p', 'real_time_factor:=1.0'],
     'controller': ['asoc_ros.nodes.controller', '--ros-args', *SIM_TIME,
                    '-p', 'trigger:=joint_states'],
     'odometry': ['asoc_ros.nodes.odometry', '--ros-args', *SIM_TIME],

@@ -10,6 +10,8 @@ from asoc_ros.isotropy import (TERRAIN_MODELS, isotropy_grid, module_isotropy, r
 from asoc_ros.kinematics import AsocKinematics, module_jacobian
 from asoc_ros.robot_description import RobotDescription
 
+pytestmark = pytest.mark.unit
+
 
 def svd_ratio(matrix):
     sv = np.linalg.svd(matrix, compute_uv=False)

@@ -7,6 +7,8 @@ from asoc_ros.kinematics import (AsocKinematics, axle_yaw_rate, dh_transform, li
                                  module_jacobian)
 from asoc_ros.robot_description import RobotDescription
 
+pytestmark = pytest.mark.unit
+
 ROBOT = RobotDescription()
 RNG_SEED = 20261212
 

@@ -22,7 +22,7 @@ def node_class(name):
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.teleop import TeleopNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     return {'controller': ControllerNode, 'odometry': OdometryNode,
             'terrain_estimator': TerrainEstimatorNode, 'path_follower': PathFollowerNode,
             'teleop': TeleopNode, 'sim': SimNode}[name]
@@ -63,7 +63,7 @@ def test_each_node_declares_exactly_its_dataclass(ros_context, name):
 @pytest.mark.parametrize('file', sorted(CONFIG_FILES))
 def test_config_files_are_generated_from_the_dataclasses(file):
     text = (REPO / 'config' / file).read_text()
-    assert text == config_file(file), f'run `python -m asoc_ros.params --write` ({file})'
+    assert text == config_file(file), f'run `python -m asoc_ros.node_parameters --write` ({file})'
     node, cls, prefix = CONFIG_FILES[file]
     values = yaml.safe_load(text)[node]['ros__parameters']
     assert values  # a real parameter file, every value the default (checked above)
@@ -71,9 +71,25 @@ def test_config_files_are_generated_from_the_dataclasses(file):
 
 def test_parameter_document_is_generated():
     assert (REPO / 'doc' / 'parameters.md').read_text() == document(), \
-        'run `python -m asoc_ros.params --write`'
+        'run `python -m asoc_ros.node_parameters --write`'
 
 
 def test_the_robot_file_loads_to_the_dataclass_defaults():
     from asoc_ros.robot_description import RobotDescription, load_robot_description
     assert load_robot_description() == RobotDescription()
+
+
+def test_speed_and_turn_parameters_apply_at_runtime(ros_context):
+    from rclpy.parameter import Parameter
+
+    from asoc_ros.nodes.teleop import TeleopNode
+    node = TeleopNode(context=ros_context)
+    try:
+        node.state.key('i')
+        assert node.state.twist() == pytest.approx((0.5, 0, 0))
+        assert node.set_parameters([Parameter('speed', value=2.0),
+                                    Parameter('key_timeout', value=3.0)])[0].successful
+        assert node.state.twist() == pytest.approx((2.0, 0, 0)) and node.params.key_timeout == 3.0
+        assert not node.set_parameters([Parameter('repeat_rate', value=5.0)])[0].successful
+    finally:
+        node.destroy_node()

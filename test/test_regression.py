@@ -16,9 +16,11 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArra
 
 from asoc_ros.bag.format import BagError, BagWriter, QosProfile  # noqa: E402
 from asoc_ros.bag.reader import BagMessage  # noqa: E402
-from asoc_ros.bag.regression import (compare_commands, journal_timed,  # noqa: E402
-                                     numeric_values, regress)
-from asoc_ros.ros_common import InputJournal  # noqa: E402
+from asoc_ros.bag.live_replay import compare_commands, journal_timed  # noqa: E402
+from asoc_ros.bag.regression import numeric_values, regress  # noqa: E402
+from asoc_ros.nodes.journal import InputJournal  # noqa: E402
+
+pytestmark = pytest.mark.node
 
 
 def journal_msg(entries):

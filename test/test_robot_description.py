@@ -7,6 +7,8 @@ import yaml
 from asoc_ros.robot_description import (RobotDescription, default_robot_yaml,
                                         load_robot_description)
 
+pytestmark = pytest.mark.unit
+
 
 def test_config_file_holds_the_papers_robot():
     robot = load_robot_description()

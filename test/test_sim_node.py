@@ -1,11 +1,10 @@
 """The sim node in-process on a private Context (tier 2), and the installed `sim`
 executable in its own process (tier 3)."""
-import subprocess
 import time
 
 import numpy as np
 import pytest
-from conftest import Spinner, TopicWatcher, sourced_env, wait_for
+from conftest import Spinner, TopicWatcher, wait_for
 
 pytest.importorskip('rclpy')
 from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
@@ -16,7 +15,9 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from std_srvs.srv import SetBool, Trigger  # noqa: E402
 
-from asoc_ros.ros_common import inclination_from_msg  # noqa: E402
+from asoc_ros.nodes.messages import inclination_from_msg  # noqa: E402
+
+pytestmark = pytest.mark.node
 
 
 class Probe(TopicWatcher):
@@ -42,7 +43,7 @@ class Probe(TopicWatcher):
 
 @pytest.fixture
 def sim(ros_context):
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     node = SimNode(context=ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=0.0), Parameter('fix_rate', value=2.0),
         Parameter('terrain.sigma', value=0.015)])
@@ -141,7 +142,7 @@ def test_reset_and_pause_services(sim):
 
 
 def test_invalid_parameters_refuse_to_start(ros_context):
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     from rclpy.exceptions import InvalidParameterValueException
     with pytest.raises(InvalidParameterValueException):
         SimNode(context=ros_context, parameter_overrides=[Parameter('friction', value=-1.0)])
@@ -151,27 +152,6 @@ def test_invalid_parameters_refuse_to_start(ros_context):
     with pytest.raises(ValueError, match='whole multiple'):
         SimNode(context=ros_context, parameter_overrides=[
             Parameter('timestep', value=0.003)])
-
-
-def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context):
-    """Tier 3: `ros2 run asoc_ros sim` is install/asoc_ros/lib/asoc_ros/sim."""
-    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'sim'
-    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=2.0'],
-                            env=sourced_env(colcon_ws), stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    probe = Probe(ros_context)
-    spinner = Spinner(ros_context, probe.node)
-    try:
-        assert wait_for(lambda: probe.count['/joint_states'] > 10 and probe.clock(), 30.0), \
-            probe.count
-        t0 = probe.clock()
-        assert wait_for(lambda: probe.clock() > t0 + 1.0, 10.0)
-    finally:
-        spinner.stop()
-        proc.terminate()
-        out, _ = proc.communicate(timeout=20)
-    assert proc.returncode == 0, out
-    assert 'Traceback' not in out, out
 
 
 def test_commands_beyond_the_drive_limit_are_clamped_like_a_motor_driver(sim):
@@ -185,7 +165,7 @@ def test_commands_beyond_the_drive_limit_are_clamped_like_a_motor_driver(sim):
 
 
 def test_leaving_the_terrain_brakes_pauses_and_reset_recovers(ros_context):
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     # Started beyond the field's edge (x -2.79 .. 7.29 m): off the terrain at once.
     node = SimNode(context=ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=0.0), Parameter('start_x', value=8.0)])
@@ -230,7 +210,7 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
     from geometry_msgs.msg import Twist
 
     from asoc_ros.nodes.controller import ControllerNode
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=0.0)])
     controller = ControllerNode(context=ros_context, parameter_overrides=[

@@ -9,6 +9,8 @@ from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import Terrain, TerrainConfig
 
+pytestmark = pytest.mark.unit
+
 G = 9.81
 
 

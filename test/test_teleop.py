@@ -3,6 +3,8 @@ import pytest
 
 from asoc_ros.nodes.teleop import TeleopState
 
+pytestmark = pytest.mark.unit
+
 
 def test_keys_map_to_teleop_twist_keyboard_directions():
     state = TeleopState(speed=0.5, turn=1.0)
@@ -25,19 +27,3 @@ def test_speed_keys_scale_and_unknown_keys_are_ignored():
     state.key('I')
     assert not state.key('?')
     assert state.twist() == pytest.approx((0.99, 0, 0))
-
-
-def test_speed_and_turn_parameters_apply_at_runtime(ros_context):
-    from rclpy.parameter import Parameter
-
-    from asoc_ros.nodes.teleop import TeleopNode
-    node = TeleopNode(context=ros_context)
-    try:
-        node.state.key('i')
-        assert node.state.twist() == pytest.approx((0.5, 0, 0))
-        assert node.set_parameters([Parameter('speed', value=2.0),
-                                    Parameter('key_timeout', value=3.0)])[0].successful
-        assert node.state.twist() == pytest.approx((2.0, 0, 0)) and node.params.key_timeout == 3.0
-        assert not node.set_parameters([Parameter('repeat_rate', value=5.0)])[0].successful
-    finally:
-        node.destroy_node()

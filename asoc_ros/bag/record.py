@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import importlib
 import logging
 import re
 import sys
@@ -30,26 +29,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from asoc_ros.bag.format import BagError, BagWriter, QosProfile
-from asoc_ros.bag.reader import reindex
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile, import_message
+from asoc_ros.bag.repair import reindex
 from asoc_ros.cli import split_ros_args
 
 #: Topics every ROS node has; recorded only when named explicitly.
 IMPLICIT = {'/rosout', '/parameter_events'}
-
-
-def import_message(type_name: str):
-    """The Python class of ``pkg/msg/Type``.
-
-    Raises:
-        BagError: when the package is not installed.
-    """
-    try:
-        package, kind, name = type_name.split('/')
-        return getattr(importlib.import_module(f'{package}.{kind}'), name)
-    except (ValueError, ImportError, AttributeError):
-        raise BagError(f'unknown message type {type_name}: its Python package is not '
-                       f'installed') from None
 
 
 def offered_qos(node: Node, topic: str) -> QosProfile:

@@ -15,7 +15,6 @@ import argparse
 import logging
 import re
 import sys
-import threading
 import time
 from pathlib import Path
 from typing import Optional, Sequence
@@ -23,169 +22,11 @@ from typing import Optional, Sequence
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from asoc_ros.bag.format import BagError
-from asoc_ros.bag.reader import BagMessage, read_messages
-from asoc_ros.bag.record import import_message
+from asoc_ros.bag.player import PlayerNode, parse_remaps, select
+from asoc_ros.bag.reader import read_messages
 from asoc_ros.cli import split_ros_args
-
-
-def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),
-           exclude: Optional[str] = None, start_offset: float = 0.0) -> list[BagMessage]:
-    """Filters and time-orders messages (pure, for the player and for offline replay)."""
-    pattern = re.compile(exclude) if exclude else None
-    keep = [m for m in messages if (not topics or m.topic in topics)
-            and not (pattern and pattern.fullmatch(m.topic))]
-    keep.sort(key=lambda m: m.log_time)
-    if keep and start_offset > 0:
-        first = keep[0].log_time + int(start_offset * 1e9)
-        keep = [m for m in keep if m.log_time >= first]
-    return keep
-
-
-def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bool:
-    """Waits for ``time.perf_counter()`` to reach ``wall_target``: sleeps in 1 ms steps,
-    then spins (yielding the GIL) for the last 2 ms, since a sleep can overshoot by a
-    scheduler tick.  Returns False when ``stop`` was set first."""
-    while stop is None or not stop.is_set():
-        now = time.perf_counter()
-        if now >= wall_target:
-            return True
-        time.sleep(min(wall_target - now, 0.001) if wall_target - now > 0.002 else 0.0)
-    return False
-
-
-class PlayerNode(Node):
-    """Publishes bag messages on their (remapped) topics with the recorded timing.
-
-    Args:
-        messages: Time-ordered messages (see :func:`select`).
-        rate: Playback speed factor (> 0).
-        loop: Start over at the end.
-        remap: Topic renames, old -> new.
-        clock_hz: Publish /clock with bag time at this rate (0 = no clock).
-        start_paused: Wait for ``~/resume``.
-        kwargs: Passed to ``rclpy.node.Node``.
-    """
-
-    def __init__(self, messages: Sequence[BagMessage], rate: float = 1.0, loop: bool = False,
-                 remap: Optional[dict] = None, clock_hz: float = 0.0,
-                 start_paused: bool = False, **kwargs) -> None:
-        super().__init__('replay', **kwargs)
-        if not rate > 0:
-            raise ValueError(f'rate must be > 0, got {rate}')
-        self.messages = list(messages)
-        self.rate, self.loop = rate, loop
-        self.remap = remap or {}
-        self._bag_publishers = {}
-        for m in self.messages:
-            if m.topic in self._bag_publishers:
-                continue
-            try:
-                cls = import_message(m.type_name)
-            except BagError as exc:
-                self.get_logger().error(f'not replaying {m.topic}: {exc}')
-                self._bag_publishers[m.topic] = None
-                continue
-            q = m.qos
-            profile = QoSProfile(
-                depth=q.depth, history=HistoryPolicy.KEEP_LAST,
-                reliability=(ReliabilityPolicy.BEST_EFFORT if q.reliability == 'best_effort'
-                             else ReliabilityPolicy.RELIABLE),
-                durability=(DurabilityPolicy.TRANSIENT_LOCAL if q.durability == 'transient_local'
-                            else DurabilityPolicy.VOLATILE))
-            self._bag_publishers[m.topic] = self.create_publisher(
-                cls, self.remap.get(m.topic, m.topic), profile)
-        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if clock_hz > 0 else None
-        self.clock_period = 1.0 / clock_hz if clock_hz > 0 else 0.0
-        self._paused = threading.Event()
-        if start_paused:
-            self._paused.set()
-        self.create_service(Trigger, '~/pause', self._on_pause)
-        self.create_service(Trigger, '~/resume', self._on_resume)
-        self.published = 0
-        self.lateness_ns: list[int] = []
-        self.done = threading.Event()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._play, daemon=True)
-        self._thread.start()
-
-    def _on_pause(self, request, response):
-        self._paused.set()
-        response.success, response.message = True, 'paused'
-        return response
-
-    def _on_resume(self, request, response):
-        self._paused.clear()
-        response.success, response.message = True, 'playing'
-        return response
-
-    def _wait_until(self, wall_target: float) -> bool:
-        return wait_until(wall_target, self._stop)
-
-    def _play(self) -> None:
-        if not self.messages:
-            self.done.set()
-            return
-        while self._paused.is_set() and not self._stop.is_set():
-            time.sleep(0.01)
-        while not self._stop.is_set():
-            bag_start = self.messages[0].log_time
-            wall_start = time.perf_counter()
-            next_clock = 0.0
-            for m in self.messages:
-                offset = (m.log_time - bag_start) / 1e9 / self.rate
-                while self.clock_pub is not None and next_clock <= offset:
-                    if not self._wait_until(wall_start + next_clock):
-                        return
-                    stamp = bag_start + int(next_clock * self.rate * 1e9)
-                    clock = Clock()
-                    clock.clock.sec, clock.clock.nanosec = divmod(stamp, 1_000_000_000)
-                    self.clock_pub.publish(clock)
-                    next_clock += self.clock_period
-                if not self._wait_until(wall_start + offset):
-                    return
-                if self._paused.is_set():
-                    paused_at = time.perf_counter()
-                    while self._paused.is_set() and not self._stop.is_set():
-                        time.sleep(0.005)
-                    wall_start += time.perf_counter() - paused_at
-                pub = self._bag_publishers.get(m.topic)
-                if pub is None:
-                    continue
-                self.lateness_ns.append(int((time.perf_counter() - wall_start - offset) * 1e9))
-                try:
-                    pub.publish(m.data)
-                except Exception as exc:  # noqa: BLE001 - shutting down, or a bad record
-                    if not self.context.ok():
-                        return
-                    self.get_logger().error(f'cannot publish on {m.topic}: {exc}',
-                                            throttle_duration_sec=1.0)
-                    continue
-                self.published += 1
-            if not self.loop:
-                break
-        self.done.set()
-
-    def destroy_node(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        super().destroy_node()
-
-
-def parse_remaps(items: Sequence[str]) -> dict:
-    """``old:=new`` pairs to a dict (ValueError names a bad one)."""
-    out = {}
-    for item in items:
-        if ':=' not in item:
-            raise ValueError(f'--remap takes old:=new, got {item!r}')
-        old, new = item.split(':=', 1)
-        out[old if old.startswith('/') else '/' + old] = new
-    return out
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -211,18 +52,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
     logging.basicConfig(format='replay: %(message)s')
-    if args.offline:
-        from asoc_ros.bag.regression import regress
-        try:
-            report = regress(args.bag, ros_args)
-        except (BagError, ValueError, rclpy.exceptions.ParameterException) as exc:
-            print(f'replay: {exc}', file=sys.stderr)
-            return 2
-        except RCLError as exc:  # an unreadable --params-file
-            print(f'replay: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
-            return 2
-        print(report.format(args.tolerance))
-        return 0 if report.ok(args.tolerance) else 1
+    if args.offline:  # the regress executable, kept here for the command people know
+        from asoc_ros.bag.regress import main as regress_main
+        return regress_main([str(args.bag), '--tolerance', str(args.tolerance), *ros_args])
     if args.rate <= 0 or args.start_offset < 0 or args.clock < 0:
         parser.error('--rate must be > 0, --start-offset and --clock >= 0')
     try:

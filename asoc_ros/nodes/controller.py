@@ -25,12 +25,15 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from asoc_ros.control import AsocController, inertial_to_body
 from asoc_ros.node_parameters import ControllerParameters, Trigger
-from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
-                                 declare_robot, inclination_from_msg, run_node, stamp_to_msg,
-                                 time_of, wheel_joint_names, yaw_from_quaternion)
+from asoc_ros.nodes.journal import InputJournal
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, stamp_to_msg, time_of, wheel_joint_names, yaw_from_quaternion)
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.safety import Clocks, Freshness, stamp_error
 
 
+#: The wheel command topic (a ros2_control JointGroupVelocityController's).
+WHEELS = '/wheel_velocity_controller/commands'
 #: ``layout.dim[0].label`` of the zero commands the watchdog sends.
 WATCHDOG_LABEL = 'watchdog'
 
@@ -90,8 +93,7 @@ class ControllerNode(Node):
         sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
         sub(JointState, '/joint_states', self._on_joints, any_qos,
             trigger=self._on_joint_update)
-        self.pub_wheels = self.create_publisher(
-            Float64MultiArray, '/wheel_velocity_controller/commands', 10)
+        self.pub_wheels = self.create_publisher(Float64MultiArray, WHEELS, 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
         if not self._on_joint_update:
             self.create_timer(1.0 / params.update_rate, self._update)

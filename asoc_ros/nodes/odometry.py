@@ -22,9 +22,10 @@ from std_msgs.msg import Float64MultiArray
 from asoc_ros.control import ControllerConfig
 from asoc_ros.odometry import OdometryEstimator
 from asoc_ros.node_parameters import OdometryParameters
-from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
-                                 declare_robot, inclination_from_msg, run_node, time_of,
-                                 yaw_from_quaternion)
+from asoc_ros.nodes.journal import InputJournal
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, time_of, yaw_from_quaternion)
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 
 
 class OdometryNode(Node):

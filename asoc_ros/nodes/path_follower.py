@@ -19,7 +19,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from asoc_ros.node_parameters import PathFollowerParameters
 from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
-from asoc_ros.ros_common import declare_parameters, declare_robot, run_node, yaw_from_quaternion
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import yaw_from_quaternion
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 
 
 class PathFollowerNode(Node):

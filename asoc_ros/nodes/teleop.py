@@ -24,7 +24,7 @@ from geometry_msgs.msg import Twist, TwistStamped
 from rclpy.node import Node
 
 from asoc_ros.node_parameters import TeleopParameters
-from asoc_ros.ros_common import declare_parameters
+from asoc_ros.nodes.parameters import declare_parameters
 
 # key -> (x, y, yaw) direction, as teleop_twist_keyboard.
 MOVE = {

@@ -19,9 +19,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
-from asoc_ros.ros_common import (InputJournal, JointStateView, checked, declare_parameters,
-                                 declare_robot, inclination_from_msg, inclination_to_msg,
-                                 run_node, time_of)
+from asoc_ros.nodes.journal import InputJournal
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, inclination_to_msg, time_of)
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.safety import unit_quaternion
 from asoc_ros.terrain_estimation import TerrainEstimator
 

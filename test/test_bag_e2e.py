@@ -2,22 +2,23 @@
 the machine allows mounting one), corrupt metadata, and the command lines around them
 (tier 3: files, processes)."""
 import os
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
-from conftest import REPO, Spinner, wait_for
+from conftest import REPO, Spinner, sourced_env, wait_for
 
 pytest.importorskip('rclpy')
 from mcap.reader import make_reader  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from test_bag import read_both, write_sample  # noqa: E402
 
 from asoc_ros.bag.format import BagError  # noqa: E402
-from asoc_ros.bag.reader import read_messages, reindex, scan  # noqa: E402
+from asoc_ros.bag.reader import read_messages, scan  # noqa: E402
+from asoc_ros.bag.repair import reindex  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 TOTAL = 4000  # write_sample(n=2000): two topics
@@ -201,8 +202,39 @@ def test_ros_args_pass_through_and_a_failed_start_leaves_nothing(tmp_path):
                  '--params-file', str(bad_params))
     assert result.returncode != 0 and not failed.exists()
     assert 'Traceback' not in result.stderr
-    for module in ('asoc_ros.nodes.controller', 'asoc_ros.sim.node'):
+    for module in ('asoc_ros.nodes.controller', 'asoc_ros.nodes.sim'):
         result = run(module, '--ros-args', '--params-file', str(bad_params))
         assert result.returncode == 1 and 'Traceback' not in result.stderr, result.stderr
         assert 'cannot start' in result.stderr
         assert len(result.stderr.strip().splitlines()) <= 2  # rcl's own line, and ours
+
+
+def test_installed_recorder_finalises_on_sigint_and_survives_sigkill(colcon_ws, tmp_path):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros'
+    env = sourced_env(colcon_ws)
+    sim = subprocess.Popen([str(exe / 'sim'), '--ros-args', '-p', 'real_time_factor:=1.0'],
+                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for name, sig in (('interrupted', signal.SIGINT), ('killed', signal.SIGKILL)):
+            bag = tmp_path / name
+            rec = subprocess.Popen([str(exe / 'record'), '-a', '-o', str(bag)], env=env,
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            time.sleep(6.0)  # discovery, then a few seconds of 100 Hz topics
+            rec.send_signal(sig)
+            out, _ = rec.communicate(timeout=30)
+            if sig == signal.SIGINT:
+                assert rec.returncode == 0, out
+                assert 'Traceback' not in out
+                counts, types, decoded, mcap_counts = read_both(bag)
+                assert counts == mcap_counts and counts['/joint_states'] > 100
+                assert types['/joint_states'] == 'sensor_msgs/msg/JointState'
+            else:
+                assert not (bag / 'metadata.yaml').exists()
+                result = subprocess.run([str(exe / 'record'), '--reindex', str(bag)], env=env,
+                                        capture_output=True, text=True, timeout=60)
+                assert result.returncode == 0, result.stderr
+                counts, _, decoded, mcap_counts = read_both(bag)
+                assert counts == mcap_counts and counts['/joint_states'] > 0
+    finally:
+        sim.terminate()
+        sim.wait(timeout=30)

@@ -34,8 +34,9 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from asoc_ros.node_parameters import SimParameters
-from asoc_ros.ros_common import (declare_parameters, declare_robot, inclination_to_msg,
-                                 run_node, stamp_to_msg)
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.sim.model import joint_names
 from asoc_ros.kinematics import quat_to_matrix
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise

@@ -134,7 +134,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
-    from asoc_ros.sim.node import SimNode
+    from asoc_ros.nodes.sim import SimNode
 
     rclpy.init(args=['bringup', *ros_args])
     nodes = []
@@ -231,7 +231,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if recorder.returncode not in (0, -signal.SIGINT):
                 # Killed, or it died: keep what reached the disk (like `ros2 bag reindex`).
                 from asoc_ros.bag.format import BagError
-                from asoc_ros.bag.reader import reindex
+                from asoc_ros.bag.repair import reindex
                 try:
                     count = reindex(bag)['rosbag2_bagfile_information']['message_count']
                     print(f'bringup: the recorder ended with {recorder.returncode}; '

@@ -1,0 +1,84 @@
+"""Input journals: which input messages each computation of a node took (replay as
+regression, :mod:`asoc_ros.bag.regression`, feeds them back in that order)."""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from std_msgs.msg import MultiArrayDimension, UInt64MultiArray
+
+
+class InputJournal:
+    """Says, on ``~/input_journal``, which input messages a node had taken when it ran.
+
+    Replay as regression (:mod:`asoc_ros.bag.regression`) has to feed a node its inputs in
+    the order the node took them.  A recorder in another process sees the same samples
+    but not that order (two topics arriving together are taken in the executor's order,
+    not the wire's).  So the node tells: after every callback of its *trigger* topic (the
+    one that makes it compute), it publishes a ``std_msgs/UInt64MultiArray`` whose
+    dimensions are labelled ``trigger:<topic>`` or ``input:<topic>`` and whose data are the
+    DDS publication sequence numbers of the last message taken on each.  The recorder
+    stores the same numbers in the MCAP ``sequence`` field, so an offline replay can give
+    the node exactly those messages in that order.  Costs one small message per trigger.
+
+    Args:
+        node: The node.
+        enabled: Publish the journal (parameter ``publish_input_journal``); when False the
+            subscriptions are plain ones.
+    """
+
+    TOPIC = '~/input_journal'
+
+    def __init__(self, node: Node, enabled: bool) -> None:
+        self.node = node
+        self.enabled = enabled
+        self._labels: list[str] = []
+        self._seq: list[int] = []
+        self._pub = node.create_publisher(UInt64MultiArray, self.TOPIC, QoSProfile(depth=100)) \
+            if enabled else None
+
+    def subscribe(self, msg_type, topic: str, callback: Callable, qos, trigger: bool = False):
+        """``node.create_subscription`` that keeps the journal (``trigger``: this topic's
+        callbacks are the node's computations)."""
+        if not self.enabled:
+            return self.node.create_subscription(msg_type, topic, callback, qos)
+        slot = len(self._seq)
+        name = self.node.resolve_topic_name(topic)
+        self._labels.append(f'{"trigger" if trigger else "input"}:{name}')
+        self._seq.append(0)
+
+        def journaled(msg, info) -> None:
+            seq = info.get('publication_sequence_number')
+            self._seq[slot] = seq if seq is not None else 0
+            callback(msg)
+            if trigger:
+                self._publish()
+
+        return self.node.create_subscription(msg_type, topic, journaled, qos)
+
+    def _publish(self) -> None:
+        msg = UInt64MultiArray()
+        msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
+                          for label in self._labels]
+        msg.data = self._seq
+        self._pub.publish(msg)
+
+
+def parse_journal(msg) -> tuple[tuple[str, int], list[tuple[str, int]]]:
+    """An ``~/input_journal`` message as ``((trigger topic, seq), [(input topic, seq)...])``.
+
+    Raises:
+        ValueError: when no dimension is labelled ``trigger:``.
+    """
+    trigger, inputs = None, []
+    for dim, seq in zip(msg.layout.dim, msg.data):
+        kind, topic = dim.label.split(':', 1)
+        if kind == 'trigger':
+            trigger = (topic, int(seq))
+        else:
+            inputs.append((topic, int(seq)))
+    if trigger is None:
+        raise ValueError('an input journal entry without a trigger topic')
+    return trigger, inputs

@@ -1,0 +1,139 @@
+"""Messages in and out of the nodes: the labelled terrain-inclination array, stamps,
+joint states picked by name, checked quaternions, and logging bad input instead of dying."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import numpy as np
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
+
+# --------------------------------------------------------------------------- messages
+
+INCLINATION_LABELS = ('beta', 'gamma')
+
+
+def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray:
+    """Terrain angles as a labelled ``std_msgs/Float64MultiArray``.
+
+    Layout: ``dim[0]`` is ``beta`` (size N: one per module), ``dim[1]`` is ``gamma``
+    (size 2N: module by module, wheel 1 first).  ``data`` is beta followed by gamma,
+    3N values in radians.
+    """
+    beta = np.asarray(beta, dtype=float).reshape(-1)
+    gamma = np.asarray(gamma, dtype=float).reshape(-1)
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
+                      MultiArrayDimension(label='gamma', size=gamma.size, stride=gamma.size)]
+    msg.data = np.concatenate([beta, gamma]).tolist()
+    return msg
+
+
+def inclination_from_msg(msg: Float64MultiArray, num_modules: int,
+                         max_tilt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse of :func:`inclination_to_msg`, validating layout, sizes and values.
+
+    With ``max_tilt`` (rad), angles the robot cannot stand on are refused as a sensor
+    fault (:func:`asoc_ros.safety.check_tilt`) rather than clipped and used.
+
+    Raises:
+        ValueError: naming what is wrong.
+    """
+    labels = tuple(d.label for d in msg.layout.dim)
+    if labels != INCLINATION_LABELS:
+        raise ValueError(f'terrain inclination layout labels must be {INCLINATION_LABELS}, '
+                         f'got {labels}')
+    sizes = tuple(d.size for d in msg.layout.dim)
+    if sizes != (num_modules, 2 * num_modules) or len(msg.data) != 3 * num_modules:
+        raise ValueError(f'terrain inclination must hold {num_modules} beta and '
+                         f'{2 * num_modules} gamma values, got sizes {sizes} and '
+                         f'{len(msg.data)} values')
+    data = np.asarray(msg.data, dtype=float)
+    if not np.all(np.isfinite(data)):
+        raise ValueError('terrain inclination holds non-finite values')
+    beta, gamma = data[:num_modules], data[num_modules:].reshape(num_modules, 2)
+    if max_tilt is not None:
+        check_tilt(beta, gamma, max_tilt)
+    return beta, gamma
+
+
+def stamp_to_msg(seconds: float):
+    """``builtin_interfaces/Time`` from float seconds."""
+    from builtin_interfaces.msg import Time
+    sec = int(math.floor(seconds))
+    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+
+
+class JointStateView:
+    """Picks the ASOC joints out of ``sensor_msgs/JointState`` messages by name.
+
+    Args:
+        num_modules: N.
+
+    ``update(msg)`` validates and stores; every array is in module order, wheels
+    ``asoc_<n>_wheel_1`` then ``_2``, the order the kinematics core uses.
+    """
+
+    def __init__(self, num_modules: int) -> None:
+        self.alpha_names = [f'asoc_{n}_alpha' for n in range(1, num_modules + 1)]
+        self.beta_names = [f'asoc_{n}_beta' for n in range(1, num_modules + 1)]
+        self.wheel_names = wheel_joint_names(num_modules)
+        self.alpha = self.beta = self.wheel_velocity = self.wheel_effort = None
+        self.stamp: Optional[float] = None
+
+    def update(self, msg, stamp: float) -> None:
+        """Stores the joints of one message.
+
+        Raises:
+            ValueError: when a joint is missing or a value is not finite (nothing stored).
+        """
+        index = {name: i for i, name in enumerate(msg.name)}
+        missing = [n for n in self.alpha_names + self.beta_names + self.wheel_names
+                   if n not in index]
+        if missing:
+            raise ValueError(f'joint_states lacks {missing[:4]}{"..." if len(missing) > 4 else ""}')
+        if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+            raise ValueError('joint_states position/velocity length differs from name')
+        pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
+        eff = np.asarray(msg.effort) if len(msg.effort) == len(msg.name) else np.zeros(len(msg.name))
+        a = pos[[index[n] for n in self.alpha_names]]
+        b = pos[[index[n] for n in self.beta_names]]
+        wi = [index[n] for n in self.wheel_names]
+        wv, we = vel[wi], eff[wi]
+        check_joint_values(alpha=a, beta=b, wheel_velocity=wv, wheel_effort=we)
+        self.alpha, self.beta, self.wheel_velocity, self.wheel_effort = a, b, wv, we
+        self.stamp = stamp
+
+
+def wheel_joint_names(num_modules: int) -> list[str]:
+    """Canonical wheel joint names, module by module, wheel 1 first."""
+    return [f'asoc_{n}_wheel_{m}' for n in range(1, num_modules + 1) for m in (1, 2)]
+
+
+def checked(node: Node, what: str, fn: Callable, *args):
+    """Runs ``fn(*args)``; a ValueError (bad input) is logged, throttled, as
+    ``ignored <what>: <reason>`` and gives None, so a callback never dies on input."""
+    try:
+        result = fn(*args)
+    except ValueError as exc:
+        node.get_logger().error(f'ignored {what}: {exc}', throttle_duration_sec=5.0)
+        return None
+    return True if result is None else result
+
+
+def time_of(stamp) -> float:
+    """Float seconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def yaw_from_quaternion(q) -> float:
+    """Yaw of a geometry_msgs Quaternion, checked and normalised.
+
+    Raises:
+        ValueError: for a zero, non-finite or clearly non-unit quaternion.
+    """
+    return yaw_of_quaternion(q.w, q.x, q.y, q.z)
