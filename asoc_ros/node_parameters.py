@@ -218,8 +218,20 @@ def config_file(name: str) -> str:
     return yaml_text(node, cls, prefix, header)
 
 
+README_BEGIN = '<!-- generated: controller parameters -->'
+README_END = '<!-- end generated -->'
+
+
+def readme_with_tables(text: str) -> str:
+    """README.md with its generated controller table brought up to date."""
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    return f'{head}{README_BEGIN}\n{table(ControllerParameters)}\n{README_END}{tail}'
+
+
 def main(argv=None) -> int:
-    """Prints doc/parameters.md; with ``--write`` (re)writes it and config/*.yaml."""
+    """Prints doc/parameters.md; with ``--write`` (re)writes it, config/*.yaml and the
+    README's table."""
     import sys
     from pathlib import Path
     args = sys.argv[1:] if argv is None else argv
@@ -231,6 +243,8 @@ def main(argv=None) -> int:
     (root / 'doc' / 'parameters.md').write_text(document())
     for name in CONFIG_FILES:
         (root / 'config' / name).write_text(config_file(name))
+    readme = root / 'README.md'
+    readme.write_text(readme_with_tables(readme.read_text()))
     return 0
 
 

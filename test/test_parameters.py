@@ -69,9 +69,12 @@ def test_config_files_are_generated_from_the_dataclasses(file):
     assert values  # a real parameter file, every value the default (checked above)
 
 
-def test_parameter_document_is_generated():
+def test_parameter_document_and_readme_table_are_generated():
+    from asoc_ros.node_parameters import readme_with_tables
     assert (REPO / 'doc' / 'parameters.md').read_text() == document(), \
         'run `python -m asoc_ros.node_parameters --write`'
+    readme = (REPO / 'README.md').read_text()
+    assert readme_with_tables(readme) == readme, 'run `python -m asoc_ros.node_parameters --write`'
 
 
 def test_the_robot_file_loads_to_the_dataclass_defaults():
