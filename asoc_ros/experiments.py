@@ -28,13 +28,14 @@ from typing import Optional, Sequence
 import numpy as np
 
 from asoc_ros.control import AsocController, ControllerConfig, inertial_to_body
+from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.robot_description import RobotDescription, load_robot_description
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise
-from asoc_ros.sim.world import World, yaw_of
+from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
 

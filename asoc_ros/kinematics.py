@@ -51,15 +51,6 @@ WHEEL_SIDE = np.array([1.0, -1.0])
 MAX_TILT = np.radians(85.0)
 
 
-def quat_to_matrix(q: ArrayLike) -> np.ndarray:
-    """Rotation matrix of a w-x-y-z unit quaternion (MuJoCo's and the IMU's order)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def module_angles(num_modules: int) -> np.ndarray:
     """Module placement angles zeta_n = 2*pi*(n-1)/N (Table I, joint 1), shape (N,)."""
     return 2.0 * np.pi * np.arange(num_modules) / num_modules

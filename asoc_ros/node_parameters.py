@@ -184,7 +184,8 @@ def document() -> str:
     """``doc/parameters.md``: every node's table, generated from the dataclasses."""
     parts = ['# Parameters',
              '',
-             'Generated from `asoc_ros/node_parameters.py` by `python -m asoc_ros.node_parameters`; '
+             'Generated from `asoc_ros/node_parameters.py` by '
+             '`python -m asoc_ros.node_parameters --write`; '
              'do not edit. "runtime" parameters take effect at once when set (WARN: the '
              'change is logged as safety-relevant); read-only ones are refused with a '
              'reason. Every node also declares the read-only `robot.*` parameters of '
@@ -205,7 +206,8 @@ CONFIG_HEADER = {
     'robot.yaml': ('The one robot description every asoc_ros node and tool reads (paper §VI).\n'
                    'An ordinary ROS 2 parameter file: `/**` gives every node the `robot.*`\n'
                    'parameters, so `--params-file config/robot.yaml` works for any node.'),
-    'controller.yaml': 'Defaults of the controller node (ros2_controllers\' names where they exist).',
+    'controller.yaml': ('Defaults of the controller node (ros2_controllers\' names where '
+                        'they exist).'),
 }
 
 

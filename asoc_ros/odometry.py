@@ -17,13 +17,9 @@ import numpy as np
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
+from asoc_ros.geometry import wrap_angle
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.robot_description import RobotDescription
-
-
-def wrap_angle(angle: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @dataclasses.dataclass(frozen=True)

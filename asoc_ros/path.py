@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from asoc_ros.odometry import wrap_angle
+from asoc_ros.geometry import wrap_angle
 from asoc_ros.params import param
 
 

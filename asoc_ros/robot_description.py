@@ -170,3 +170,53 @@ def load_robot_description(path: str | os.PathLike | None = None) -> RobotDescri
                 except TypeError as exc:  # pragma: no cover - from_mapping checks keys
                     raise ValueError(f'{path}: {exc}') from exc
     raise ValueError(f'{path}: no "<node>: ros__parameters: {PARAM_PREFIX}:" section')
+
+
+@dataclasses.dataclass(frozen=True)
+class JointNames:
+    """Every name of an N-module robot's joints, links and sensors, spelled once.
+
+    Lists are in module order; wheels module by module, wheel 1 first (the order of the
+    kinematics core).  ``joint_states`` is the order the sim publishes them in.
+    """
+
+    num_modules: int
+
+    @staticmethod
+    def module(n: int) -> str:
+        """The prefix of module n (1-based): ``asoc_<n>``."""
+        return f'asoc_{n}'
+
+    def _each(self, suffix: str) -> list[str]:
+        return [f'{self.module(n)}_{suffix}' for n in range(1, self.num_modules + 1)]
+
+    @property
+    def wheel(self) -> list[str]:
+        return [f'{self.module(n)}_wheel_{m}' for n in range(1, self.num_modules + 1)
+                for m in (1, 2)]
+
+    @property
+    def alpha(self) -> list[str]:
+        return self._each('alpha')
+
+    @property
+    def beta(self) -> list[str]:
+        return self._each('beta')
+
+    @property
+    def suspension(self) -> list[str]:
+        return self._each('suspension')
+
+    @property
+    def axle(self) -> list[str]:
+        """Axle bodies, sites and frames (the axle force sensor's frame)."""
+        return self._each('axle')
+
+    @property
+    def joint_states(self) -> list[str]:
+        """The joints on ``/joint_states``: wheels, then alpha, then beta."""
+        return self.wheel + self.alpha + self.beta
+
+    def wrench_topic(self, n: int) -> str:
+        """Module n's axle force sensor topic."""
+        return f'/{self.module(n)}/axle_wrench'

@@ -24,6 +24,8 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from asoc_ros.geometry import yaw_of
+
 
 @dataclasses.dataclass(frozen=True)
 class Clocks:
@@ -153,8 +155,7 @@ def unit_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
 
 def yaw_of_quaternion(w: float, x: float, y: float, z: float) -> float:
     """Yaw (rad) of a checked, normalised quaternion (see :func:`unit_quaternion`)."""
-    w, x, y, z = unit_quaternion(w, x, y, z)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return yaw_of(unit_quaternion(w, x, y, z))
 
 
 #: Physical bounds of the joint readings: beyond them a value is a sensor fault.

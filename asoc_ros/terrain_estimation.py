@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from asoc_ros.kinematics import quat_to_matrix
+from asoc_ros.geometry import quat_to_matrix
 from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
 

@@ -25,7 +25,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 
 from asoc_ros.control import AsocController  # noqa: E402
 from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import load_robot_description  # noqa: E402
+from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
 
 ROBOT = load_robot_description()
 
@@ -61,7 +61,6 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     from std_msgs.msg import Float64MultiArray
     from geometry_msgs.msg import Twist
 
-    from asoc_ros.nodes.messages import wheel_joint_names
 
     context = Context()
     rclpy.init(context=context)
@@ -89,8 +88,7 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
         threads[-1].start()
         executors.append(ex)
     msg = JointState()
-    msg.name = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
-        [f'asoc_{n}_beta' for n in range(1, 5)]
+    msg.name = JointNames(4).joint_states
     msg.position = [0.0] * 16
     msg.velocity = [0.0] * 16
     msg.effort = [0.0] * 16

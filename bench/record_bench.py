@@ -31,16 +31,15 @@ if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
 from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from asoc_ros.robot_description import JointNames  # noqa: E402
 from asoc_ros.bag.format import BagWriter  # noqa: E402
 from asoc_ros.bag.reader import read_messages  # noqa: E402
-from asoc_ros.nodes.messages import wheel_joint_names  # noqa: E402
 
 N = 20000
 
 
 def sample() -> JointState:
-    names = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
-        [f'asoc_{n}_beta' for n in range(1, 5)]
+    names = JointNames(4).joint_states
     return JointState(name=names, position=[0.1] * 16, velocity=[0.2] * 16, effort=[0.3] * 16)
 
 

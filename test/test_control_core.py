@@ -7,7 +7,8 @@ import pytest
 from asoc_ros.control import (AsocController, AxisLimits, ControllerConfig, body_to_inertial,
                               inertial_to_body)
 from asoc_ros.kinematics import AsocKinematics
-from asoc_ros.odometry import OdometryConfig, OdometryEstimator, wrap_angle
+from asoc_ros.geometry import wrap_angle
+from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain_estimation import TerrainEstimator

@@ -18,8 +18,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import load_robot_description  # noqa: E402
-from asoc_ros.nodes.messages import (inclination_to_msg, stamp_to_msg, wheel_joint_names)  # noqa: E402
+from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
+from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg  # noqa: E402
 
 pytestmark = pytest.mark.node
 ROBOT = load_robot_description()
@@ -60,8 +60,7 @@ class SimRig:
     def joint_state(self, stamp, alpha=None):
         msg = JointState()
         msg.header.stamp = stamp_to_msg(stamp)
-        msg.name = (wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)]
-                    + [f'asoc_{n}_beta' for n in range(1, 5)])
+        msg.name = JointNames(4).joint_states
         msg.position = [0.0] * 8 + list(self.alpha if alpha is None else alpha) + BETA.tolist()
         msg.velocity = [0.0] * 16
         msg.effort = [0.0] * 16

@@ -15,15 +15,13 @@ from sensor_msgs.msg import Imu, JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import load_robot_description  # noqa: E402
-from asoc_ros.nodes.messages import (inclination_from_msg, inclination_to_msg,  # noqa: E402
-                                     wheel_joint_names)
+from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
+from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg  # noqa: E402
 
 pytestmark = pytest.mark.node
 
 ROBOT = load_robot_description()
-NAMES = wheel_joint_names(4) + [f'asoc_{n}_alpha' for n in range(1, 5)] + \
-    [f'asoc_{n}_beta' for n in range(1, 5)]
+NAMES = JointNames(4).joint_states
 
 
 def joint_state(t, wheel_velocity, alpha, beta=np.zeros(4), effort=np.zeros(8)):

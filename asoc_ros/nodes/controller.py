@@ -27,7 +27,8 @@ from asoc_ros.control import AsocController, inertial_to_body
 from asoc_ros.node_parameters import ControllerParameters, Trigger
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, stamp_to_msg, time_of, wheel_joint_names, yaw_from_quaternion)
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, stamp_to_msg,
+                                     time_of, wheel_joint_names, yaw_from_quaternion)
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.safety import Clocks, Freshness, stamp_error
 

@@ -10,6 +10,7 @@ import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
+from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 
 # --------------------------------------------------------------------------- messages
@@ -79,8 +80,8 @@ class JointStateView:
     """
 
     def __init__(self, num_modules: int) -> None:
-        self.alpha_names = [f'asoc_{n}_alpha' for n in range(1, num_modules + 1)]
-        self.beta_names = [f'asoc_{n}_beta' for n in range(1, num_modules + 1)]
+        names = JointNames(num_modules)
+        self.alpha_names, self.beta_names = names.alpha, names.beta
         self.wheel_names = wheel_joint_names(num_modules)
         self.alpha = self.beta = self.wheel_velocity = self.wheel_effort = None
         self.stamp: Optional[float] = None
@@ -111,7 +112,7 @@ class JointStateView:
 
 def wheel_joint_names(num_modules: int) -> list[str]:
     """Canonical wheel joint names, module by module, wheel 1 first."""
-    return [f'asoc_{n}_wheel_{m}' for n in range(1, num_modules + 1) for m in (1, 2)]
+    return JointNames(num_modules).wheel
 
 
 def checked(node: Node, what: str, fn: Callable, *args):

@@ -20,11 +20,13 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
 from asoc_ros.control import ControllerConfig
+from asoc_ros.geometry import yaw_quaternion
 from asoc_ros.odometry import OdometryEstimator
 from asoc_ros.node_parameters import OdometryParameters
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, time_of, yaw_from_quaternion)
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, time_of,
+                                     yaw_from_quaternion)
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 
 
@@ -115,8 +117,8 @@ class OdometryNode(Node):
         msg.child_frame_id = self.params.base_frame
         x, y, yaw = est.pose
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
-        msg.pose.pose.orientation.z = float(np.sin(yaw / 2))
-        msg.pose.pose.orientation.w = float(np.cos(yaw / 2))
+        o = msg.pose.pose.orientation
+        o.w, o.x, o.y, o.z = yaw_quaternion(float(yaw))
         cov = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0])  # z, roll, pitch unknown
         idx = [0, 1, 5]
         cov[np.ix_(idx, idx)] = est.covariance

@@ -18,7 +18,6 @@ physics time, which ``/clock`` publishes.
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from typing import Optional
@@ -37,10 +36,10 @@ from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
-from asoc_ros.sim.model import joint_names
-from asoc_ros.kinematics import quat_to_matrix
+from asoc_ros.robot_description import JointNames
+from asoc_ros.geometry import quat_to_matrix, yaw_of, yaw_quaternion
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
-from asoc_ros.sim.world import World, yaw_of
+from asoc_ros.sim.world import World
 
 
 class SimNode(Node):
@@ -50,18 +49,18 @@ class SimNode(Node):
         super().__init__('sim', **kwargs)
         self.robot = declare_robot(self)
         n = self.robot.num_modules
-        self.names = joint_names(n)
+        self.names = JointNames(n)
         params = declare_parameters(self, SimParameters, on_change=self._changed,
-                                    derived={'wheel_joints': list(self.names['wheel'])})
+                                    derived={'wheel_joints': list(self.names.wheel)})
         config = params.physics
         wheel_joints = list(params.wheel_joints)
         publish_rate = params.publish_rate
 
-        if sorted(wheel_joints) != sorted(self.names['wheel']):
-            raise ValueError(f'wheel_joints must name each of {self.names["wheel"]} once, '
+        if sorted(wheel_joints) != sorted(self.names.wheel):
+            raise ValueError(f'wheel_joints must name each of {self.names.wheel} once, '
                              f'got {wheel_joints}')
         # command[i] drives model wheel order[i]
-        self._order = np.array([self.names['wheel'].index(j) for j in wheel_joints])
+        self._order = np.array([self.names.wheel.index(j) for j in wheel_joints])
         steps = (1.0 / publish_rate) / config.control_period
         if abs(steps - round(steps)) > 1e-6 * steps or round(steps) < 1:
             raise ValueError(f'1/publish_rate ({1.0 / publish_rate} s) must be a whole multiple '
@@ -85,7 +84,7 @@ class SimNode(Node):
         self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                  self._on_command, reliable)
         self.pub_joints = self.create_publisher(JointState, '/joint_states', reliable)
-        self.pub_wrench = [self.create_publisher(WrenchStamped, f'/asoc_{k}/axle_wrench', reliable)
+        self.pub_wrench = [self.create_publisher(WrenchStamped, self.names.wrench_topic(k), reliable)
                            for k in range(1, n + 1)]
         self.pub_imu = self.create_publisher(Imu, '/imu/data', reliable)
         self.pub_odom = self.create_publisher(Odometry, '/ground_truth/odom', reliable)
@@ -97,7 +96,7 @@ class SimNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
 
         self._joint_msg = JointState()
-        self._joint_msg.name = list(wheel_joints) + self.names['alpha'] + self.names['beta']
+        self._joint_msg.name = list(wheel_joints) + self.names.alpha + self.names.beta
         self._running = True
         self._thread = threading.Thread(target=self._loop, name='sim_physics', daemon=True)
         self._thread.start()
@@ -262,7 +261,7 @@ class SimNode(Node):
         for k in range(n):
             w = WrenchStamped()
             w.header.stamp = stamp
-            w.header.frame_id = f'asoc_{k + 1}_axle'
+            w.header.frame_id = self.names.axle[k]
             w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = r.axle_force[k].tolist()
             w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = r.axle_torque[k].tolist()
             self.pub_wrench[k].publish(w)
@@ -311,8 +310,8 @@ class SimNode(Node):
             fix.header.frame_id = self.params.odom_frame
             fix.pose.pose.position.x, fix.pose.pose.position.y = fx, fy
             fix.pose.pose.position.z = float(pos[2])
-            fix.pose.pose.orientation.w = math.cos(fyaw / 2)
-            fix.pose.pose.orientation.z = math.sin(fyaw / 2)
+            o = fix.pose.pose.orientation
+            o.w, o.x, o.y, o.z = yaw_quaternion(fyaw)
             full = np.diag([cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]])
             fix.pose.covariance = full.ravel().tolist()
             self.pub_fix.publish(fix)

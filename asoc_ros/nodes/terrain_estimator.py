@@ -21,8 +21,10 @@ from std_msgs.msg import Float64MultiArray
 from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, inclination_to_msg, time_of)
+from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg,
+                                     inclination_to_msg, time_of)
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import unit_quaternion
 from asoc_ros.terrain_estimation import TerrainEstimator
 
@@ -50,7 +52,7 @@ class TerrainEstimatorNode(Node):
                 trigger=True)
         else:
             for k in range(n):
-                sub(WrenchStamped, f'/asoc_{k + 1}/axle_wrench',
+                sub(WrenchStamped, JointNames(n).wrench_topic(k + 1),
                     lambda m, k=k: self._on_wrench(k, m), any_qos)
             sub(Imu, '/imu/data', self._on_imu, any_qos)
             sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)

@@ -34,7 +34,7 @@ import numpy as np
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
-from asoc_ros.robot_description import RobotDescription
+from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.terrain import Terrain
 
 
@@ -83,17 +83,6 @@ class SimConfig:
     def substeps(self) -> int:
         """Physics steps per control period."""
         return int(round(self.control_period / self.timestep))
-
-
-def joint_names(num_modules: int) -> dict[str, list[str]]:
-    """The model's joint names by kind; wheels ordered module by module, wheel 1 first."""
-    modules = range(1, num_modules + 1)
-    return {
-        'wheel': [f'asoc_{n}_wheel_{m}' for n in modules for m in (1, 2)],
-        'alpha': [f'asoc_{n}_alpha' for n in modules],
-        'beta': [f'asoc_{n}_beta' for n in modules],
-        'suspension': [f'asoc_{n}_suspension' for n in modules],
-    }
 
 
 def _box_inertia(mass, sx, sy, sz):
@@ -192,12 +181,12 @@ def build_mjcf(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> 
     </body>
   </worldbody>
   <actuator>
-    {''.join(f'<general name="{j}_drive" joint="{j}" gainprm="{config.kp}" biastype="affine" biasprm="0 0 {-config.kp}" forcerange="{-config.torque_limit} {config.torque_limit}"/>' for j in joint_names(robot.num_modules)['wheel'])}
+    {''.join(f'<general name="{j}_drive" joint="{j}" gainprm="{config.kp}" biastype="affine" biasprm="0 0 {-config.kp}" forcerange="{-config.torque_limit} {config.torque_limit}"/>' for j in JointNames(robot.num_modules).wheel)}
   </actuator>
   <sensor>
-    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for kind in ('wheel', 'alpha', 'beta') for j in joint_names(robot.num_modules)[kind])}
-    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for j in joint_names(robot.num_modules)['suspension']) if suspension else ''}
-    {''.join(f'<actuatorfrc name="{j}_effort" actuator="{j}_drive"/>' for j in joint_names(robot.num_modules)['wheel'])}
+    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for kind in ('wheel', 'alpha', 'beta') for j in getattr(JointNames(robot.num_modules), kind))}
+    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for j in JointNames(robot.num_modules).suspension) if suspension else ''}
+    {''.join(f'<actuatorfrc name="{j}_effort" actuator="{j}_drive"/>' for j in JointNames(robot.num_modules).wheel)}
     {''.join(f'<force name="asoc_{n}_axle_force" site="asoc_{n}_axle"/><torque name="asoc_{n}_axle_torque" site="asoc_{n}_axle"/>' for n in range(1, robot.num_modules + 1))}
     <accelerometer name="imu_accel" site="imu"/>
     <gyro name="imu_gyro" site="imu"/>

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 from asoc_ros.params import param
@@ -19,10 +20,9 @@ def _small_rotation(q, angles):
     half = 0.5 * np.asarray(angles)
     dq = np.array([1.0, *half])
     dq /= np.linalg.norm(dq)
-    w1, x1, y1, z1 = q
-    w2, x2, y2, z2 = dq
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(q, dtype=float), dq)
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

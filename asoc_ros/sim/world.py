@@ -21,8 +21,9 @@ from typing import Optional
 import mujoco
 import numpy as np
 
-from asoc_ros.robot_description import RobotDescription
-from asoc_ros.sim.model import SimConfig, build_mjcf, hfield_data, joint_names
+from asoc_ros.geometry import yaw_of, yaw_quaternion
+from asoc_ros.robot_description import JointNames, RobotDescription
+from asoc_ros.sim.model import SimConfig, build_mjcf, hfield_data
 from asoc_ros.terrain import Terrain, TerrainConfig
 
 
@@ -54,12 +55,6 @@ class Reading:
     base_angular_velocity: np.ndarray  # (3,) ground truth, world frame
 
 
-def yaw_of(quat_wxyz: np.ndarray) -> float:
-    """Yaw (rad) of a w-x-y-z quaternion."""
-    w, x, y, z = quat_wxyz
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 class World:
     """The robot on a rough terrain, stepped at the control period.
 
@@ -82,7 +77,7 @@ class World:
         self.robot = robot
         self.config = config
         self.settle_time = settle_time
-        self.names = joint_names(robot.num_modules)
+        self.names = JointNames(robot.num_modules)
         self._terrain_config = terrain
         self.terrain: Optional[Terrain] = None
         self.model: Optional[mujoco.MjModel] = None
@@ -99,15 +94,12 @@ class World:
         self.terrain, self.model = terrain, model
         self.data = mujoco.MjData(model)
         self._index_sensors()
-        n = self.robot.num_modules
-        self._wheel_geoms = np.array([model.geom(f'asoc_{k}_wheel_{m}').id
-                                      for k in range(1, n + 1) for m in (1, 2)])
-        self._axle_bodies = np.array([model.body(f'asoc_{k}_axle').id for k in range(1, n + 1)])
-        self._wheel_bodies = np.array([model.body(f'asoc_{k}_wheel_{m}').id
-                                       for k in range(1, n + 1) for m in (1, 2)])
+        self._wheel_geoms = np.array([model.geom(name).id for name in self.names.wheel])
+        self._axle_bodies = np.array([model.body(name).id for name in self.names.axle])
+        self._wheel_bodies = np.array([model.body(name).id for name in self.names.wheel])
         self._chassis = model.body('chassis').id
         self._free_qpos = model.joint('base').qposadr[0]
-        self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names['wheel']])
+        self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names.wheel])
 
     def _sensor_index(self, names: list[str]) -> np.ndarray:
         idx = []
@@ -117,21 +109,20 @@ class World:
         return np.array(idx, dtype=int)
 
     def _index_sensors(self) -> None:
-        n = self.robot.num_modules
         names = self.names
         suspension = self.robot.suspension_travel > 0.0
         self._idx = {
-            'wheel_position': [f'{j}_pos' for j in names['wheel']],
-            'wheel_velocity': [f'{j}_vel' for j in names['wheel']],
-            'wheel_effort': [f'{j}_effort' for j in names['wheel']],
-            'alpha': [f'{j}_pos' for j in names['alpha']],
-            'alpha_rate': [f'{j}_vel' for j in names['alpha']],
-            'beta': [f'{j}_pos' for j in names['beta']],
-            'beta_rate': [f'{j}_vel' for j in names['beta']],
-            'suspension': [f'{j}_pos' for j in names['suspension']] if suspension else [],
-            'suspension_rate': [f'{j}_vel' for j in names['suspension']] if suspension else [],
-            'axle_force': [f'asoc_{k}_axle_force' for k in range(1, n + 1)],
-            'axle_torque': [f'asoc_{k}_axle_torque' for k in range(1, n + 1)],
+            'wheel_position': [f'{j}_pos' for j in names.wheel],
+            'wheel_velocity': [f'{j}_vel' for j in names.wheel],
+            'wheel_effort': [f'{j}_effort' for j in names.wheel],
+            'alpha': [f'{j}_pos' for j in names.alpha],
+            'alpha_rate': [f'{j}_vel' for j in names.alpha],
+            'beta': [f'{j}_pos' for j in names.beta],
+            'beta_rate': [f'{j}_vel' for j in names.beta],
+            'suspension': [f'{j}_pos' for j in names.suspension] if suspension else [],
+            'suspension_rate': [f'{j}_vel' for j in names.suspension] if suspension else [],
+            'axle_force': [f'{a}_force' for a in self.names.axle],
+            'axle_torque': [f'{a}_torque' for a in self.names.axle],
             'imu_orientation': ['imu_quat'], 'imu_angular_velocity': ['imu_gyro'],
             'imu_linear_acceleration': ['imu_accel'], 'base_position': ['base_pos'],
             'base_orientation': ['base_quat'], 'base_linear_velocity': ['base_linvel'],
@@ -174,7 +165,7 @@ class World:
         ground = float(self.terrain.height(gx, gy).max())
         q = self._free_qpos
         data.qpos[q:q + 3] = (x, y, ground + self.robot.wheel_radius + self.robot.h + 0.01)
-        data.qpos[q + 3:q + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        data.qpos[q + 3:q + 7] = yaw_quaternion(yaw)
         self._setpoints = np.zeros(self.robot.num_wheels)
         data.ctrl[self._actuators] = 0.0
         settle_steps = int(round(self.settle_time / self.config.timestep))
@@ -289,7 +280,7 @@ class World:
             positive when the wheel climbs.
         """
         data = self.data
-        beta = np.array([data.joint(j).qpos[0] for j in self.names['beta']])
+        beta = np.array([data.joint(j).qpos[0] for j in self.names.beta])
         normals = self.wheel_contact_normals().reshape(-1, 3)
         axles = data.xmat[self._wheel_bodies].reshape(-1, 3, 3)[:, :, 1]  # wheel y = axle
         forward = np.cross(axles, normals)

@@ -1,0 +1,34 @@
+"""Rotations and angles the core shares (pure numpy; w-x-y-z quaternions, MuJoCo's and
+the ROS messages' order of fields as the nodes read them)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def quat_to_matrix(q: ArrayLike) -> np.ndarray:
+    """Rotation matrix of a w-x-y-z unit quaternion."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def yaw_of(q: ArrayLike) -> float:
+    """Yaw (rad) of a w-x-y-z unit quaternion (rotation about z of its x axis)."""
+    w, x, y, z = q
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """The w-x-y-z quaternion of a pure yaw."""
+    return math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
