@@ -8,6 +8,7 @@ speed saturation that scales all 2N setpoints together (the twist direction is k
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from typing import Optional
 
@@ -68,6 +69,35 @@ def inertial_to_body(velocity_xy: np.ndarray, yaw: float) -> np.ndarray:
     return np.array([c * vx + s * vy, -s * vx + c * vy])
 
 
+class Frame(str, enum.Enum):
+    """The frame a velocity command is given in."""
+
+    BODY = 'body'          # cmd_vel: teleop, Nav2 (REP-103)
+    INERTIAL = 'inertial'  # cmd_vel_inertial: the paper's input, in the odom frame
+
+
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """A desired velocity: (vx, vy, omega) in ``frame``."""
+
+    frame: Frame
+    twist: np.ndarray
+
+    def body_twist(self, yaw: Optional[float]) -> np.ndarray:
+        """Fig. 8's first block: the command in the body frame (an inertial one turned with
+        the odometry ``yaw``).
+
+        Raises:
+            ValueError: for an inertial command without a yaw.
+        """
+        if self.frame is Frame.BODY:
+            return np.asarray(self.twist, dtype=float)
+        if yaw is None:
+            raise ValueError('an inertial command needs the odometry yaw')
+        body = inertial_to_body(self.twist[:2], yaw)
+        return np.array([body[0], body[1], float(self.twist[2])])
+
+
 def body_to_inertial(velocity_xy: np.ndarray, yaw: float) -> np.ndarray:
     """Rotates a body-frame planar velocity into the inertial frame."""
     return inertial_to_body(velocity_xy, -yaw)
@@ -125,6 +155,17 @@ class AsocController:
             dv = lim.max_acceleration * dt
             out[i] = min(max(v, last[i] - dv), last[i] + dv)
         return out
+
+    def command(self, command: Command, alpha: np.ndarray, dt: float,
+                yaw: Optional[float] = None, beta: Optional[np.ndarray] = None,
+                gamma: Optional[np.ndarray] = None) -> ControlOutput:
+        """All of Fig. 8 for one control period: the command in its frame, then
+        :meth:`update` (the node and the headless experiments both call this).
+
+        Raises:
+            ValueError: for an inertial command without a yaw, or bad input.
+        """
+        return self.update(command.body_twist(yaw), alpha, dt, beta, gamma)
 
     def update(self, twist: np.ndarray, alpha: np.ndarray, dt: float,
                beta: Optional[np.ndarray] = None,

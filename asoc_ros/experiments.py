@@ -27,11 +27,12 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from asoc_ros.control import AsocController, ControllerConfig, inertial_to_body
+from asoc_ros.control import AsocController, Command, ControllerConfig, Frame
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.plots import plot_paths
 from asoc_ros.robot_description import RobotDescription, load_robot_description
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise
@@ -139,9 +140,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         if fix is not None:
             odometry.correct(fix[0], fix[1], fix[2], fix[3])
         velocity, omega = follower.command(t, odometry.pose)
-        body = inertial_to_body(velocity, odometry.pose[2])
-        out = controller.update(np.array([body[0], body[1], omega]), reading.alpha, dt,
-                                beta, gamma)
+        out = controller.command(Command(Frame.INERTIAL, np.array([*velocity, omega])),
+                                 reading.alpha, dt, float(odometry.pose[2]), beta, gamma)
         world.step(out.wheel_speeds)
         times.append(t)
         true_xy.append(pose[:2].copy())
@@ -250,24 +250,12 @@ def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
     return rows, results
 
 
-def plot_paths(results: Sequence[TrialResult], labels: Sequence[str], path: Path,
-               title: str) -> Path:
-    """Top view of desired vs actual paths (like Figs. 10 and 11)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 6))
-    ax.plot(*results[0].desired_xy.T, 'k--', lw=1.5, label='desired')
-    for result, label in zip(results, labels):
-        ax.plot(*result.true_xy.T, lw=1.2,
-                label=f'{label} (RMS {result.metrics["rms_pct_body"]:.1f} % body)')
-    ax.set_aspect('equal'), ax.grid(alpha=0.3)
-    ax.set_xlabel('x (m)'), ax.set_ylabel('y (m)'), ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=8, loc='center')
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def plot_trials(results: Sequence[TrialResult], labels: Sequence[str], path: Path,
+                title: str) -> Path:
+    """Top view of desired vs actual paths of trials (like Figs. 10 and 11)."""
+    return plot_paths(results[0].desired_xy,
+                      [(r.true_xy, f'{label} (RMS {r.metrics["rms_pct_body"]:.1f} % body)', '-')
+                       for r, label in zip(results, labels)], path, title)
 
 
 def _print_table_three(rows):
@@ -320,7 +308,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if not args.no_plots:
             firsts = [next(r for r in results if r.config.sigma_cm == s)
                       for s in TABLE_III_SIGMAS_CM]
-            plot_paths(firsts, [f'sigma {s} cm' for s in TABLE_III_SIGMAS_CM],
+            plot_trials(firsts, [f'sigma {s} cm' for s in TABLE_III_SIGMAS_CM],
                        args.out_dir / 'fig10_square_by_sigma.png',
                        'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
     if args.table in ('4', 'all'):
@@ -334,7 +322,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                       for k in PAPER_TABLE_IV]
             labels = [f'{"abs" if a else "no abs"}, {"w/" if t else "w/o"} terrain'
                       for a, t in PAPER_TABLE_IV]
-            plot_paths(firsts, labels, args.out_dir / 'fig11_knowledge.png',
+            plot_trials(firsts, labels, args.out_dir / 'fig11_knowledge.png',
                        f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
     if args.table in ('estimator', 'all'):
         rows, _ = estimator_table(args.seeds, args.workers, progress)

@@ -6,8 +6,8 @@ import pytest
 
 from asoc_ros.control import (AsocController, AxisLimits, ControllerConfig, body_to_inertial,
                               inertial_to_body)
-from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.geometry import wrap_angle
+from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.robot_description import RobotDescription
@@ -179,3 +179,16 @@ def test_robust_odometry_discounts_a_slipping_module():
     plain = kin.body_twist(wheels, alpha).twist
     robust = kin.body_twist(wheels, alpha, robust_scale=0.1).twist
     assert np.linalg.norm(robust - twist) < 0.5 * np.linalg.norm(plain - twist)
+
+
+def test_fig8_commands_in_either_frame_go_through_one_function():
+    from asoc_ros.control import Command, Frame
+    robot = ROBOT
+    alpha = np.zeros(4)
+    body = AsocController(robot).command(Command(Frame.BODY, np.array([0.0, -0.3, 0.0])),
+                                         alpha, 1.0)
+    inertial = AsocController(robot).command(
+        Command(Frame.INERTIAL, np.array([0.3, 0.0, 0.0])), alpha, 1.0, yaw=math.pi / 2)
+    np.testing.assert_allclose(inertial.wheel_speeds, body.wheel_speeds, atol=1e-12)
+    with pytest.raises(ValueError, match='yaw'):
+        AsocController(robot).command(Command(Frame.INERTIAL, np.zeros(3)), alpha, 0.01)

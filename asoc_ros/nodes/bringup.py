@@ -10,6 +10,7 @@ tracking error and writes a PNG of desired vs actual path (like the paper's Fig.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import signal
 import subprocess
@@ -21,9 +22,12 @@ from typing import Optional, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from asoc_ros.cli import split_ros_args
+from asoc_ros.node_parameters import TerrainSource, Trigger
+from asoc_ros.plots import plot_paths
 
 
 def _params(**values) -> list[Parameter]:
@@ -32,24 +36,13 @@ def _params(**values) -> list[Parameter]:
 
 def plot_report(report: dict, path: Path, title: str) -> Path:
     """Desired vs actual (and estimated) path from a path_follower report."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    import numpy as np
     trace = report['trace']
-    fig, ax = plt.subplots(figsize=(6, 6))
-    ax.plot(*np.array(trace['desired']).T, 'k--', lw=1.5, label='desired')
+    curves = []
     if trace['true'] and all(p is not None for p in trace['true']):
-        gt = report['ground_truth']
-        ax.plot(*np.array(trace['true']).T, lw=1.3,
-                label=f'actual (RMS {gt["rms_pct_body"]:.1f} % body)')
-    ax.plot(*np.array(trace['estimated']).T, ':', lw=1.0, label='odometry estimate')
-    ax.set_aspect('equal'), ax.grid(alpha=0.3), ax.legend(loc='center', fontsize=8)
-    ax.set_xlabel('x (m)'), ax.set_ylabel('y (m)'), ax.set_title(title, fontsize=10)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+        curves.append((trace['true'], f'actual (RMS {report["ground_truth"]["rms_pct_body"]:.1f}'
+                       ' % body)', '-'))
+    curves.append((trace['estimated'], 'odometry estimate', ':'))
+    return plot_paths(trace['desired'], curves, path, title)
 
 
 def write_parameters(nodes, path: Path) -> Path:
@@ -102,8 +95,8 @@ def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0)
     sim.destroy_client(client)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of ``ros2 run asoc_ros bringup``."""
+def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[str]]:
+    """bringup's own options, and the ROS arguments after ``--ros-args``."""
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n')[0])
     parser.add_argument('--sigma-cm', type=float, default=3.0, help='terrain roughness, cm')
     parser.add_argument('--seed', type=int, default=0, help='terrain seed')
@@ -111,8 +104,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help='keyboard teleop instead of the path (needs a terminal)')
     parser.add_argument('--rtf', type=float, default=1.0,
                         help='real-time factor of the sim (default 1.0)')
-    parser.add_argument('--terrain-source', choices=('ground_truth', 'force'),
-                        default='ground_truth',
+    parser.add_argument('--terrain-source', choices=[s.value for s in TerrainSource],
+                        default=TerrainSource.GROUND_TRUTH.value,
                         help="terrain angles: the sim's ground truth (the paper's perfect "
                              'knowledge) or the force-sensor estimator')
     parser.add_argument('--no-terrain', action='store_true',
@@ -129,117 +122,160 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(own)
     if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0:
         parser.error('--sigma-cm must be in [0, 50] and --rtf >= 0')
+    return args, ros_args
 
+
+@dataclasses.dataclass
+class Graph:
+    """The nodes of one bringup, by role."""
+
+    sim: Node
+    estimators: list[Node]  # controller, odometry, terrain estimator (replayed by regress)
+    follower: Optional[Node] = None
+    teleop: Optional[Node] = None
+
+    @property
+    def nodes(self) -> list[Node]:
+        return [self.sim, *self.estimators] + [n for n in (self.follower, self.teleop) if n]
+
+
+def make_graph(args: argparse.Namespace) -> Graph:
+    """The node objects bringup composes, configured from its options."""
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
-    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     from asoc_ros.nodes.sim import SimNode
-
-    rclpy.init(args=['bringup', *ros_args])
-    nodes = []
-    executors: list[tuple[SingleThreadedExecutor, threading.Thread]] = []
-    status = 0
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    sim = SimNode(parameter_overrides=_params(
+        **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
+           'real_time_factor': args.rtf, 'start_paused': args.record is not None}))
+    graph = Graph(sim, [])
+    sim_time = _params(use_sim_time=True)
+    terrain = not args.no_terrain
+    # Recorded runs carry the input journals that make replay-as-regression exact.
+    journal = _params(publish_input_journal=args.record is not None)
     try:
-        nodes.append(SimNode(parameter_overrides=_params(
-            **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
-               'real_time_factor': args.rtf, 'start_paused': args.record is not None})))
-        sim_time = _params(use_sim_time=True)
-        terrain = not args.no_terrain
-        # Recorded runs carry the input journals that make replay-as-regression exact.
-        journal = _params(publish_input_journal=args.record is not None)
-        estimators = [
-            ControllerNode(parameter_overrides=sim_time + journal + _params(
-                terrain_compensation=terrain, trigger='joint_states')),
-            OdometryNode(parameter_overrides=sim_time + journal + _params(
-                terrain_compensation=terrain, use_position_fix=not args.no_position_fix)),
-            TerrainEstimatorNode(parameter_overrides=sim_time + journal + _params(
-                source=args.terrain_source))]
-        nodes.extend(estimators)
-        args.out_dir.mkdir(parents=True, exist_ok=True)
-        params_file = write_parameters(estimators, args.out_dir / 'parameters.yaml')
-        follower = None
-        if not args.teleop:
-            report_file = args.out_dir / 'report.json'
-            follower = PathFollowerNode(parameter_overrides=sim_time + _params(
-                report_file=str(report_file)))
-            nodes.append(follower)
-        recorder = None
-        if args.record is not None:
-            # Recording is a process of its own, as `ros2 bag record` would be: it takes
-            # every message of every topic and must not steal the control loop's time.
-            from asoc_ros.bag.record import default_name
-            bag = args.out_dir / default_name() if args.record == Path('auto') else args.record
-            recorder = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
-                                         '--use-sim-time', '-o', str(bag)])
-            print(f'bringup: recording to {bag}; replay it as a regression with\n'
-                  f'  replay {bag} --offline --ros-args --params-file {params_file}')
+        graph.estimators.append(ControllerNode(parameter_overrides=sim_time + journal + _params(
+            terrain_compensation=terrain, trigger=Trigger.JOINT_STATES.value)))
+        graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
+            terrain_compensation=terrain, use_position_fix=not args.no_position_fix)))
+        graph.estimators.append(TerrainEstimatorNode(
+            parameter_overrides=sim_time + journal + _params(source=args.terrain_source)))
         if args.teleop:
             from asoc_ros.nodes.teleop import TeleopNode
-            nodes.append(TeleopNode())
+            graph.teleop = TeleopNode()
+        else:
+            graph.follower = PathFollowerNode(parameter_overrides=sim_time + _params(
+                report_file=str(args.out_dir / 'report.json')))
+    except Exception:
+        for node in reversed(graph.nodes):  # the sim's physics thread stops with it
+            node.destroy_node()
+        raise
+    return graph
+
+
+class Recorder:
+    """``record -a`` as a process of its own, as ``ros2 bag record`` would be: it takes
+    every message of every topic and must not steal the control loop's time."""
+
+    def __init__(self, bag: Path) -> None:
+        self.bag = bag
+        self.process = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
+                                         '--use-sim-time', '-o', str(bag)])
+
+    def stop(self) -> None:
+        """SIGINT (the recorder finalises the bag); a recorder that died or had to be
+        killed gets its bag reindexed, keeping what reached the disk."""
+        self.process.send_signal(signal.SIGINT)
+        try:
+            self.process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+        code = self.process.returncode
+        if code in (0, -signal.SIGINT):
+            return
+        from asoc_ros.bag.format import BagError
+        from asoc_ros.bag.repair import reindex
+        try:
+            count = reindex(self.bag)['rosbag2_bagfile_information']['message_count']
+            print(f'bringup: the recorder ended with {code}; reindexed {self.bag}: {count} '
+                  'messages kept', file=sys.stderr)
+        except (BagError, OSError) as exc:
+            print(f'bringup: the recorder ended with {code} and {self.bag} cannot be '
+                  f'reindexed: {exc}', file=sys.stderr)
+
+
+def report_square(follower, args: argparse.Namespace) -> int:
+    """Waits for the path to finish; prints the RMS error, writes the plot."""
+    deadline = time.monotonic() + args.timeout
+    while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
+        time.sleep(0.1)
+    if not follower.finished:
+        print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
+        return 1
+    report = json.loads((args.out_dir / 'report.json').read_text())
+    scored = report.get('ground_truth', report['odom'])
+    png = plot_report(report, args.out_dir / 'path.png',
+                      f'Square at {report["speed_mps"]} m/s on sigma = {args.sigma_cm} cm '
+                      f'terrain (seed {args.seed})')
+    print(f'RMS tracking error: {scored["rms_pct_body"]:.2f} % of body length '
+          f'(contour {scored["contour_rms_pct_body"]:.2f} %, max '
+          f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
+          f'{"off" if args.no_terrain else args.terrain_source}, position fix '
+          f'{"off" if args.no_position_fix else "0.5 Hz"}')
+    print(f'Path plot: {png}')
+    print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
+                      'contour_rms_pct_body': scored['contour_rms_pct_body']}))
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros bringup``."""
+    args, ros_args = parse_args(argv)
+    rclpy.init(args=['bringup', *ros_args])
+    graph: Optional[Graph] = None
+    recorder: Optional[Recorder] = None
+    executor = spinner = None
+    status = 0
+    try:
+        graph = make_graph(args)
+        args.out_dir.mkdir(parents=True, exist_ok=True)
+        params_file = write_parameters(graph.estimators, args.out_dir / 'parameters.yaml')
+        if args.record is not None:
+            from asoc_ros.bag.record import default_name
+            recorder = Recorder(args.out_dir / default_name() if args.record == Path('auto')
+                                else args.record)
+            print(f'bringup: recording to {recorder.bag}; replay it as a regression with\n'
+                  f'  regress {recorder.bag} --ros-args --params-file {params_file}')
         # One single-threaded executor in one thread for the whole graph: measured, it
         # beats one executor thread per node (GIL contention) and rclpy's
         # multi-threaded executor (which starves timers).
         executor = SingleThreadedExecutor()
-        for node in nodes:
+        for node in graph.nodes:
             executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
-        executors.append((executor, spinner))
         if recorder is not None:
-            start_when_recording(nodes[0], recorder)
-        if args.teleop:
-            nodes[-1].run_keyboard()  # returns on Ctrl-C
-            return 0
-        deadline = time.monotonic() + args.timeout
-        while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
-            time.sleep(0.1)
-        if not follower.finished:
-            print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
-            return 1
-        report = json.loads(report_file.read_text())
-        scored = report.get('ground_truth', report['odom'])
-        png = plot_report(report, args.out_dir / 'path.png',
-                          f'Square at {report["speed_mps"]} m/s on sigma = {args.sigma_cm} cm '
-                          f'terrain (seed {args.seed})')
-        print(f'RMS tracking error: {scored["rms_pct_body"]:.2f} % of body length '
-              f'(contour {scored["contour_rms_pct_body"]:.2f} %, max '
-              f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
-              f'{"off" if args.no_terrain else args.terrain_source}, position fix '
-              f'{"off" if args.no_position_fix else "0.5 Hz"}')
-        print(f'Path plot: {png}')
-        print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
-                          'contour_rms_pct_body': scored['contour_rms_pct_body']}))
+            start_when_recording(graph.sim, recorder.process)
+        if graph.teleop is not None:
+            graph.teleop.run_keyboard()  # returns on Ctrl-C
+        else:
+            status = report_square(graph.follower, args)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, rclpy.exceptions.ParameterException) as exc:
         print(f'bringup: cannot start: {exc}', file=sys.stderr)
         status = 1
     finally:
-        for executor, spinner in executors:
+        if executor is not None:
             executor.shutdown(timeout_sec=2.0)
             # Joined before any node is destroyed: a spin thread still inside rcl's wait
             # when the interpreter exits aborts the process ("terminate called ...").
             spinner.join(timeout=5.0)
-        if 'recorder' in locals() and recorder is not None:
-            recorder.send_signal(signal.SIGINT)  # the recorder finalises the bag
-            try:
-                recorder.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                recorder.kill()
-                recorder.wait()
-            if recorder.returncode not in (0, -signal.SIGINT):
-                # Killed, or it died: keep what reached the disk (like `ros2 bag reindex`).
-                from asoc_ros.bag.format import BagError
-                from asoc_ros.bag.repair import reindex
-                try:
-                    count = reindex(bag)['rosbag2_bagfile_information']['message_count']
-                    print(f'bringup: the recorder ended with {recorder.returncode}; '
-                          f'reindexed {bag}: {count} messages kept', file=sys.stderr)
-                except (BagError, OSError) as exc:
-                    print(f'bringup: the recorder ended with {recorder.returncode} and '
-                          f'{bag} cannot be reindexed: {exc}', file=sys.stderr)
-        for node in reversed(nodes):
+        if recorder is not None:
+            recorder.stop()
+        for node in reversed(graph.nodes if graph else []):
             node.destroy_node()
         rclpy.try_shutdown()
     return status

@@ -23,7 +23,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from asoc_ros.control import AsocController, inertial_to_body
+from asoc_ros.control import AsocController, Command, Frame
 from asoc_ros.node_parameters import ControllerParameters, Trigger
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
@@ -88,8 +88,8 @@ class ControllerNode(Node):
         if params.use_stamped_vel:
             sub(TwistStamped, 'cmd_vel', self._on_stamped_twist, any_qos)
         else:
-            sub(Twist, 'cmd_vel', lambda m: self._on_twist(m, 'body'), any_qos)
-        sub(Twist, 'cmd_vel_inertial', lambda m: self._on_twist(m, 'inertial'), any_qos)
+            sub(Twist, 'cmd_vel', lambda m: self._on_twist(m, Frame.BODY), any_qos)
+        sub(Twist, 'cmd_vel_inertial', lambda m: self._on_twist(m, Frame.INERTIAL), any_qos)
         sub(Odometry, 'odom', self._on_odom, any_qos)
         sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
         sub(JointState, '/joint_states', self._on_joints, any_qos,
@@ -147,18 +147,18 @@ class ControllerNode(Node):
         if msg.header.stamp.sec or msg.header.stamp.nanosec:  # zero: "unstamped"
             if not self._stamp_ok('cmd_vel', msg.header.stamp):
                 return
-        self._on_twist(msg.twist, 'body')
+        self._on_twist(msg.twist, Frame.BODY)
 
-    def _on_twist(self, msg: Twist, frame: str) -> None:
+    def _on_twist(self, msg: Twist, frame: Frame) -> None:
         twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
         if not np.all(np.isfinite(twist)):
-            self._reject(f'non-finite {frame} command {twist.tolist()}')
+            self._reject(f'non-finite {frame.value} command {twist.tolist()}')
             return
         if np.max(np.abs(twist)) > self.params.command_reject_above:
-            self._reject(f'absurd {frame} command {twist.tolist()} '
+            self._reject(f'absurd {frame.value} command {twist.tolist()} '
                          f'(> command_reject_above = {self.params.command_reject_above})')
             return
-        self.inputs.put('command', (frame, twist), self._now(), self.clocks.steady())
+        self.inputs.put('command', Command(frame, twist), self._now(), self.clocks.steady())
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
@@ -255,16 +255,12 @@ class ControllerNode(Node):
         if command is None:
             self._stop()
             return
-        frame, twist = command
-        if frame == 'inertial':
-            yaw = fresh('odom', self.params.odom_timeout)
-            if yaw is None:
-                self.get_logger().error('inertial command but no fresh odom: wheels to zero',
-                                        throttle_duration_sec=2.0)
-                self._stop()
-                return
-            body = inertial_to_body(twist[:2], yaw)
-            twist = np.array([body[0], body[1], twist[2]])
+        yaw = fresh('odom', self.params.odom_timeout)
+        if command.frame is Frame.INERTIAL and yaw is None:
+            self.get_logger().error('inertial command but no fresh odom: wheels to zero',
+                                    throttle_duration_sec=2.0)
+            self._stop()
+            return
         joints = self.joints
         beta = gamma = None
         if self.controller.config.terrain_compensation:
@@ -275,7 +271,7 @@ class ControllerNode(Node):
                                           'terrain until it returns')
             self._warned_flat = gamma is None
         try:
-            out = self.controller.update(twist, joints.alpha, dt, beta, gamma)
+            out = self.controller.command(command, joints.alpha, dt, yaw, beta, gamma)
         except ValueError as exc:
             self.get_logger().error(f'control update failed: {exc}', throttle_duration_sec=1.0)
             self._stop()

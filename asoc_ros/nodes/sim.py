@@ -32,12 +32,13 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
+from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
-from asoc_ros.geometry import quat_to_matrix, yaw_of, yaw_quaternion
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World
 
@@ -244,77 +245,23 @@ class SimNode(Node):
         raw = world.read()
         r = self.noise(raw)
         stamp = stamp_to_msg(r.stamp)
-        n = self.robot.num_modules
-        clock = Clock()
-        clock.clock = stamp
-        self.pub_clock.publish(clock)
-
-        js = self._joint_msg
-        js.header.stamp = stamp
-        zeros = [0.0] * (2 * n)
-        order = self._order
-        js.position = r.wheel_position[order].tolist() + r.alpha.tolist() + r.beta.tolist()
-        js.velocity = r.wheel_velocity[order].tolist() + r.alpha_rate.tolist() + r.beta_rate.tolist()
-        js.effort = r.wheel_effort[order].tolist() + zeros
-        self.pub_joints.publish(js)
-
-        for k in range(n):
-            w = WrenchStamped()
-            w.header.stamp = stamp
-            w.header.frame_id = self.names.axle[k]
-            w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = r.axle_force[k].tolist()
-            w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = r.axle_torque[k].tolist()
-            self.pub_wrench[k].publish(w)
-
-        imu = Imu()
-        imu.header.stamp = stamp
-        imu.header.frame_id = self.params.base_frame
-        q = r.imu_orientation
-        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = q.tolist()
-        g = r.imu_angular_velocity
-        a = r.imu_linear_acceleration
-        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = g.tolist()
-        imu.linear_acceleration.x, imu.linear_acceleration.y, imu.linear_acceleration.z = a.tolist()
-        s = self.noise.std if self.noise.enabled else dict(orientation=1e-6, gyro=1e-6, accel=1e-6)
-        imu.orientation_covariance = np.diag([s['orientation'] ** 2] * 3).ravel().tolist()
-        imu.angular_velocity_covariance = np.diag([s['gyro'] ** 2] * 3).ravel().tolist()
-        imu.linear_acceleration_covariance = np.diag([s['accel'] ** 2] * 3).ravel().tolist()
-        self.pub_imu.publish(imu)
-
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = self.params.odom_frame
-        odom.child_frame_id = self.params.base_frame
-        pos, quat = raw.base_position, raw.base_orientation
-        pose = odom.pose.pose
-        pose.position.x, pose.position.y, pose.position.z = pos.tolist()
-        pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = quat.tolist()
-        rot = quat_to_matrix(quat)
-        lin, ang = rot.T @ raw.base_linear_velocity, rot.T @ raw.base_angular_velocity
-        tw = odom.twist.twist
-        tw.linear.x, tw.linear.y, tw.linear.z = lin.tolist()
-        tw.angular.x, tw.angular.y, tw.angular.z = ang.tolist()
-        odom.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
-        odom.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
-        self.pub_odom.publish(odom)
-
-        beta, gamma = world.terrain_inclination()
-        self.pub_incl.publish(inclination_to_msg(beta, gamma))
-
-        yaw = yaw_of(quat)
-        sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]), yaw)
+        params = self.params
+        self.pub_clock.publish(Clock(clock=stamp))
+        self.pub_joints.publish(msgs.fill_joint_state(self._joint_msg, r, stamp, self._order))
+        for pub, wrench in zip(self.pub_wrench, msgs.axle_wrenches(r, stamp, self.names.axle)):
+            pub.publish(wrench)
+        std = self.noise.std if self.noise.enabled else dict(orientation=1e-6, gyro=1e-6,
+                                                             accel=1e-6)
+        self.pub_imu.publish(msgs.imu(r, stamp, params.base_frame, std))
+        self.pub_odom.publish(msgs.ground_truth_odom(raw, stamp, params.odom_frame,
+                                                     params.base_frame))
+        self.pub_incl.publish(inclination_to_msg(*world.terrain_inclination()))
+        pos = raw.base_position
+        sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]),
+                                   yaw_of(raw.base_orientation))
         if sample is not None:
-            fx, fy, fyaw, cov = sample
-            fix = PoseWithCovarianceStamped()
-            fix.header.stamp = stamp
-            fix.header.frame_id = self.params.odom_frame
-            fix.pose.pose.position.x, fix.pose.pose.position.y = fx, fy
-            fix.pose.pose.position.z = float(pos[2])
-            o = fix.pose.pose.orientation
-            o.w, o.x, o.y, o.z = yaw_quaternion(fyaw)
-            full = np.diag([cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]])
-            fix.pose.covariance = full.ravel().tolist()
-            self.pub_fix.publish(fix)
+            self.pub_fix.publish(msgs.position_fix(sample, float(pos[2]), stamp,
+                                                   params.odom_frame))
 
     # ------------------------------------------------------------------ teardown
 

@@ -1,0 +1,84 @@
+"""The sim's readings as the messages a real robot's drivers publish: one function per
+message, from a :class:`asoc_ros.sim.world.Reading` (no node state)."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Imu, JointState
+
+from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
+from asoc_ros.sim.world import Reading
+
+
+def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray) -> JointState:
+    """``msg`` (names already set: wheels in ``order``, alphas, betas) with reading ``r``."""
+    msg.header.stamp = stamp
+    zeros = [0.0] * (2 * len(r.alpha))
+    msg.position = r.wheel_position[order].tolist() + r.alpha.tolist() + r.beta.tolist()
+    msg.velocity = (r.wheel_velocity[order].tolist() + r.alpha_rate.tolist()
+                    + r.beta_rate.tolist())
+    msg.effort = r.wheel_effort[order].tolist() + zeros
+    return msg
+
+
+def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str]) -> list[WrenchStamped]:
+    """One WrenchStamped per module, in its axle frame: the load the axle carries."""
+    out = []
+    for k, frame in enumerate(frames):
+        w = WrenchStamped()
+        w.header.stamp, w.header.frame_id = stamp, frame
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = r.axle_force[k].tolist()
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = r.axle_torque[k].tolist()
+        out.append(w)
+    return out
+
+
+def imu(r: Reading, stamp: Time, frame: str, std: dict) -> Imu:
+    """The IMU with diagonal covariances from the noise std (keys orientation, gyro, accel)."""
+    msg = Imu()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    o = msg.orientation
+    o.w, o.x, o.y, o.z = r.imu_orientation.tolist()
+    g, a = r.imu_angular_velocity, r.imu_linear_acceleration
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = g.tolist()
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = a.tolist()
+    msg.orientation_covariance = np.diag([std['orientation'] ** 2] * 3).ravel().tolist()
+    msg.angular_velocity_covariance = np.diag([std['gyro'] ** 2] * 3).ravel().tolist()
+    msg.linear_acceleration_covariance = np.diag([std['accel'] ** 2] * 3).ravel().tolist()
+    return msg
+
+
+def ground_truth_odom(raw: Reading, stamp: Time, odom_frame: str, base_frame: str) -> Odometry:
+    """The true pose and twist (twist in the body frame, as nav_msgs/Odometry has it)."""
+    msg = Odometry()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, odom_frame, base_frame
+    pos, quat = raw.base_position, raw.base_orientation
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y, pose.position.z = pos.tolist()
+    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = \
+        quat.tolist()
+    rot = quat_to_matrix(quat)
+    lin, ang = rot.T @ raw.base_linear_velocity, rot.T @ raw.base_angular_velocity
+    tw = msg.twist.twist
+    tw.linear.x, tw.linear.y, tw.linear.z = lin.tolist()
+    tw.angular.x, tw.angular.y, tw.angular.z = ang.tolist()
+    msg.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+    msg.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+    return msg
+
+
+def position_fix(sample, z: float, stamp: Time, frame: str) -> PoseWithCovarianceStamped:
+    """A fix ``(x, y, yaw, covariance 3x3)`` from the fix source as the message."""
+    x, y, yaw, cov = sample
+    msg = PoseWithCovarianceStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = x, y, z
+    o = msg.pose.pose.orientation
+    o.w, o.x, o.y, o.z = yaw_quaternion(yaw)
+    msg.pose.covariance = np.diag([cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]]).ravel().tolist()
+    return msg
