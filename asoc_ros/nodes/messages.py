@@ -24,6 +24,11 @@ def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray
     Layout: ``dim[0]`` is ``beta`` (size N: one per module), ``dim[1]`` is ``gamma``
     (size 2N: module by module, wheel 1 first).  ``data`` is beta followed by gamma,
     3N values in radians.
+
+    What the message is for: gamma, the wheel-terrain contact angle, which no joint
+    measures.  Its beta is the axle roll the estimate was made with (for logs and
+    plots); the controller and the odometry take beta from ``/joint_states``, the axle
+    roll encoder itself, which is fresher and never estimated.
     """
     beta = np.asarray(beta, dtype=float).reshape(-1)
     gamma = np.asarray(gamma, dtype=float).reshape(-1)
