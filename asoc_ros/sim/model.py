@@ -1,6 +1,6 @@
-"""MJCF generated from the robot description: the paper's ASOC robot on a height field.
+"""The MuJoCo model built from the robot description: the paper's ASOC robot on a height field.
 
-There is no hand-kept XML: :func:`build_mjcf` writes the model from
+There is no XML: :func:`build_spec` builds the model with ``mujoco.MjSpec`` from
 :class:`~asoc_ros.robot_description.RobotDescription`, :class:`SimConfig` and a
 :class:`~asoc_ros.terrain.Terrain`.  Names (used by the named accessors and the ROS
 topics): joints ``asoc_<n>_suspension``, ``asoc_<n>_alpha``, ``asoc_<n>_beta``,
@@ -30,12 +30,17 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import mujoco
 import numpy as np
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.terrain import Terrain
+
+
+#: Rotation taking a geom's z axis to y (a wheel's cylinder along its axle).
+_Z_TO_Y = (math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,12 +95,13 @@ def _box_inertia(mass, sx, sy, sz):
             mass * (sx ** 2 + sy ** 2) / 12.0)
 
 
-def build_mjcf(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> str:
-    """MJCF text of the robot on the terrain (hfield data is set after compiling).
+def build_spec(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> mujoco.MjSpec:
+    """The robot on the terrain as a :class:`mujoco.MjSpec` (``.compile()`` gives the model).
 
     The robot starts at the world origin, its wheels just above the terrain there;
     :class:`~asoc_ros.sim.world.World` places and settles it.
     """
+    names = JointNames(robot.num_modules)
     r, h = robot.body_radius, robot.h
     rad = robot.wheel_radius
     lo, ls = robot.l_offset, robot.l_split
@@ -103,100 +109,120 @@ def build_mjcf(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> 
     thickness = 0.06
     radius_x, radius_y = terrain.half_extent
     z_min, z_max = float(terrain.heights.min()), float(terrain.heights.max())
-    elevation = max(z_max - z_min, 1e-4)
     rows, cols = terrain.heights.shape
     start_z = float(terrain.height(0.0, 0.0)) + rad + h + 0.02
-    ixx, iyy, izz = _box_inertia(robot.body_mass, side, side, thickness)
+    suspension = robot.suspension_travel > 0.0
+    spring_ref = -robot.mass * 9.81 / robot.num_modules / robot.suspension_stiffness \
+        if suspension else 0.0
+    mu = [config.friction, 0.005, 0.0001]
+
+    spec = mujoco.MjSpec()
+    spec.modelname = 'asoc_robot'
+    spec.compiler.degree = True
+    spec.compiler.autolimits = True
+    spec.option.timestep = config.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = config.impratio
+    spec.option.gravity = [0.0, 0.0, -9.81]
+    wheel = spec.add_default('wheel', spec.default)
+    wheel.geom.contype, wheel.geom.conaffinity = 2, 0
+    wheel.geom.friction, wheel.geom.condim = mu, 3
+    wheel.geom.rgba = [0.2, 0.2, 0.2, 0.3]
+    visual = spec.add_default('visual', spec.default)
+    visual.geom.contype = visual.geom.conaffinity = 0
+    visual.geom.group, visual.geom.mass = 1, 0.0
+    visual.geom.rgba = [0.6, 0.6, 0.65, 1.0]
+    spec.add_hfield(name='terrain', nrow=rows, ncol=cols,
+                    size=[radius_x, radius_y, max(z_max - z_min, 1e-4), 0.1],
+                    userdata=hfield_data(terrain).tolist())
+    world = spec.worldbody
+    world.add_light(pos=[0, 0, 6], dir=[0, 0, -1])
+    world.add_geom(name='terrain', type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname='terrain',
+                   contype=1, conaffinity=2, pos=[terrain.config.center_x,
+                                                  terrain.config.center_y, z_min],
+                   friction=mu, rgba=[0.55, 0.5, 0.4, 1.0])
+    chassis = world.add_body(name='chassis', pos=[0, 0, start_z], mass=robot.body_mass,
+                             ipos=[0, 0, 0],
+                             inertia=_box_inertia(robot.body_mass, side, side, thickness),
+                             explicitinertial=True)
+    chassis.add_freejoint(name='base')
+    chassis.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_BOX,
+                     size=[side / 2, side / 2, thickness / 2], rgba=[0.3, 0.4, 0.7, 1.0])
+    chassis.add_site(name='imu', size=[0.02, 0.005, 0.005])
+    small = [1e-4, 1e-4, 1e-4]
     wheel_i = 0.5 * robot.wheel_mass * rad ** 2
     wheel_lat = 0.25 * robot.wheel_mass * rad ** 2
-    spring_ref = 0.0
-    suspension = robot.suspension_travel > 0.0
-    if suspension:
-        # Pre-load the spring so it sits mid-travel under the static load.
-        load = robot.mass * 9.81 / robot.num_modules
-        spring_ref = -load / robot.suspension_stiffness
-    mu = config.friction
-    modules = []
     for n in range(1, robot.num_modules + 1):
+        p = names.module(n)
         zeta = 2.0 * math.pi * (n - 1) / robot.num_modules
-        x, y = r * math.cos(zeta), r * math.sin(zeta)
-        susp = (f'<joint name="asoc_{n}_suspension" type="slide" axis="0 0 1" limited="true" '
-                f'range="{-robot.suspension_travel} {robot.suspension_travel}" '
-                f'stiffness="{robot.suspension_stiffness}" springref="{spring_ref}" '
-                f'damping="{robot.suspension_damping}"/>' if suspension else '')
-        wheels = []
+        carriage = chassis.add_body(name=f'{p}_carriage', pos=[r * math.cos(zeta),
+                                                               r * math.sin(zeta), 0],
+                                    mass=robot.link_mass * 0.5, inertia=small, ipos=[0, 0, 0],
+                                    explicitinertial=True)
+        if suspension:
+            carriage.add_joint(name=f'{p}_suspension', type=mujoco.mjtJoint.mjJNT_SLIDE,
+                               axis=[0, 0, 1], range=[-robot.suspension_travel,
+                                                      robot.suspension_travel],
+                               limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                               stiffness=robot.suspension_stiffness, springref=spring_ref,
+                               damping=robot.suspension_damping)
+        link = carriage.add_body(name=f'{p}_link', mass=robot.link_mass * 0.5,
+                                 ipos=[-lo / 2, 0, -h / 2], inertia=small,
+                                 explicitinertial=True)
+        link.add_joint(name=f'{p}_alpha', type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                       damping=config.alpha_damping)
+        link.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -h],
+                      size=[0.012, 0, 0])
+        link.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                      fromto=[0, 0, -h, -lo, 0, -h], size=[0.012, 0, 0])
+        axle_i = robot.axle_mass * ls ** 2 / 12
+        axle = link.add_body(name=f'{p}_axle', pos=[-lo, 0, -h], mass=robot.axle_mass,
+                             ipos=[0, 0, 0],
+                             inertia=[axle_i, 1e-4, axle_i], explicitinertial=True)
+        axle.add_joint(name=f'{p}_beta', type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0],
+                       range=[-config.beta_limit_deg, config.beta_limit_deg],
+                       limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=config.beta_damping)
+        axle.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                      fromto=[0, -ls / 2, 0, 0, ls / 2, 0], size=[0.01, 0, 0])
+        axle.add_site(name=f'{p}_axle', size=[0.015, 0.005, 0.005])
         for m, sign in ((1, -1.0), (2, 1.0)):  # wheel 1 on the right (-y of the heading)
-            wheels.append(f'''
-            <body name="asoc_{n}_wheel_{m}" pos="0 {sign * ls / 2} 0">
-              <joint name="asoc_{n}_wheel_{m}" type="hinge" axis="0 1 0" armature="{config.kd}"/>
-              <inertial pos="0 0 0" mass="{robot.wheel_mass}" diaginertia="{wheel_lat} {wheel_i} {wheel_lat}"/>
-              <geom name="asoc_{n}_wheel_{m}" type="sphere" size="{rad}" class="wheel"/>
-              <geom type="cylinder" size="{rad * 0.98} {robot.wheel_width / 2}" zaxis="0 1 0" class="visual" rgba="0.15 0.15 0.15 1"/>
-            </body>''')
-        modules.append(f'''
-      <body name="asoc_{n}_carriage" pos="{x} {y} 0">
-        {susp}
-        <inertial pos="0 0 0" mass="{robot.link_mass * 0.5}" diaginertia="1e-4 1e-4 1e-4"/>
-        <body name="asoc_{n}_link">
-          <joint name="asoc_{n}_alpha" type="hinge" axis="0 0 1" damping="{config.alpha_damping}"/>
-          <inertial pos="{-lo / 2} 0 {-h / 2}" mass="{robot.link_mass * 0.5}" diaginertia="1e-4 1e-4 1e-4"/>
-          <geom type="capsule" fromto="0 0 0 0 0 {-h}" size="0.012" class="visual"/>
-          <geom type="capsule" fromto="0 0 {-h} {-lo} 0 {-h}" size="0.012" class="visual"/>
-          <body name="asoc_{n}_axle" pos="{-lo} 0 {-h}">
-            <joint name="asoc_{n}_beta" type="hinge" axis="1 0 0" limited="true"
-                   range="{-config.beta_limit_deg} {config.beta_limit_deg}" damping="{config.beta_damping}"/>
-            <inertial pos="0 0 0" mass="{robot.axle_mass}" diaginertia="{robot.axle_mass * ls ** 2 / 12} 1e-4 {robot.axle_mass * ls ** 2 / 12}"/>
-            <geom type="capsule" fromto="0 {-ls / 2} 0 0 {ls / 2} 0" size="0.01" class="visual"/>
-            <site name="asoc_{n}_axle" pos="0 0 0" size="0.015"/>
-            {''.join(wheels)}
-          </body>
-        </body>
-      </body>''')
-    return f'''<mujoco model="asoc_robot">
-  <compiler angle="degree" autolimits="true"/>
-  <option timestep="{config.timestep}" integrator="implicitfast" cone="elliptic"
-          impratio="{config.impratio}" gravity="0 0 -9.81"/>
-  <default>
-    <default class="wheel">
-      <geom contype="2" conaffinity="0" friction="{mu} 0.005 0.0001" condim="3" rgba="0.2 0.2 0.2 0.3"/>
-    </default>
-    <default class="visual">
-      <geom contype="0" conaffinity="0" group="1" mass="0" rgba="0.6 0.6 0.65 1"/>
-    </default>
-  </default>
-  <asset>
-    <hfield name="terrain" nrow="{rows}" ncol="{cols}" size="{radius_x} {radius_y} {elevation} 0.1"/>
-  </asset>
-  <worldbody>
-    <light pos="0 0 6" dir="0 0 -1"/>
-    <geom name="terrain" type="hfield" hfield="terrain" contype="1" conaffinity="2"
-          pos="{terrain.config.center_x} {terrain.config.center_y} {z_min}"
-          friction="{mu} 0.005 0.0001" rgba="0.55 0.5 0.4 1"/>
-    <body name="chassis" pos="0 0 {start_z}">
-      <freejoint name="base"/>
-      <inertial pos="0 0 0" mass="{robot.body_mass}" diaginertia="{ixx} {iyy} {izz}"/>
-      <geom type="box" size="{side / 2} {side / 2} {thickness / 2}" class="visual" rgba="0.3 0.4 0.7 1"/>
-      <site name="imu" pos="0 0 0" size="0.02"/>
-      {''.join(modules)}
-    </body>
-  </worldbody>
-  <actuator>
-    {''.join(f'<general name="{j}_drive" joint="{j}" gainprm="{config.kp}" biastype="affine" biasprm="0 0 {-config.kp}" forcerange="{-config.torque_limit} {config.torque_limit}"/>' for j in JointNames(robot.num_modules).wheel)}
-  </actuator>
-  <sensor>
-    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for kind in ('wheel', 'alpha', 'beta') for j in getattr(JointNames(robot.num_modules), kind))}
-    {''.join(f'<jointpos name="{j}_pos" joint="{j}"/><jointvel name="{j}_vel" joint="{j}"/>' for j in JointNames(robot.num_modules).suspension) if suspension else ''}
-    {''.join(f'<actuatorfrc name="{j}_effort" actuator="{j}_drive"/>' for j in JointNames(robot.num_modules).wheel)}
-    {''.join(f'<force name="asoc_{n}_axle_force" site="asoc_{n}_axle"/><torque name="asoc_{n}_axle_torque" site="asoc_{n}_axle"/>' for n in range(1, robot.num_modules + 1))}
-    <accelerometer name="imu_accel" site="imu"/>
-    <gyro name="imu_gyro" site="imu"/>
-    <framequat name="imu_quat" objtype="site" objname="imu"/>
-    <framepos name="base_pos" objtype="body" objname="chassis"/>
-    <framequat name="base_quat" objtype="body" objname="chassis"/>
-    <framelinvel name="base_linvel" objtype="body" objname="chassis"/>
-    <frameangvel name="base_angvel" objtype="body" objname="chassis"/>
-  </sensor>
-</mujoco>'''
+            w = axle.add_body(name=f'{p}_wheel_{m}', pos=[0, sign * ls / 2, 0], ipos=[0, 0, 0],
+                              mass=robot.wheel_mass, inertia=[wheel_lat, wheel_i, wheel_lat],
+                              explicitinertial=True)
+            w.add_joint(name=f'{p}_wheel_{m}', type=mujoco.mjtJoint.mjJNT_HINGE,
+                        axis=[0, 1, 0], armature=config.kd)
+            w.add_geom(wheel, name=f'{p}_wheel_{m}', type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                       size=[rad, 0, 0])
+            w.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                       size=[rad * 0.98, robot.wheel_width / 2, 0], quat=_Z_TO_Y,
+                       rgba=[0.15, 0.15, 0.15, 1.0])
+    for j in names.wheel:
+        spec.add_actuator(name=f'{j}_drive', target=j, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gainprm=[config.kp] + [0] * 9,
+                          biastype=mujoco.mjtBias.mjBIAS_AFFINE,
+                          biasprm=[0, 0, -config.kp] + [0] * 7,
+                          forcerange=[-config.torque_limit, config.torque_limit],
+                          forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    S, O = mujoco.mjtSensor, mujoco.mjtObj  # noqa: E741 - short names for a long table
+    joints = names.wheel + names.alpha + names.beta + (names.suspension if suspension else [])
+    for j in joints:
+        spec.add_sensor(name=f'{j}_pos', type=S.mjSENS_JOINTPOS, objtype=O.mjOBJ_JOINT, objname=j)
+        spec.add_sensor(name=f'{j}_vel', type=S.mjSENS_JOINTVEL, objtype=O.mjOBJ_JOINT, objname=j)
+    for j in names.wheel:
+        spec.add_sensor(name=f'{j}_effort', type=S.mjSENS_ACTUATORFRC,
+                        objtype=O.mjOBJ_ACTUATOR, objname=f'{j}_drive')
+    for a in names.axle:
+        spec.add_sensor(name=f'{a}_force', type=S.mjSENS_FORCE, objtype=O.mjOBJ_SITE, objname=a)
+        spec.add_sensor(name=f'{a}_torque', type=S.mjSENS_TORQUE, objtype=O.mjOBJ_SITE, objname=a)
+    for name, kind in (('imu_accel', S.mjSENS_ACCELEROMETER), ('imu_gyro', S.mjSENS_GYRO),
+                       ('imu_quat', S.mjSENS_FRAMEQUAT)):
+        spec.add_sensor(name=name, type=kind, objtype=O.mjOBJ_SITE, objname='imu')
+    for name, kind in (('base_pos', S.mjSENS_FRAMEPOS), ('base_quat', S.mjSENS_FRAMEQUAT),
+                       ('base_linvel', S.mjSENS_FRAMELINVEL),
+                       ('base_angvel', S.mjSENS_FRAMEANGVEL)):
+        spec.add_sensor(name=name, type=kind, objtype=O.mjOBJ_BODY, objname='chassis')
+    return spec
 
 
 def hfield_data(terrain: Terrain) -> np.ndarray:

@@ -23,7 +23,7 @@ import numpy as np
 
 from asoc_ros.geometry import yaw_of, yaw_quaternion
 from asoc_ros.robot_description import JointNames, RobotDescription
-from asoc_ros.sim.model import SimConfig, build_mjcf, hfield_data
+from asoc_ros.sim.model import SimConfig, build_spec, hfield_data
 from asoc_ros.terrain import Terrain, TerrainConfig
 
 
@@ -89,7 +89,7 @@ class World:
 
     def _build(self, terrain_config: TerrainConfig) -> None:
         terrain = Terrain(terrain_config)
-        model = mujoco.MjModel.from_xml_string(build_mjcf(self.robot, self.config, terrain))
+        model = build_spec(self.robot, self.config, terrain).compile()
         model.hfield_data[:] = hfield_data(terrain)
         self.terrain, self.model = terrain, model
         self.data = mujoco.MjData(model)
