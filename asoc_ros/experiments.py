@@ -31,7 +31,8 @@ from asoc_ros.control import AsocController, Command, ControllerConfig, Frame
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.path import FollowerConfig, PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.path import (FollowerConfig, PathFollower, TrackingErrors, Trajectory, square,
+                           tracking_errors)
 from asoc_ros.plots import plot_paths
 from asoc_ros.robot_description import RobotDescription, load_robot_description
 from asoc_ros.sim.model import SimConfig
@@ -91,7 +92,7 @@ class TrialResult:
     """Metrics and the logged trace of one run."""
 
     config: TrialConfig
-    metrics: dict
+    metrics: TrackingErrors
     times: np.ndarray
     true_xy: np.ndarray
     estimated_xy: np.ndarray
@@ -201,8 +202,8 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True):
     rows = []
     for s in TABLE_III_SIGMAS_CM:
         runs = [r for r in results if r.config.sigma_cm == s]
-        rms = np.array([r.metrics['rms_pct_body'] for r in runs])
-        contour = np.array([r.metrics['contour_rms_pct_body'] for r in runs])
+        rms = np.array([r.metrics.rms_pct_body for r in runs])
+        contour = np.array([r.metrics.contour_rms_pct_body for r in runs])
         rows.append({'sigma_cm': s, 'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(contour.mean()), 3),
@@ -224,13 +225,13 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
     rows = []
     for a, t in combos:
         runs = [r for r in results if (r.config.absolute_position, r.config.terrain) == (a, t)]
-        rms = np.array([r.metrics['rms_pct_body'] for r in runs])
+        rms = np.array([r.metrics.rms_pct_body for r in runs])
         rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
                      'imu_yaw': imu_yaw,
                      'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(np.mean(
-                         [r.metrics['contour_rms_pct_body'] for r in runs])), 3),
+                         [r.metrics.contour_rms_pct_body for r in runs])), 3),
                      'paper_rms_pct_body': PAPER_TABLE_IV[(a, t)]})
     return rows, results
 
@@ -246,7 +247,7 @@ def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
         rows.append({'sigma_cm': s,
                      'gamma_error_deg': round(float(np.mean([r.gamma_error_deg for r in runs])), 3),
                      'rms_pct_body': round(float(np.mean(
-                         [r.metrics['rms_pct_body'] for r in runs])), 3)})
+                         [r.metrics.rms_pct_body for r in runs])), 3)})
     return rows, results
 
 
@@ -254,7 +255,7 @@ def plot_trials(results: Sequence[TrialResult], labels: Sequence[str], path: Pat
                 title: str) -> Path:
     """Top view of desired vs actual paths of trials (like Figs. 10 and 11)."""
     return plot_paths(results[0].desired_xy,
-                      [(r.true_xy, f'{label} (RMS {r.metrics["rms_pct_body"]:.1f} % body)', '-')
+                      [(r.true_xy, f'{label} (RMS {r.metrics.rms_pct_body:.1f} % body)', '-')
                        for r, label in zip(results, labels)], path, title)
 
 

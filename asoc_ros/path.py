@@ -117,16 +117,32 @@ class PathFollower:
         return t >= self.trajectory.duration
 
 
-def tracking_errors(times: np.ndarray, xy: np.ndarray, trajectory: Trajectory,
-                    body_length: float) -> dict:
-    """Tracking metrics of a run (definitions in the README).
+@dataclasses.dataclass(frozen=True)
+class TrackingErrors:
+    """Tracking metrics of a run, in percent of the body length.
 
-    * ``rms_pct_body``: RMS over the run's samples (uniform in time, t in [0, duration])
-      of the distance between the true position at t and the desired position at t, in
-      percent of the body length: the paper's "RMS path tracking error (% body)".
-    * ``contour_rms_pct_body``: RMS distance to the nearest point of the path (no timing).
-    * ``max_pct_body``: the largest time-indexed error.
+    Attributes:
+        rms_pct_body: RMS over the run's samples (uniform in time, t in [0, duration]) of
+            the distance between the true position at t and the desired position at t:
+            the paper's "RMS path tracking error (% body)".
+        contour_rms_pct_body: RMS distance to the nearest point of the path (no timing).
+        max_pct_body: The largest time-indexed error.
+        samples: How many samples were scored.
     """
+
+    rms_pct_body: float
+    contour_rms_pct_body: float
+    max_pct_body: float
+    samples: int
+
+    def as_dict(self) -> dict:
+        """For JSON reports."""
+        return dataclasses.asdict(self)
+
+
+def tracking_errors(times: np.ndarray, xy: np.ndarray, trajectory: Trajectory,
+                    body_length: float) -> TrackingErrors:
+    """The :class:`TrackingErrors` of positions ``xy`` at ``times`` against a trajectory."""
     times = np.asarray(times, dtype=float)
     xy = np.asarray(xy, dtype=float)
     keep = (times >= 0.0) & (times <= trajectory.duration)
@@ -134,6 +150,6 @@ def tracking_errors(times: np.ndarray, xy: np.ndarray, trajectory: Trajectory,
     err = np.linalg.norm(xy[keep] - desired, axis=1)
     contour = trajectory.contour_distance(xy[keep])
     scale = 100.0 / body_length
-    return {'rms_pct_body': float(np.sqrt(np.mean(err ** 2)) * scale),
-            'contour_rms_pct_body': float(np.sqrt(np.mean(contour ** 2)) * scale),
-            'max_pct_body': float(err.max() * scale), 'samples': int(keep.sum())}
+    return TrackingErrors(float(np.sqrt(np.mean(err ** 2)) * scale),
+                          float(np.sqrt(np.mean(contour ** 2)) * scale),
+                          float(err.max() * scale), int(keep.sum()))

@@ -151,10 +151,10 @@ def test_square_trajectory_and_metrics():
     t = np.linspace(0, 12, 1201)
     desired, _ = path.sample(t)
     perfect = tracking_errors(t, desired, path, 1.0)
-    assert perfect['rms_pct_body'] == pytest.approx(0.0, abs=1e-9)
+    assert perfect.rms_pct_body == pytest.approx(0.0, abs=1e-9)
     shifted = tracking_errors(t, desired + [0.0, 0.1], path, 1.0)
-    assert shifted['rms_pct_body'] == pytest.approx(10.0)
-    assert shifted['contour_rms_pct_body'] <= 10.0 + 1e-9
+    assert shifted.rms_pct_body == pytest.approx(10.0)
+    assert shifted.contour_rms_pct_body <= 10.0 + 1e-9
     with pytest.raises(ValueError):
         Trajectory([[0, 0]], 1.0)
 

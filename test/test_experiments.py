@@ -17,9 +17,9 @@ def test_trial_is_deterministic_and_scored_against_ground_truth():
     assert a.metrics == b.metrics
     # Flat ground, everything known: the square is tracked to well under a body length.
     flat = run_trial(TrialConfig(sigma_cm=0.0, seed=0))
-    assert flat.metrics['rms_pct_body'] < 12.0
-    assert flat.metrics['contour_rms_pct_body'] <= flat.metrics['rms_pct_body']
-    assert flat.metrics['samples'] == 1201
+    assert flat.metrics.rms_pct_body < 12.0
+    assert flat.metrics.contour_rms_pct_body <= flat.metrics.rms_pct_body
+    assert flat.metrics.samples == 1201
 
 
 def test_table_json_interface(capsys):

@@ -28,7 +28,7 @@ from typing import Optional
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from asoc_ros.bag.metadata import DISTRO, build_metadata, write_metadata
+from asoc_ros.bag.metadata import DISTRO, FileInfo, TopicInfo, build_metadata, write_metadata
 
 SEPARATOR = '\n' + '=' * 80 + '\n'
 
@@ -141,15 +141,6 @@ class QosProfile:
 # --------------------------------------------------------------------------- writer
 
 
-@dataclasses.dataclass
-class _Topic:
-    name: str
-    type_name: str
-    qos: QosProfile
-    type_hash: str
-    count: int = 0
-
-
 class BagWriter:
     """Writes a rosbag2 bag directory of MCAP files.
 
@@ -173,8 +164,8 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f'cannot create bag directory {self.path}: {exc.strerror}') from exc
         self.max_bytes, self.max_duration_ns, self.chunk_size = max_bytes, max_duration_ns, chunk_size
-        self.topics: dict[str, _Topic] = {}
-        self.files: list[dict] = []
+        self.topics: dict[str, TopicInfo] = {}
+        self.files: list[FileInfo] = []
         self._writer: Optional[Writer] = None
         self._stream = None
         self._schemas: dict[str, int] = {}
@@ -193,7 +184,7 @@ class BagWriter:
         if name in self.topics:
             return
         message_definition(type_name)  # fail now, not at the first message
-        self.topics[name] = _Topic(name, type_name, qos, type_hash(type_name))
+        self.topics[name] = TopicInfo(name, type_name, qos.to_yaml(), type_hash(type_name))
         if self._writer is not None:
             self._register(self.topics[name])
 
@@ -208,19 +199,19 @@ class BagWriter:
                               compression=CompressionType.ZSTD)
         self._writer.start(profile='ros2', library='asoc_ros')
         self._schemas, self._channels = {}, {}
-        self.files.append({'path': file_name, 'start': None, 'end': None, 'count': 0})
+        self.files.append(FileInfo(file_name))
         self._file_start = None
         for topic in self.topics.values():
             self._register(topic)
 
-    def _register(self, topic: _Topic) -> None:
+    def _register(self, topic: TopicInfo) -> None:
         if topic.type_name not in self._schemas:
             self._schemas[topic.type_name] = self._writer.register_schema(
                 name=topic.type_name, encoding='ros2msg',
                 data=message_definition(topic.type_name).encode())
         self._channels[topic.name] = self._writer.register_channel(
             topic=topic.name, message_encoding='cdr', schema_id=self._schemas[topic.type_name],
-            metadata={'offered_qos_profiles': topic.qos.to_yaml(),
+            metadata={'offered_qos_profiles': topic.qos_yaml,
                       'topic_type_hash': topic.type_hash})
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int,
@@ -249,10 +240,10 @@ class BagWriter:
                 self._close_file()
                 self._open()
             current = self.files[-1]
-            if current['start'] is None:
-                current['start'] = log_time_ns
-            current['end'] = max(current['end'] or log_time_ns, log_time_ns)
-            current['count'] += 1
+            if current.start is None:
+                current.start = log_time_ns
+            current.end = max(current.end or log_time_ns, log_time_ns)
+            current.count += 1
             info.count += 1
             self._writer.add_message(self._channels[topic], log_time=int(log_time_ns),
                                      data=bytes(data), publish_time=int(publish_time_ns),
@@ -274,8 +265,8 @@ class BagWriter:
         current = self.files[-1]
         if self.max_bytes and self._stream.tell() >= self.max_bytes:
             return True
-        return bool(self.max_duration_ns and current['start'] is not None
-                    and log_time_ns - current['start'] >= self.max_duration_ns)
+        return bool(self.max_duration_ns and current.start is not None
+                    and log_time_ns - current.start >= self.max_duration_ns)
 
     def _close_file(self) -> None:
         self._writer.add_metadata('rosbag2', {'serialized_metadata': self.metadata_yaml(),
@@ -312,10 +303,7 @@ class BagWriter:
 
     def metadata(self) -> dict:
         """The rosbag2 v9 metadata of what was written so far."""
-        return build_metadata(
-            [(t.name, t.type_name, t.qos.to_yaml(), t.type_hash, t.count)
-             for t in self.topics.values()],
-            [(f['path'], f['start'], f['end'], f['count']) for f in self.files])
+        return build_metadata(list(self.topics.values()), self.files)
 
     def metadata_yaml(self) -> str:
         return yaml.safe_dump(self.metadata(), sort_keys=False)

@@ -3,24 +3,41 @@ atomically (no rclpy)."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 import yaml
 
 DISTRO = 'jazzy'
 
 
-def build_metadata(topics: Sequence[tuple], files: Sequence[tuple]) -> dict:
-    """rosbag2 v9 ``metadata.yaml`` content from topic and file summaries.
+@dataclasses.dataclass
+class TopicInfo:
+    """One topic of a bag: what metadata.yaml says of it (the writer counts into it)."""
 
-    Args:
-        topics: (name, type, offered_qos_profiles, type hash, count) per topic.
-        files: (relative path, first log time ns or None, last log time ns, count).
-    """
-    starts = [f[1] for f in files if f[1] is not None]
-    ends = [f[2] for f in files if f[2] is not None]
+    name: str
+    type_name: str
+    qos_yaml: str        # offered_qos_profiles
+    type_hash: str       # RIHS01
+    count: int = 0
+
+
+@dataclasses.dataclass
+class FileInfo:
+    """One MCAP file of a bag: its name, first and last log time (ns), message count."""
+
+    path: str
+    start: Optional[int] = None
+    end: Optional[int] = None
+    count: int = 0
+
+
+def build_metadata(topics: Sequence[TopicInfo], files: Sequence[FileInfo]) -> dict:
+    """rosbag2 v9 ``metadata.yaml`` content from topic and file summaries."""
+    starts = [f.start for f in files if f.start is not None]
+    ends = [f.end for f in files if f.end is not None]
     start = min(starts) if starts else 0
     end = max(ends) if ends else start
     return {'rosbag2_bagfile_information': {
@@ -28,18 +45,19 @@ def build_metadata(topics: Sequence[tuple], files: Sequence[tuple]) -> dict:
         'storage_identifier': 'mcap',
         'duration': {'nanoseconds': int(end - start)},
         'starting_time': {'nanoseconds_since_epoch': int(start)},
-        'message_count': int(sum(t[4] for t in topics)),
+        'message_count': int(sum(t.count for t in topics)),
         'topics_with_message_count': [{
-            'topic_metadata': {'name': name, 'type': type_name, 'serialization_format': 'cdr',
-                               'offered_qos_profiles': qos, 'type_description_hash': thash},
-            'message_count': int(count)} for name, type_name, qos, thash, count in topics],
+            'topic_metadata': {'name': t.name, 'type': t.type_name, 'serialization_format':
+                               'cdr', 'offered_qos_profiles': t.qos_yaml,
+                               'type_description_hash': t.type_hash},
+            'message_count': int(t.count)} for t in topics],
         'compression_format': '',
         'compression_mode': '',
-        'relative_file_paths': [f[0] for f in files],
-        'files': [{'path': f[0],
-                   'starting_time': {'nanoseconds_since_epoch': int(f[1] or 0)},
-                   'duration': {'nanoseconds': int((f[2] or 0) - (f[1] or 0))},
-                   'message_count': int(f[3])} for f in files],
+        'relative_file_paths': [f.path for f in files],
+        'files': [{'path': f.path,
+                   'starting_time': {'nanoseconds_since_epoch': int(f.start or 0)},
+                   'duration': {'nanoseconds': int((f.end or 0) - (f.start or 0))},
+                   'message_count': int(f.count)} for f in files],
         'custom_data': {},
         'ros_distro': DISTRO,
     }}

@@ -18,7 +18,7 @@ from typing import Optional
 from mcap.writer import CompressionType, Writer
 
 from asoc_ros.bag.format import BagError, QosProfile
-from asoc_ros.bag.metadata import build_metadata, write_metadata
+from asoc_ros.bag.metadata import FileInfo, TopicInfo, build_metadata, write_metadata
 from asoc_ros.bag.reader import Scan, log, scan
 
 def _free_name(path: Path) -> Path:
@@ -98,8 +98,8 @@ def reindex(bag: os.PathLike | str) -> dict:
     files = sorted(bag.glob('*.mcap'), key=lambda p: (len(p.name), p.name))
     if not files:
         raise BagError(f'{bag} holds no .mcap file to reindex')
-    topics: dict[str, list] = {}
-    file_rows = []
+    topics: dict[str, TopicInfo] = {}
+    file_rows: list[FileInfo] = []
     for file in files:
         try:
             result = scan(file)
@@ -112,18 +112,18 @@ def reindex(bag: os.PathLike | str) -> dict:
         for channel in result.channels.values():
             if channel.topic not in topics:
                 schema = result.schemas.get(channel.schema_id)
-                topics[channel.topic] = [
+                topics[channel.topic] = TopicInfo(
                     channel.topic, schema.name if schema else '',
                     channel.metadata.get('offered_qos_profiles', QosProfile().to_yaml()),
-                    channel.metadata.get('topic_type_hash', ''), 0]
+                    channel.metadata.get('topic_type_hash', ''))
         times = [m.log_time for m in result.messages if m.channel_id in result.channels]
         for m in result.messages:
             channel = result.channels.get(m.channel_id)
             if channel is not None:
-                topics[channel.topic][4] += 1
-        file_rows.append((file.name, min(times) if times else None,
-                          max(times) if times else None, len(times)))
-    metadata = build_metadata([tuple(r) for r in topics.values()], file_rows)
+                topics[channel.topic].count += 1
+        file_rows.append(FileInfo(file.name, min(times) if times else None,
+                                  max(times) if times else None, len(times)))
+    metadata = build_metadata(list(topics.values()), file_rows)
     try:
         write_metadata(bag, metadata)
     except OSError as exc:

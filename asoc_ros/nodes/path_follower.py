@@ -109,10 +109,10 @@ class PathFollowerNode(Node):
         t = np.array(self.trace['t'])
         result = {'path_length_m': traj.length, 'speed_mps': self.speed,
                   'odom': tracking_errors(t, np.array(self.trace['estimated']), traj,
-                                          self.robot.body_length)}
+                                          self.robot.body_length).as_dict()}
         if all(p is not None for p in self.trace['true']) and self.trace['true']:
             result['ground_truth'] = tracking_errors(t, np.array(self.trace['true']), traj,
-                                                     self.robot.body_length)
+                                                     self.robot.body_length).as_dict()
         self.result = result
         scored = result.get('ground_truth', result['odom'])
         self.get_logger().info(
