@@ -252,3 +252,24 @@ def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, m
     assert Logger.errors == []  # the recorder's owner says it, once (record: exit 1)
     with pytest.raises(BagError, match='--reindex'):
         writer.close()  # says what is kept, never a traceback
+
+
+def test_a_write_cut_short_is_not_counted(tmp_path):
+    """metadata.yaml never names a message the file lacks: an exception inside a write
+    (a signal, a full disk) leaves the counts as they were."""
+    writer = BagWriter(tmp_path / 'cut')
+    writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+    data = serialize_message(joint_state(1))
+    writer.write('/joint_states', data, 1, 1)
+    real = writer._writer.add_message
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt  # what SIGINT raises wherever Python happens to be
+    writer._writer.add_message = interrupted
+    with pytest.raises(KeyboardInterrupt):
+        writer.write('/joint_states', data, 2, 2)
+    writer._writer.add_message = real
+    writer.write('/joint_states', data, 3, 3)
+    writer.close()
+    info = writer.metadata()['rosbag2_bagfile_information']
+    assert info['message_count'] == 2 == len(list(read_messages(tmp_path / 'cut')))

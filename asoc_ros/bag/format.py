@@ -240,15 +240,16 @@ class BagWriter:
                 self._close_file()
                 self._open()
             current = self.files[-1]
+            self._writer.add_message(self._channels[topic], log_time=int(log_time_ns),
+                                     data=bytes(data), publish_time=int(publish_time_ns),
+                                     sequence=(info.count + 1 if sequence is None
+                                               else int(sequence) & 0xFFFFFFFF))
+            # Counted once written: metadata.yaml never names a message the file lacks.
             if current.start is None:
                 current.start = log_time_ns
             current.end = max(current.end or log_time_ns, log_time_ns)
             current.count += 1
             info.count += 1
-            self._writer.add_message(self._channels[topic], log_time=int(log_time_ns),
-                                     data=bytes(data), publish_time=int(publish_time_ns),
-                                     sequence=(info.count if sequence is None
-                                               else int(sequence) & 0xFFFFFFFF))
         except OSError as exc:
             self.failed = f'writing {self.path}: {exc.strerror}'
             raise BagError(self.failed) from exc

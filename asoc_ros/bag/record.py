@@ -17,6 +17,7 @@ import argparse
 import datetime
 import logging
 import re
+import signal
 import sys
 import threading
 from pathlib import Path
@@ -28,6 +29,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from asoc_ros.bag.format import BagError, BagWriter, QosProfile, import_message
 from asoc_ros.bag.repair import reindex
@@ -208,8 +210,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         re.compile(args.exclude_regex or '')
     except re.error as exc:
         parser.error(f'--exclude-regex: {exc}')
+    # SIGINT and SIGTERM set a flag the spin loop checks, instead of rclpy's handlers or a
+    # KeyboardInterrupt raised wherever Python happens to be: a write cut in half would
+    # leave a message counted but not stored, or a chunk half built.
+    stop = threading.Event()
     try:
-        rclpy.init(args=['record', *ros_args])
+        rclpy.init(args=['record', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f'record: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
         return 2
@@ -231,8 +237,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
         # A write failure (a full disk) ends the recording at once: nothing more can be
         # kept, and a recorder that lingers would only hide it.
-        node.spin(executor, lambda: not rclpy.ok() or node.failed is not None or (
-            args.duration > 0 and node.get_clock().now().nanoseconds >= end))
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        node.spin(executor, lambda: stop.is_set() or not rclpy.ok() or node.failed is not None
+                  or (args.duration > 0 and node.get_clock().now().nanoseconds >= end))
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, rclpy.exceptions.ROSInterruptException, RCLError,
