@@ -18,7 +18,7 @@ import enum
 
 from asoc_ros.control import ControllerConfig
 from asoc_ros.odometry import OdometryConfig
-from asoc_ros.params import nested, param, parameters, table
+from asoc_ros.params import nested, param, table
 from asoc_ros.path import FollowerConfig
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.sim.model import SimConfig
@@ -173,11 +173,6 @@ NODE_PARAMETERS = {
     'teleop': TeleopParameters,
     'sim': SimParameters,
 }
-
-
-def runtime_names(cls) -> frozenset:
-    """The parameters of ``cls`` that may change while the node runs."""
-    return frozenset(p.name for p in parameters(cls) if p.spec.runtime)
 
 
 def document() -> str:

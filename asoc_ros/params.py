@@ -141,20 +141,6 @@ def replace(instance, name: str, value: Any):
     return build(type(instance), {name: value}, base=instance)
 
 
-def _get(instance, path: tuple) -> Any:
-    for part in path:
-        instance = getattr(instance, part)
-    return instance
-
-
-def value_of(instance, name: str) -> Any:
-    """The value of the parameter ``name`` (ROS name) in ``instance``."""
-    for p in parameters(type(instance), defaults=instance):
-        if p.name == name:
-            return _get(instance, p.path)
-    raise KeyError(name)
-
-
 # --------------------------------------------------------------------------- docs
 
 

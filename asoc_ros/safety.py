@@ -107,10 +107,6 @@ class Freshness:
             return step
         return None
 
-    def forget_time(self) -> None:
-        """The next observation starts a new time line (no jump is reported for it)."""
-        self._last_ros = None
-
 
 def stamp_error(stamp: float, now: float, tolerance: float) -> Optional[str]:
     """Why a message stamp cannot be trusted against the receiver's clock, or None.

@@ -21,6 +21,7 @@ from asoc_ros.bag.format import BagError, QosProfile
 from asoc_ros.bag.metadata import FileInfo, TopicInfo, build_metadata, write_metadata
 from asoc_ros.bag.reader import Scan, log, scan
 
+
 def _free_name(path: Path) -> Path:
     """``path``, or ``path.1``, ``path.2``, ...: the first that does not exist."""
     candidate, k = path, 0
