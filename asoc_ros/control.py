@@ -12,11 +12,10 @@ import enum
 import math
 from typing import Optional
 
-import numpy as np
-
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)

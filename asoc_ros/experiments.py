@@ -16,30 +16,30 @@ Executable ``experiments``: ``experiments --table 3 --seeds 3 --json``.
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ProcessPoolExecutor
 import dataclasses
 import json
 import os
+from pathlib import Path
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 from typing import Optional, Sequence
-
-import numpy as np
 
 from asoc_ros.control import AsocController, Command, ControllerConfig, Frame
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.path import (FollowerConfig, PathFollower, TrackingErrors, Trajectory, square,
-                           tracking_errors)
+from asoc_ros.path import (
+    FollowerConfig, PathFollower, square, tracking_errors, TrackingErrors, Trajectory
+)
 from asoc_ros.plots import plot_paths
-from asoc_ros.robot_description import RobotDescription, load_robot_description
+from asoc_ros.robot_description import load_robot_description, RobotDescription
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
+import numpy as np
 
 PAPER_TABLE_III = {0.0: 8.67, 1.5: 8.89, 3.0: 10.48, 4.5: 11.59}
 PAPER_TABLE_IV = {(True, True): 6.96, (True, False): 17.71, (False, True): 21.28,

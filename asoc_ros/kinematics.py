@@ -40,10 +40,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional
 
+from asoc_ros.robot_description import RobotDescription
 import numpy as np
 from numpy.typing import ArrayLike
-
-from asoc_ros.robot_description import RobotDescription
 
 #: Sign of wheel m's offset along the axle (x4) in eq 4, corrected: index 0 is wheel 1.
 WHEEL_SIDE = np.array([1.0, -1.0])

@@ -229,8 +229,8 @@ def readme_with_tables(text: str) -> str:
 def main(argv=None) -> int:
     """Prints doc/parameters.md; with ``--write`` (re)writes it, config/*.yaml and the
     README's table."""
-    import sys
     from pathlib import Path
+    import sys
     args = sys.argv[1:] if argv is None else argv
     if '--write' not in args:
         print(document())

@@ -13,13 +13,12 @@ import dataclasses
 import math
 from typing import Optional
 
-import numpy as np
-
 from asoc_ros.checks import check_numbers
-from asoc_ros.params import param
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
+from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)

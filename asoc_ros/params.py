@@ -15,7 +15,7 @@ import dataclasses
 import enum
 import math
 import sys
-from typing import Any, Iterator, Mapping, Optional, get_type_hints
+from typing import Any, get_type_hints, Iterator, Mapping, Optional
 
 
 @dataclasses.dataclass(frozen=True)

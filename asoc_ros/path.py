@@ -11,10 +11,9 @@ import dataclasses
 import math
 from typing import Sequence
 
-import numpy as np
-
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.params import param
+import numpy as np
 
 
 class Trajectory:

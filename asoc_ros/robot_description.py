@@ -13,10 +13,9 @@ import os
 from pathlib import Path
 from typing import Any, Mapping
 
-import yaml
-
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
+import yaml
 
 PACKAGE = 'asoc_ros'
 #: Prefix of the robot parameters inside ``ros__parameters``.

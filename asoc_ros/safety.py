@@ -22,9 +22,8 @@ import dataclasses
 import math
 from typing import Any, Callable, Optional
 
-import numpy as np
-
 from asoc_ros.geometry import yaw_of
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)

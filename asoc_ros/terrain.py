@@ -14,10 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)

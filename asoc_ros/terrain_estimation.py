@@ -21,11 +21,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
-
 from asoc_ros.geometry import quat_to_matrix
 from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
+import numpy as np
 
 GRAVITY = 9.81
 

@@ -15,17 +15,15 @@ import os
 import sys
 import threading
 import time
-from pathlib import Path
 
+from asoc_ros.control import AsocController
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.robot_description import JointNames, load_robot_description
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 
-from asoc_ros.control import AsocController  # noqa: E402
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
 
 ROBOT = load_robot_description()
 
@@ -53,14 +51,13 @@ def core_times(calls: int = 20000):
 
 
 def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
+    from geometry_msgs.msg import Twist
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
-    from geometry_msgs.msg import Twist
-
 
     context = Context()
     rclpy.init(context=context)

@@ -7,12 +7,9 @@ Run: ``./run.sh bench isotropy`` or ``python bench/isotropy_bench.py``.
 """
 import sys
 import time
-from pathlib import Path
 
+from asoc_ros.isotropy import isotropy_grid, robot_jacobian, TERRAIN_MODELS
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from asoc_ros.isotropy import TERRAIN_MODELS, isotropy_grid, robot_jacobian  # noqa: E402
 
 RATIOS = np.linspace(1.5, 3.5, 100)
 THETAS = np.linspace(0.0, 45.0, 100)

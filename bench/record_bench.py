@@ -13,27 +13,25 @@
 Run: ``./run.sh bench record``.
 """
 import os
+from pathlib import Path
 import shutil
 import sys
 import tempfile
 import threading
 import time
-from pathlib import Path
 
+from asoc_ros.bag.format import BagWriter
+from asoc_ros.bag.reader import read_messages
+from asoc_ros.robot_description import JointNames
 import numpy as np
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
     os.environ['AMENT_PREFIX_PATH'] = os.environ['VIRTUAL_ENV']
 
-from rclpy.serialization import serialize_message  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from asoc_ros.robot_description import JointNames  # noqa: E402
-from asoc_ros.bag.format import BagWriter  # noqa: E402
-from asoc_ros.bag.reader import read_messages  # noqa: E402
 
 N = 20000
 
@@ -53,7 +51,7 @@ def writer_throughput(tmp: Path):
     w.close()
     ours = N / (time.perf_counter() - t0)
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import get_typestore, Stores
     typestore = get_typestore(Stores.ROS2_JAZZY)
     t0 = time.perf_counter()
     with Writer(tmp / 'theirs', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
@@ -101,11 +99,10 @@ def record_rate(tmp: Path, rate: float, seconds: float = 2.0, drain: bool = True
     own loop as `record` runs it) writes what arrives.  Returns (rate sent, got, sent)."""
     import subprocess
 
+    from asoc_ros.bag.record import RecorderNode
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
-
-    from asoc_ros.bag.record import RecorderNode
     context = Context()
     rclpy.init(context=context)
     writer = BagWriter(tmp / f'rec_{int(rate)}_{int(drain)}')
@@ -141,10 +138,9 @@ def record_rate(tmp: Path, rate: float, seconds: float = 2.0, drain: bool = True
 
 
 def replay_lateness(tmp: Path):
+    from asoc_ros.bag.player import PlayerNode, select
     import rclpy
     from rclpy.context import Context
-
-    from asoc_ros.bag.player import PlayerNode, select
     bag = tmp / 'play'
     w = BagWriter(bag)
     w.add_topic('/joint_states', 'sensor_msgs/msg/JointState')

@@ -12,18 +12,16 @@ Run: ``./run.sh bench sim`` (DDS stays on loopback).
 import os
 import sys
 import time
-from pathlib import Path
 
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.sim.world import World
+from asoc_ros.terrain import TerrainConfig
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.sim.world import World  # noqa: E402
-from asoc_ros.terrain import TerrainConfig  # noqa: E402
 
 SIM_SECONDS = 10.0
 TWIST = np.array([0.8, 0.4, 0.2])
@@ -57,12 +55,11 @@ def world_rtf(world: World) -> float:
 
 
 def node_rtf(sigma: float) -> float:
+    from asoc_ros.nodes.sim import SimNode
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
-
-    from asoc_ros.nodes.sim import SimNode
     context = Context()
     rclpy.init(context=context)
     node = SimNode(context=context, parameter_overrides=[

@@ -11,16 +11,13 @@ Run: ``./run.sh bench terrain``.
 """
 import dataclasses
 import sys
-from pathlib import Path
 
+from asoc_ros.geometry import yaw_of
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.robot_description import load_robot_description
+from asoc_ros.sim.world import World
+from asoc_ros.terrain import Terrain, TerrainConfig
 import numpy as np
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import load_robot_description  # noqa: E402
-from asoc_ros.geometry import yaw_of  # noqa: E402
-from asoc_ros.sim.world import World  # noqa: E402
-from asoc_ros.terrain import Terrain, TerrainConfig  # noqa: E402
 
 SIGMAS = (0.0, 0.015, 0.022, 0.03, 0.045)
 SEEDS = (0, 1, 2)

@@ -4,8 +4,14 @@ Set here, at import, so that it holds before anything imports rclpy, however pyt
 started (./run.sh test, .ci/run, or plain `python -m pytest`).
 """
 import os
-import sys
 from pathlib import Path
+import shutil
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 # A domain of our own (1..100) unless the caller chose one, so parallel runs don't mix.
@@ -20,13 +26,6 @@ if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
 REPO = Path(__file__).resolve().parent.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
-
-import shutil  # noqa: E402
-import subprocess  # noqa: E402
-import threading  # noqa: E402
-import time  # noqa: E402
-
-import pytest  # noqa: E402
 
 PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config',
                  'launch')

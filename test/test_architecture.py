@@ -1,11 +1,11 @@
 """The shape of the code: rclpy stays in nodes/ and bag/, no import cycles (tier 1)."""
 import ast
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
-import pytest
 from conftest import REPO
+import pytest
 
 pytestmark = pytest.mark.unit
 PACKAGE = REPO / 'asoc_ros'

@@ -1,28 +1,25 @@
 """rosbag2-compatible MCAP bags: written here, read back by two independent readers."""
 import os
+from pathlib import Path
 import threading
 import time
-from pathlib import Path
 
+from asoc_ros.bag import replay as replay_cli
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile, SEPARATOR
+from asoc_ros.bag.reader import read_messages
+from asoc_ros.bag.record import RecorderNode
+from asoc_ros.bag.repair import reindex
+from conftest import Spinner, wait_for
+from geometry_msgs.msg import Twist
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
+from rosbags.highlevel import AnyReader
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 import yaml
-from conftest import Spinner, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import Twist  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
-from mcap_ros2.reader import read_ros2_messages  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.bag import replay as replay_cli  # noqa: E402
-from asoc_ros.bag.format import SEPARATOR, BagError, BagWriter, QosProfile  # noqa: E402
-from asoc_ros.bag.reader import read_messages  # noqa: E402
-from asoc_ros.bag.repair import reindex  # noqa: E402
-from asoc_ros.bag.record import RecorderNode  # noqa: E402
 
 pytestmark = pytest.mark.node
 
@@ -189,8 +186,8 @@ def test_recorder_node_records_what_was_published(ros_context, tmp_path):
 
 def test_player_publishes_everything_in_order_with_remap(ros_context, tmp_path):
     write_sample(tmp_path / 'run', n=100)
-    import rclpy
     from asoc_ros.bag.player import PlayerNode, select
+    import rclpy
     listener = rclpy.create_node('listener', context=ros_context)
     got = []
     lock = threading.Lock()

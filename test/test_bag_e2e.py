@@ -2,23 +2,20 @@
 the machine allows mounting one), corrupt metadata, and the command lines around them
 (tier 3: files, processes)."""
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
+from asoc_ros.bag.format import BagError
+from asoc_ros.bag.reader import read_messages, scan
+from asoc_ros.bag.repair import reindex
+from conftest import REPO, sourced_env, Spinner, wait_for
+from mcap.reader import make_reader
 import pytest
-from conftest import REPO, Spinner, sourced_env, wait_for
-
-pytest.importorskip('rclpy')
-from mcap.reader import make_reader  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from test_bag import read_both, write_sample  # noqa: E402
-
-from asoc_ros.bag.format import BagError  # noqa: E402
-from asoc_ros.bag.reader import read_messages, scan  # noqa: E402
-from asoc_ros.bag.repair import reindex  # noqa: E402
+from sensor_msgs.msg import JointState
+from test_bag import read_both, write_sample
 
 pytestmark = pytest.mark.e2e
 TOTAL = 4000  # write_sample(n=2000): two topics

@@ -6,9 +6,8 @@ import json
 import re
 import subprocess
 
-import pytest
-
 from conftest import sourced_env
+import pytest
 
 pytestmark = pytest.mark.e2e
 
@@ -53,8 +52,8 @@ def recorded_run(colcon_ws, tmp_path_factory):
 
 
 def test_bringup_record_writes_a_bag_both_readers_open(recorded_run):
-    from rosbags.highlevel import AnyReader
     from mcap_ros2.reader import read_ros2_messages
+    from rosbags.highlevel import AnyReader
     bag, _ = recorded_run
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}

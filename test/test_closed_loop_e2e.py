@@ -9,17 +9,14 @@ import subprocess
 import threading
 import time
 
+from asoc_ros.nodes.messages import yaw_from_quaternion
+from conftest import sourced_env, Spinner, wait_for
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from conftest import Spinner, sourced_env, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import Twist  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.nodes.messages import yaw_from_quaternion  # noqa: E402
-from test_sim_node import Probe  # noqa: E402
+from std_msgs.msg import Float64MultiArray
+from test_sim_node import Probe
 
 pytestmark = pytest.mark.e2e
 

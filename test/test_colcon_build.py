@@ -2,8 +2,8 @@
 executable: `ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE."""
 import json
 import os
-import subprocess
 from pathlib import Path
+import subprocess
 
 import pytest
 

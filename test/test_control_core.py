@@ -1,17 +1,17 @@
 """Pure tests of the control law, odometry, terrain estimator and path follower."""
 import math
 
-import numpy as np
-import pytest
-
-from asoc_ros.control import (AsocController, AxisLimits, ControllerConfig, body_to_inertial,
-                              inertial_to_body)
+from asoc_ros.control import (
+    AsocController, AxisLimits, body_to_inertial, ControllerConfig, inertial_to_body
+)
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
-from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
+from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain_estimation import TerrainEstimator
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.unit
 

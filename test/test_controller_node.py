@@ -2,20 +2,17 @@
 import math
 import threading
 
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.nodes.messages import inclination_to_msg
+from asoc_ros.robot_description import JointNames, load_robot_description
+from conftest import Spinner, wait_for
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from conftest import Spinner, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
-from asoc_ros.nodes.messages import inclination_to_msg  # noqa: E402
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.node
 
@@ -192,10 +189,9 @@ def test_stamped_twist_and_parameter_ranges(ros_context):
 
 def test_config_yaml_holds_the_declared_defaults(ros_context):
     """config/controller.yaml and the node's declared defaults must not drift apart."""
-    import yaml
-
     from asoc_ros.nodes.controller import ControllerNode
     from conftest import REPO
+    import yaml
 
     def flatten(prefix, tree):
         for key, value in tree.items():

@@ -5,21 +5,18 @@ import math
 import threading
 import time
 
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg
+from asoc_ros.robot_description import JointNames, load_robot_description
+from conftest import Spinner, wait_for
+from geometry_msgs.msg import Twist, TwistStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from conftest import Spinner, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import Twist, TwistStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
-from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg  # noqa: E402
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.node
 ROBOT = load_robot_description()
@@ -256,8 +253,8 @@ def test_every_writable_parameter_of_every_node_is_applied_or_refused(ros_contex
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
-    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     from asoc_ros.nodes.sim import SimNode
+    from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     for cls in (ControllerNode, OdometryNode, PathFollowerNode, TerrainEstimatorNode, SimNode):
         node = cls(context=ros_context)
         try:

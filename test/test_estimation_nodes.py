@@ -1,22 +1,19 @@
 """Odometry and terrain-estimator nodes in-process on a private Context (tier 2)."""
 import math
 
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg
+from asoc_ros.robot_description import JointNames, load_robot_description
+from builtin_interfaces.msg import Time
+from conftest import Spinner, TopicWatcher, wait_for
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from conftest import Spinner, TopicWatcher, wait_for
-
-pytest.importorskip('rclpy')
-from builtin_interfaces.msg import Time  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.kinematics import AsocKinematics  # noqa: E402
-from asoc_ros.robot_description import JointNames, load_robot_description  # noqa: E402
-from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg  # noqa: E402
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.node
 

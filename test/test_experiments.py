@@ -1,11 +1,10 @@
 """The headless experiments (no DDS): determinism, the JSON interface, a sanity bound."""
 import json
 
+from asoc_ros import experiments
+from asoc_ros.experiments import run_trial, TrialConfig
 import numpy as np
 import pytest
-
-from asoc_ros import experiments
-from asoc_ros.experiments import TrialConfig, run_trial
 
 pytestmark = pytest.mark.unit
 

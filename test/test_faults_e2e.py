@@ -9,16 +9,13 @@ import sys
 import threading
 import time
 
+from asoc_ros.nodes.controller import is_watchdog
+from conftest import REPO, Spinner, wait_for
+from geometry_msgs.msg import Twist
 import numpy as np
 import pytest
-from conftest import REPO, Spinner, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import Twist  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-
-from asoc_ros.nodes.controller import is_watchdog  # noqa: E402
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.e2e
 SIM_TIME = ['-p', 'use_sim_time:=true']

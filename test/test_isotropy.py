@@ -1,14 +1,14 @@
 """Isotropy analysis against analytic truth (no rclpy)."""
 import json
 
-import numpy as np
-import pytest
-
 from asoc_ros import isotropy
-from asoc_ros.isotropy import (TERRAIN_MODELS, isotropy_grid, module_isotropy, robot_isotropy,
-                               robot_jacobian, table_two)
+from asoc_ros.isotropy import (
+    isotropy_grid, module_isotropy, robot_isotropy, robot_jacobian, table_two, TERRAIN_MODELS
+)
 from asoc_ros.kinematics import AsocKinematics, module_jacobian
 from asoc_ros.robot_description import RobotDescription
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.unit
 

@@ -11,8 +11,8 @@ import re
 import subprocess
 import sys
 
-import pytest
 from conftest import REPO, wait_for
+import pytest
 
 pytestmark = pytest.mark.e2e
 

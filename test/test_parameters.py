@@ -2,16 +2,12 @@
 states, and config/*.yaml and doc/parameters.md are what it generates (tier 2)."""
 import math
 
-import pytest
-import yaml
+from asoc_ros.node_parameters import config_file, CONFIG_FILES, document, NODE_PARAMETERS
+from asoc_ros.params import parameters
 from conftest import REPO
-
-pytest.importorskip('rclpy')
-from rcl_interfaces.msg import ParameterType  # noqa: E402
-
-from asoc_ros.node_parameters import (CONFIG_FILES, NODE_PARAMETERS, config_file,  # noqa: E402
-                                      document)
-from asoc_ros.params import parameters  # noqa: E402
+import pytest
+from rcl_interfaces.msg import ParameterType
+import yaml
 
 pytestmark = pytest.mark.node
 
@@ -20,9 +16,9 @@ def node_class(name):
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
+    from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.teleop import TeleopNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
-    from asoc_ros.nodes.sim import SimNode
     return {'controller': ControllerNode, 'odometry': OdometryNode,
             'terrain_estimator': TerrainEstimatorNode, 'path_follower': PathFollowerNode,
             'teleop': TeleopNode, 'sim': SimNode}[name]
@@ -78,14 +74,13 @@ def test_parameter_document_and_readme_table_are_generated():
 
 
 def test_the_robot_file_loads_to_the_dataclass_defaults():
-    from asoc_ros.robot_description import RobotDescription, load_robot_description
+    from asoc_ros.robot_description import load_robot_description, RobotDescription
     assert load_robot_description() == RobotDescription()
 
 
 def test_speed_and_turn_parameters_apply_at_runtime(ros_context):
-    from rclpy.parameter import Parameter
-
     from asoc_ros.nodes.teleop import TeleopNode
+    from rclpy.parameter import Parameter
     node = TeleopNode(context=ros_context)
     try:
         node.state.key('i')

@@ -5,20 +5,17 @@ over DDS) is in test_bringup_e2e.py; these are the parts, on small made-up input
 """
 import threading
 
-import pytest
+from asoc_ros.bag.format import BagError, BagWriter, QosProfile
+from asoc_ros.bag.live_replay import compare_commands, journal_timed
+from asoc_ros.bag.reader import BagMessage
+from asoc_ros.bag.regression import numeric_values, regress
+from asoc_ros.nodes.journal import InputJournal
 from conftest import Spinner, wait_for
-
-pytest.importorskip('rclpy')
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray  # noqa: E402
-
-from asoc_ros.bag.format import BagError, BagWriter, QosProfile  # noqa: E402
-from asoc_ros.bag.reader import BagMessage  # noqa: E402
-from asoc_ros.bag.live_replay import compare_commands, journal_timed  # noqa: E402
-from asoc_ros.bag.regression import numeric_values, regress  # noqa: E402
-from asoc_ros.nodes.journal import InputJournal  # noqa: E402
+import pytest
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, UInt64MultiArray
 
 pytestmark = pytest.mark.node
 

@@ -1,11 +1,9 @@
 """Unit tests of the shared robot description (no rclpy)."""
 import math
 
+from asoc_ros.robot_description import default_robot_yaml, load_robot_description, RobotDescription
 import pytest
 import yaml
-
-from asoc_ros.robot_description import (RobotDescription, default_robot_yaml,
-                                        load_robot_description)
 
 pytestmark = pytest.mark.unit
 

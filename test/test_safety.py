@@ -1,11 +1,11 @@
 """The pure safety rules (asoc_ros.safety), without rclpy (tier 1)."""
 import math
 
+from asoc_ros.safety import (
+    check_joint_values, check_tilt, Freshness, stamp_error, unit_quaternion, yaw_of_quaternion
+)
 import numpy as np
 import pytest
-
-from asoc_ros.safety import (Freshness, check_joint_values, check_tilt, stamp_error,
-                             unit_quaternion, yaw_of_quaternion)
 
 pytestmark = pytest.mark.unit
 

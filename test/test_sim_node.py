@@ -2,20 +2,17 @@
 executable in its own process (tier 3)."""
 import time
 
+from asoc_ros.nodes.messages import inclination_from_msg
+from conftest import Spinner, TopicWatcher, wait_for
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-from conftest import Spinner, TopicWatcher, wait_for
-
-pytest.importorskip('rclpy')
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Imu, JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-from std_srvs.srv import SetBool, Trigger  # noqa: E402
-
-from asoc_ros.nodes.messages import inclination_from_msg  # noqa: E402
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
 
 pytestmark = pytest.mark.node
 
@@ -166,6 +163,7 @@ def test_commands_beyond_the_drive_limit_are_clamped_like_a_motor_driver(sim):
 
 def test_leaving_the_terrain_brakes_pauses_and_reset_recovers(ros_context):
     from asoc_ros.nodes.sim import SimNode
+
     # Started beyond the field's edge (x -2.79 .. 7.29 m): off the terrain at once.
     node = SimNode(context=ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=0.0), Parameter('start_x', value=8.0)])
@@ -207,10 +205,9 @@ def test_the_world_knows_when_the_robot_is_off_the_field():
 def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context):
     """Free-running, sim time outruns the controller many times over; a command timeout
     measured in sim time alone fired dozens of times while commands kept coming."""
-    from geometry_msgs.msg import Twist
-
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.sim import SimNode
+    from geometry_msgs.msg import Twist
     sim = SimNode(context=ros_context, parameter_overrides=[
         Parameter('real_time_factor', value=0.0)])
     controller = ControllerNode(context=ros_context, parameter_overrides=[

@@ -1,13 +1,12 @@
 """The headless MuJoCo world (tier 1: no rclpy)."""
-import mujoco
-import numpy as np
-import pytest
-
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import Terrain, TerrainConfig
+import mujoco
+import numpy as np
+import pytest
 
 pytestmark = pytest.mark.unit
 

@@ -1,7 +1,6 @@
 """Teleop key handling (pure) with teleop_twist_keyboard's holonomic layout."""
-import pytest
-
 from asoc_ros.nodes.teleop import TeleopState
+import pytest
 
 pytestmark = pytest.mark.unit
 

@@ -25,10 +25,9 @@ import os
 from pathlib import Path
 from typing import Optional
 
-import yaml
+from asoc_ros.bag.metadata import build_metadata, DISTRO, FileInfo, TopicInfo, write_metadata
 from mcap.writer import CompressionType, Writer
-
-from asoc_ros.bag.metadata import DISTRO, FileInfo, TopicInfo, build_metadata, write_metadata
+import yaml
 
 SEPARATOR = '\n' + '=' * 80 + '\n'
 

@@ -5,27 +5,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 import threading
 import time
-from pathlib import Path
 from typing import Sequence
 
+from asoc_ros.bag.format import BagError, import_message
+from asoc_ros.bag.player import PlayerNode, select
+from asoc_ros.bag.reader import BagMessage, read_messages
+from asoc_ros.bag.regression import make_node, REGRESSION_NODES
+from asoc_ros.nodes.controller import is_watchdog, WHEELS
+from asoc_ros.nodes.journal import parse_journal
+from geometry_msgs.msg import TwistStamped
 import numpy as np
 import rclpy
-from geometry_msgs.msg import TwistStamped
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, UInt64MultiArray
 from std_srvs.srv import Trigger
-
-from asoc_ros.bag.format import BagError, import_message
-from asoc_ros.bag.player import PlayerNode, select
-from asoc_ros.bag.reader import BagMessage, read_messages
-from asoc_ros.bag.regression import REGRESSION_NODES, make_node
-from asoc_ros.nodes.controller import WHEELS, is_watchdog
-from asoc_ros.nodes.journal import parse_journal
 
 CMD_OUT = '/controller/cmd_vel_out'
 

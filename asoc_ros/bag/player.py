@@ -8,14 +8,12 @@ import threading
 import time
 from typing import Optional, Sequence
 
+from asoc_ros.bag.format import BagError, import_message
+from asoc_ros.bag.reader import BagMessage
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
-
-
-from asoc_ros.bag.format import BagError, import_message
-from asoc_ros.bag.reader import BagMessage
 
 
 def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),

@@ -24,13 +24,12 @@ import os
 from pathlib import Path
 from typing import Iterator, Optional
 
-import yaml
+from asoc_ros.bag.format import BagError, QosProfile
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, Chunk, Message, MessageIndex, Schema, Statistics
 from mcap.stream_reader import breakup_chunk
-
-from asoc_ros.bag.format import BagError, QosProfile
+import yaml
 
 log = logging.getLogger('asoc_ros.bag')
 

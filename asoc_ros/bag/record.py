@@ -16,13 +16,16 @@ from __future__ import annotations
 import argparse
 import datetime
 import logging
+from pathlib import Path
 import re
 import signal
 import sys
 import threading
-from pathlib import Path
 from typing import Optional, Sequence
 
+from asoc_ros.bag.format import BagError, BagWriter, import_message, QosProfile
+from asoc_ros.bag.repair import reindex
+from asoc_ros.cli import split_ros_args
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -30,10 +33,6 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-
-from asoc_ros.bag.format import BagError, BagWriter, QosProfile, import_message
-from asoc_ros.bag.repair import reindex
-from asoc_ros.cli import split_ros_args
 
 #: Topics every ROS node has; recorded only when named explicitly.
 IMPLICIT = {'/rosout', '/parameter_events'}

@@ -12,16 +12,15 @@ from __future__ import annotations
 
 import argparse
 import logging
-import sys
 from pathlib import Path
+import sys
 from typing import Optional, Sequence
-
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 
 from asoc_ros.bag.format import BagError
 from asoc_ros.bag.regression import regress
 from asoc_ros.cli import split_ros_args
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

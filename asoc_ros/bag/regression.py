@@ -30,18 +30,17 @@ import math
 from pathlib import Path
 from typing import Optional, Sequence
 
+from asoc_ros.bag.format import BagError, import_message
+from asoc_ros.bag.reader import BagMessage, read_messages
+from asoc_ros.nodes.controller import is_watchdog, WHEELS
+from asoc_ros.nodes.journal import parse_journal
+from asoc_ros.safety import Clocks
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import UInt64MultiArray
-
-from asoc_ros.bag.format import BagError, import_message
-from asoc_ros.bag.reader import BagMessage, read_messages
-from asoc_ros.nodes.controller import WHEELS, is_watchdog
-from asoc_ros.nodes.journal import parse_journal
-from asoc_ros.safety import Clocks
 
 #: The nodes replayed, in dependency order (each only consumes the ones before it).
 REGRESSION_NODES = ('terrain_estimator', 'odometry', 'controller')

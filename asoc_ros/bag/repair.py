@@ -15,11 +15,10 @@ import os
 from pathlib import Path
 from typing import Optional
 
-from mcap.writer import CompressionType, Writer
-
 from asoc_ros.bag.format import BagError, QosProfile
-from asoc_ros.bag.metadata import FileInfo, TopicInfo, build_metadata, write_metadata
-from asoc_ros.bag.reader import Scan, log, scan
+from asoc_ros.bag.metadata import build_metadata, FileInfo, TopicInfo, write_metadata
+from asoc_ros.bag.reader import log, Scan, scan
+from mcap.writer import CompressionType, Writer
 
 
 def _free_name(path: Path) -> Path:

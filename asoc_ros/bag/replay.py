@@ -13,20 +13,19 @@ from __future__ import annotations
 
 import argparse
 import logging
+from pathlib import Path
 import re
 import sys
 import time
-from pathlib import Path
 from typing import Optional, Sequence
 
+from asoc_ros.bag.format import BagError
+from asoc_ros.bag.player import parse_remaps, PlayerNode, select
+from asoc_ros.bag.reader import read_messages
+from asoc_ros.cli import split_ros_args
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-from asoc_ros.bag.format import BagError
-from asoc_ros.bag.player import PlayerNode, parse_remaps, select
-from asoc_ros.bag.reader import read_messages
-from asoc_ros.cli import split_ros_args
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -12,22 +12,21 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 from typing import Optional, Sequence
-
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
-from rclpy.parameter import Parameter
 
 from asoc_ros.cli import split_ros_args
 from asoc_ros.node_parameters import TerrainSource, Trigger
 from asoc_ros.plots import plot_paths
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 
 def _params(**values) -> list[Parameter]:
@@ -69,9 +68,8 @@ def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0)
     """Unpauses the sim (its ``~/pause`` service) once the recorder subscribes to every
     topic of the graph, so the bag holds the run from its first message -- which replay as
     regression needs, since the nodes' state is built from all of it."""
-    from std_srvs.srv import SetBool
-
     from asoc_ros.bag.record import IMPLICIT
+    from std_srvs.srv import SetBool
     deadline = time.monotonic() + timeout
     waiting: list[str] = []
     while time.monotonic() < deadline and recorder.poll() is None:

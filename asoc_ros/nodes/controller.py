@@ -13,25 +13,25 @@ from __future__ import annotations
 import time
 from typing import Optional
 
-import numpy as np
+from asoc_ros.control import AsocController, Command, Frame
+from asoc_ros.node_parameters import ControllerParameters, Trigger
+from asoc_ros.nodes.journal import InputJournal
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import (
+    checked, inclination_from_msg, JointStateView, stamp_to_msg, time_of, wheel_joint_names,
+    yaw_from_quaternion
+)
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.safety import Clocks, Freshness, stamp_error
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.clock import Clock as RclClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-from asoc_ros.control import AsocController, Command, Frame
-from asoc_ros.node_parameters import ControllerParameters, Trigger
-from asoc_ros.nodes.journal import InputJournal
-from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, stamp_to_msg,
-                                     time_of, wheel_joint_names, yaw_from_quaternion)
-from asoc_ros.nodes.parameters import declare_parameters, declare_robot
-from asoc_ros.safety import Clocks, Freshness, stamp_error
-
 
 #: The wheel command topic (a ros2_control JointGroupVelocityController's).
 WHEELS = '/wheel_velocity_controller/commands'

@@ -6,12 +6,11 @@ from __future__ import annotations
 import math
 from typing import Callable, Optional
 
+from asoc_ros.robot_description import JointNames
+from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
-
-from asoc_ros.robot_description import JointNames
-from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 
 # --------------------------------------------------------------------------- messages
 

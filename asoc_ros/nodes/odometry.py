@@ -10,24 +10,24 @@ from __future__ import annotations
 
 from typing import Optional
 
-import numpy as np
+from asoc_ros.control import ControllerConfig
+from asoc_ros.geometry import yaw_quaternion
+from asoc_ros.node_parameters import OdometryParameters
+from asoc_ros.nodes.journal import InputJournal
+from asoc_ros.nodes.main import run_node
+from asoc_ros.nodes.messages import (
+    checked, inclination_from_msg, JointStateView, time_of, yaw_from_quaternion
+)
+from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.odometry import OdometryEstimator
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
-
-from asoc_ros.control import ControllerConfig
-from asoc_ros.geometry import yaw_quaternion
-from asoc_ros.odometry import OdometryEstimator
-from asoc_ros.node_parameters import OdometryParameters
-from asoc_ros.nodes.journal import InputJournal
-from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg, time_of,
-                                     yaw_from_quaternion)
-from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 
 
 class OdometryNode(Node):

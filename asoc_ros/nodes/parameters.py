@@ -7,13 +7,14 @@ from __future__ import annotations
 import math
 from typing import Any, Callable, Optional, Sequence
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
-from rclpy.node import Node
-
-from asoc_ros.params import build, replace
+from asoc_ros.params import build
 from asoc_ros.params import parameters as params_of
-from asoc_ros.robot_description import RobotDescription, load_robot_description
+from asoc_ros.params import replace
+from asoc_ros.robot_description import load_robot_description, RobotDescription
+from rcl_interfaces.msg import (
+    FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+)
+from rclpy.node import Node
 
 
 def declare(node: Node, name: str, default: Any, description: str,

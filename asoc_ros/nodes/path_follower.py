@@ -11,17 +11,16 @@ from __future__ import annotations
 import json
 from typing import Optional
 
-import numpy as np
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-
 from asoc_ros.node_parameters import PathFollowerParameters
-from asoc_ros.path import PathFollower, Trajectory, square, tracking_errors
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
+from geometry_msgs.msg import Twist
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 
 class PathFollowerNode(Node):

@@ -22,16 +22,6 @@ import threading
 import time
 from typing import Optional
 
-import numpy as np
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
-from nav_msgs.msg import Odometry
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray
-from std_srvs.srv import SetBool, Trigger
-
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
@@ -41,6 +31,15 @@ from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World
+from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
 
 
 class SimNode(Node):

@@ -5,14 +5,13 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import numpy as np
+from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
+from asoc_ros.sim.world import Reading
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
+import numpy as np
 from sensor_msgs.msg import Imu, JointState
-
-from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
-from asoc_ros.sim.world import Reading
 
 
 def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray) -> JointState:

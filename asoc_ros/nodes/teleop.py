@@ -20,11 +20,10 @@ import threading
 import time
 from typing import Optional
 
-from geometry_msgs.msg import Twist, TwistStamped
-from rclpy.node import Node
-
 from asoc_ros.node_parameters import TeleopParameters
 from asoc_ros.nodes.parameters import declare_parameters
+from geometry_msgs.msg import Twist, TwistStamped
+from rclpy.node import Node
 
 # key -> (x, y, yaw) direction, as teleop_twist_keyboard.
 MOVE = {

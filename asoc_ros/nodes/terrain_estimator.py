@@ -11,22 +11,22 @@ from __future__ import annotations
 
 from typing import Optional
 
-import numpy as np
-from geometry_msgs.msg import WrenchStamped
-from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray
-
 from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (JointStateView, checked, inclination_from_msg,
-                                     inclination_to_msg, time_of)
+from asoc_ros.nodes.messages import (
+    checked, inclination_from_msg, inclination_to_msg, JointStateView, time_of
+)
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import unit_quaternion
 from asoc_ros.terrain_estimation import TerrainEstimator
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Float64MultiArray
 
 
 class TerrainEstimatorNode(Node):

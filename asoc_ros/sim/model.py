@@ -30,14 +30,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import mujoco
-import numpy as np
-
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.terrain import Terrain
-
+import mujoco
+import numpy as np
 
 #: Rotation taking a geom's z axis to y (a wheel's cylinder along its axle).
 _Z_TO_Y = (math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0)

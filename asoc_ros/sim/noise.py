@@ -8,11 +8,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import mujoco
-import numpy as np
-
 from asoc_ros.params import param
 from asoc_ros.sim.world import Reading
+import mujoco
+import numpy as np
 
 
 def _small_rotation(q, angles):

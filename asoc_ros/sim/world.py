@@ -18,13 +18,12 @@ import dataclasses
 import math
 from typing import Optional
 
-import mujoco
-import numpy as np
-
 from asoc_ros.geometry import yaw_of, yaw_quaternion
 from asoc_ros.robot_description import JointNames, RobotDescription
-from asoc_ros.sim.model import SimConfig, build_spec, hfield_data
+from asoc_ros.sim.model import build_spec, hfield_data, SimConfig
 from asoc_ros.terrain import Terrain, TerrainConfig
+import mujoco
+import numpy as np
 
 
 @dataclasses.dataclass(frozen=True)
