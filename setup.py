@@ -1,5 +1,9 @@
-"""ament_python build of asoc_ros: `colcon build` installs the console scripts below into
-lib/asoc_ros/, which is where `ros2 run asoc_ros <exe>` looks for them."""
+"""
+ament_python build of asoc_ros.
+
+`colcon build` installs the console scripts below into lib/asoc_ros/, which is where
+`ros2 run asoc_ros <exe>` looks for them.
+"""
 from glob import glob
 from pathlib import Path
 import runpy

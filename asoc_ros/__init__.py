@@ -1,4 +1,5 @@
-"""asoc_ros: ASOC omnidirectional robot kinematics, isotropy, control and simulation.
+"""
+asoc_ros: ASOC omnidirectional robot kinematics, isotropy, control and simulation.
 
 The modules ``robot_description``, ``kinematics`` and ``isotropy`` form the pure core:
 they never import rclpy and are tested without a ROS context.

@@ -8,18 +8,17 @@ from typing import Sequence
 
 def check_numbers(config, positive: Sequence[str] = (), nonnegative: Sequence[str] = (),
                   finite: Sequence[str] = (), prefix: str = '') -> None:
-    """Checks numeric fields of a config object.
+    """
+    Check numeric fields of a config object.
 
-    Args:
-        config: The object (a dataclass, usually from its ``__post_init__``).
-        positive: Fields that must be finite and > 0.
-        nonnegative: Fields that must be finite and >= 0.
-        finite: Fields that must be finite, of either sign.
-        prefix: Put before the field name in the message (``'terrain '``).
+    :param config: The object (a dataclass, usually from its ``__post_init__``).
+    :param positive: Fields that must be finite and > 0.
+    :param nonnegative: Fields that must be finite and >= 0.
+    :param finite: Fields that must be finite, of either sign.
+    :param prefix: Put before the field name in the message (``'terrain '``).
 
-    Raises:
-        ValueError: naming the first field that is not a real number (a bool is not one),
-            not finite, or of the wrong sign.
+    :raises ValueError: naming the first field that is not a real number (a bool is not one),
+        not finite, or of the wrong sign.
     """
     for name in (*positive, *nonnegative, *finite):
         value = getattr(config, name)

@@ -6,7 +6,8 @@ from typing import Optional, Sequence
 
 
 def split_ros_args(argv: Optional[Sequence[str]]) -> tuple[list[str], list[str]]:
-    """Splits ``argv`` at ``--ros-args``: (the program's own arguments, the ROS ones).
+    """
+    Split ``argv`` at ``--ros-args``: (the program's own arguments, the ROS ones).
 
     Everything from ``--ros-args`` on belongs to ROS (``-r``, ``-p``, ``--params-file``,
     ...), as with every ``ros2 run`` executable, so a program's own short options (``-r``

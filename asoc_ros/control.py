@@ -1,4 +1,5 @@
-"""The rough-terrain control law of the paper's Fig. 8 (pure numpy, no rclpy).
+"""
+The rough-terrain control law of the paper's Fig. 8 (pure numpy, no rclpy).
 
 desired velocity (inertial or body frame) -> body twist (odometry yaw) -> velocity and
 acceleration limits -> eq 6 -> eq 9 with measured alpha and terrain angles -> wheel
@@ -34,16 +35,16 @@ class AxisLimits:
 
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
-    """Parameters of :class:`AsocController`.
+    """
+    Parameters of :class:`AsocController`.
 
-    Attributes:
-        linear_x: Limits on vx (m/s, m/s^2).
-        linear_y: Limits on vy.
-        angular_z: Limits on omega (rad/s, rad/s^2).
-        max_wheel_speed: Wheel angular speed saturation, rad/s.
-        terrain_compensation: Use beta and gamma in eq 9 (False: the flat eq 8).
-        max_tilt: Terrain angles beyond this (rad) are clipped before eq 9, which is
-            singular at 90 degrees.
+    :ivar linear_x: Limits on vx (m/s, m/s^2).
+    :ivar linear_y: Limits on vy.
+    :ivar angular_z: Limits on omega (rad/s, rad/s^2).
+    :ivar max_wheel_speed: Wheel angular speed saturation, rad/s.
+    :ivar terrain_compensation: Use beta and gamma in eq 9 (False: the flat eq 8).
+    :ivar max_tilt: Terrain angles beyond this (rad) are clipped before eq 9, which is
+        singular at 90 degrees.
     """
 
     linear_x: AxisLimits = nested(lambda: AxisLimits(3.0, 5.0), 'linear.x.')
@@ -83,11 +84,12 @@ class Command:
     twist: np.ndarray
 
     def body_twist(self, yaw: Optional[float]) -> np.ndarray:
-        """Fig. 8's first block: the command in the body frame (an inertial one turned with
-        the odometry ``yaw``).
+        """
+        Return the command in the body frame (Fig. 8's first block).
 
-        Raises:
-            ValueError: for an inertial command without a yaw.
+        An inertial command is turned with the odometry ``yaw``.
+
+        :raises ValueError: for an inertial command without a yaw.
         """
         if self.frame is Frame.BODY:
             return np.asarray(self.twist, dtype=float)
@@ -104,12 +106,12 @@ def body_to_inertial(velocity_xy: np.ndarray, yaw: float) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class ControlOutput:
-    """One controller update.
+    """
+    One controller update.
 
-    Attributes:
-        wheel_speeds: Setpoints, rad/s, shape (2N,), module by module, wheel 1 first.
-        twist: The limited body twist actually commanded (after saturation scaling).
-        saturation: Factor (<= 1) all wheel speeds were scaled by.
+    :ivar wheel_speeds: Setpoints, rad/s, shape (2N,), module by module, wheel 1 first.
+    :ivar twist: The limited body twist actually commanded (after saturation scaling).
+    :ivar saturation: Factor (<= 1) all wheel speeds were scaled by.
     """
 
     wheel_speeds: np.ndarray
@@ -118,11 +120,11 @@ class ControlOutput:
 
 
 class AsocController:
-    """Stateful controller: keeps the last commanded twist for acceleration limiting.
+    """
+    Stateful controller: keeps the last commanded twist for acceleration limiting.
 
-    Args:
-        robot: The robot description.
-        config: Limits and options.
+    :param robot: The robot description.
+    :param config: Limits and options.
     """
 
     def __init__(self, robot: RobotDescription, config: ControllerConfig = ControllerConfig()):
@@ -137,10 +139,10 @@ class AsocController:
         self._last = np.zeros(3)
 
     def limit(self, twist: np.ndarray, dt: float) -> np.ndarray:
-        """Velocity then acceleration limits per axis, as ros2_controllers' speed limiter.
+        """
+        Velocity then acceleration limits per axis, as ros2_controllers' speed limiter.
 
-        Raises:
-            ValueError: on a non-finite twist or dt <= 0.
+        :raises ValueError: on a non-finite twist or dt <= 0.
         """
         twist = np.asarray(twist, dtype=float)
         if twist.shape != (3,) or not np.isfinite(twist).all():
@@ -158,28 +160,29 @@ class AsocController:
     def command(self, command: Command, alpha: np.ndarray, dt: float,
                 yaw: Optional[float] = None, beta: Optional[np.ndarray] = None,
                 gamma: Optional[np.ndarray] = None) -> ControlOutput:
-        """All of Fig. 8 for one control period: the command in its frame, then
-        :meth:`update` (the node and the headless experiments both call this).
+        """
+        Run all of Fig. 8 for one control period.
 
-        Raises:
-            ValueError: for an inertial command without a yaw, or bad input.
+        The command in its frame, then :meth:`update` (the node and the headless experiments
+        both call this).
+
+        :raises ValueError: for an inertial command without a yaw, or bad input.
         """
         return self.update(command.body_twist(yaw), alpha, dt, beta, gamma)
 
     def update(self, twist: np.ndarray, alpha: np.ndarray, dt: float,
                beta: Optional[np.ndarray] = None,
                gamma: Optional[np.ndarray] = None) -> ControlOutput:
-        """Fig. 8 from the body twist on: limits, eq 6, eq 9, saturation.
+        """
+        Fig. 8 from the body twist on: limits, eq 6, eq 9, saturation.
 
-        Args:
-            twist: Desired body twist (vx, vy, omega).
-            alpha: Measured caster headings, shape (N,).
-            dt: Time since the last update, s (for the acceleration limits).
-            beta: Axle roll per module, or None (flat).
-            gamma: Wheel inclination, shape (N, 2), or None (flat).
+        :param twist: Desired body twist (vx, vy, omega).
+        :param alpha: Measured caster headings, shape (N,).
+        :param dt: Time since the last update, s (for the acceleration limits).
+        :param beta: Axle roll per module, or None (flat).
+        :param gamma: Wheel inclination, shape (N, 2), or None (flat).
 
-        Returns:
-            The setpoints and the twist they realise.
+        :return: The setpoints and the twist they realise.
         """
         limited = self.limit(twist, dt)
         if self.config.terrain_compensation:

@@ -1,4 +1,5 @@
-"""Every executable of the package, listed once (no rclpy at import).
+"""
+Every executable of the package, listed once (no rclpy at import).
 
 ``setup.py`` installs these as console scripts into ``lib/asoc_ros/`` (where
 ``ros2 run asoc_ros EXE`` looks), and ``./run.sh run EXE`` runs them from the source tree
@@ -29,10 +30,10 @@ CONSOLE_SCRIPTS = {
 
 
 def entry_point(name: str):
-    """The function an executable runs.
+    """
+    Return the function an executable runs.
 
-    Raises:
-        KeyError: for an unknown executable.
+    :raises KeyError: for an unknown executable.
     """
     module, function = CONSOLE_SCRIPTS[name].split(':')
     return getattr(importlib.import_module(module), function)

@@ -1,4 +1,5 @@
-"""The paper's simulation study (§VI, Tables III and IV), headless: no DDS.
+"""
+The paper's simulation study (§VI, Tables III and IV), headless: no DDS.
 
 Longer than 350 lines by the ``experiments`` command line and its table printing, kept
 beside the trial they report on.
@@ -16,7 +17,7 @@ Executable ``experiments``: ``experiments --table 3 --seeds 3 --json``.
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed, ProcessPoolExecutor
 import dataclasses
 import json
 import os
@@ -40,6 +41,7 @@ from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
 import numpy as np
+from tqdm import tqdm
 
 PAPER_TABLE_III = {0.0: 8.67, 1.5: 8.89, 3.0: 10.48, 4.5: 11.59}
 PAPER_TABLE_IV = {(True, True): 6.96, (True, False): 17.71, (False, True): 21.28,
@@ -52,19 +54,19 @@ TAIL_S = 1.0
 
 @dataclasses.dataclass(frozen=True)
 class TrialConfig:
-    """One closed-loop run.
+    """
+    One closed-loop run.
 
-    Attributes:
-        sigma_cm: Terrain roughness, cm.
-        seed: Terrain seed (sensor noise and fixes are seeded from it too).
-        absolute_position: Fuse 0.5 Hz position fixes into the odometry.
-        terrain: Controller and odometry use terrain angles (False: flat assumption).
-        terrain_source: The paper's perfect knowledge (ground truth) or the force-sensor
-            estimator, as the terrain_estimator node's ``source``.
-        noise: Sensor noise on.
-        fix_rate: Absolute position rate, Hz.
-        imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
-            paper's "simple dead reckoning" from the wheels alone.
+    :ivar sigma_cm: Terrain roughness, cm.
+    :ivar seed: Terrain seed (sensor noise and fixes are seeded from it too).
+    :ivar absolute_position: Fuse 0.5 Hz position fixes into the odometry.
+    :ivar terrain: Controller and odometry use terrain angles (False: flat assumption).
+    :ivar terrain_source: The paper's perfect knowledge (ground truth) or the force-sensor
+        estimator, as the terrain_estimator node's ``source``.
+    :ivar noise: Sensor noise on.
+    :ivar fix_rate: Absolute position rate, Hz.
+    :ivar imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
+        paper's "simple dead reckoning" from the wheels alone.
     """
 
     sigma_cm: float = 0.0
@@ -103,7 +105,7 @@ class TrialResult:
 def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
               trajectory: Optional[Trajectory] = None,
               sim_config: SimConfig = SimConfig()) -> TrialResult:
-    """Runs one closed-loop trial of the square (or ``trajectory``) and scores it."""
+    """Run one closed-loop trial of the square (or ``trajectory``) and scores it."""
     robot = robot or load_robot_description()
     trajectory = trajectory or square()
     world = World(robot, sim_config, TerrainConfig(sigma=config.sigma_cm / 100.0,
@@ -163,35 +165,21 @@ def _run(config: TrialConfig) -> TrialResult:
 
 def run_many(configs: Sequence[TrialConfig], workers: int = 0,
              progress: bool = True) -> list[TrialResult]:
-    """Runs trials in worker processes (``workers`` 0 = one per core) with a progress bar."""
+    """Run trials in worker processes (``workers`` 0 = one per core) with a progress bar."""
     workers = workers or max(1, min(len(configs), os.cpu_count() or 1))
     results: list[Optional[TrialResult]] = [None] * len(configs)
-    start = time.monotonic()
-
-    def show(done):
-        if progress:
-            width = 30
-            filled = int(width * done / len(configs))
-            sys.stderr.write(f'\r[{"#" * filled}{"." * (width - filled)}] {done}/{len(configs)} '
-                             f'trials, {time.monotonic() - start:5.1f} s')
-            sys.stderr.flush()
-
-    show(0)
-    if workers == 1:
-        for i, config in enumerate(configs):
-            results[i] = _run(config)
-            show(i + 1)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(_run, c): i for i, c in enumerate(configs)}
-            done = 0
-            from concurrent.futures import as_completed
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                done += 1
-                show(done)
-    if progress:
-        sys.stderr.write('\n')
+    bar = tqdm(total=len(configs), unit='trial', disable=not progress, file=sys.stderr)
+    with bar:
+        if workers == 1:
+            for i, config in enumerate(configs):
+                results[i] = _run(config)
+                bar.update()
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = {pool.submit(_run, c): i for i, c in enumerate(configs)}
+                for future in as_completed(futures):
+                    results[futures[future]] = future.result()
+                    bar.update()
     return results  # type: ignore[return-value]
 
 
@@ -213,7 +201,8 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True):
 
 def table_four(seeds: int, workers: int = 0, progress: bool = True,
                sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False):
-    """Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
+    """
+    Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
 
     By default with the paper's wheel-only dead reckoning (``imu_yaw`` False).
     """
@@ -237,7 +226,7 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
 
 
 def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
-    """The force-sensor terrain estimator against ground truth, per sigma (abs. position on)."""
+    """Compare the force-sensor terrain estimator with ground truth, per sigma (fixes on)."""
     configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
@@ -245,7 +234,8 @@ def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
     for s in TABLE_III_SIGMAS_CM:
         runs = [r for r in results if r.config.sigma_cm == s]
         rows.append({'sigma_cm': s,
-                     'gamma_error_deg': round(float(np.mean([r.gamma_error_deg for r in runs])), 3),
+                     'gamma_error_deg': round(float(np.mean(
+                         [r.gamma_error_deg for r in runs])), 3),
                      'rms_pct_body': round(float(np.mean(
                          [r.metrics.rms_pct_body for r in runs])), 3)})
     return rows, results
@@ -310,8 +300,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             firsts = [next(r for r in results if r.config.sigma_cm == s)
                       for s in TABLE_III_SIGMAS_CM]
             plot_trials(firsts, [f'sigma {s} cm' for s in TABLE_III_SIGMAS_CM],
-                       args.out_dir / 'fig10_square_by_sigma.png',
-                       'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
+                        args.out_dir / 'fig10_square_by_sigma.png',
+                        'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
     if args.table in ('4', 'all'):
         rows, results = table_four(args.seeds, args.workers, progress)
         output['table_4'] = rows
@@ -319,12 +309,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             output['table_4_imu'], _ = table_four(args.seeds, args.workers, progress,
                                                   imu_yaw=True)
         if not args.no_plots:
-            firsts = [next(r for r in results if (r.config.absolute_position, r.config.terrain) == k)
+            firsts = [next(r for r in results
+                           if (r.config.absolute_position, r.config.terrain) == k)
                       for k in PAPER_TABLE_IV]
             labels = [f'{"abs" if a else "no abs"}, {"w/" if t else "w/o"} terrain'
                       for a, t in PAPER_TABLE_IV]
             plot_trials(firsts, labels, args.out_dir / 'fig11_knowledge.png',
-                       f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
+                        f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
     if args.table in ('estimator', 'all'):
         rows, _ = estimator_table(args.seeds, args.workers, progress)
         output['estimator'] = rows
@@ -343,10 +334,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print()
         _print_table_four(output['table_4_imu'])
     if 'estimator' in output:
-        print('\nTerrain estimator (axle force sensors) against ground truth, absolute position on')
-        print(f'{"sigma (cm)":>10} | {"mean |gamma error| (deg)":>24} | {"RMS with estimate (% body)":>26}')
+        print('\nTerrain estimator (axle force sensors) against ground truth, '
+              'absolute position on')
+        print(f'{"sigma (cm)":>10} | {"mean |gamma error| (deg)":>24} | '
+              f'{"RMS with estimate (% body)":>26}')
         for r in output['estimator']:
-            print(f'{r["sigma_cm"]:>10.1f} | {r["gamma_error_deg"]:>24.2f} | {r["rms_pct_body"]:>26.2f}')
+            print(f'{r["sigma_cm"]:>10.1f} | {r["gamma_error_deg"]:>24.2f} | '
+                  f'{r["rms_pct_body"]:>26.2f}')
     if not args.no_plots:
         print(f'\nFigures in {args.out_dir}/')
     print(f'({time.monotonic() - start:.1f} s, {args.seeds} seed(s) per cell)')

@@ -1,5 +1,9 @@
-"""Rotations and angles the core shares (pure numpy; w-x-y-z quaternions, MuJoCo's and
-the ROS messages' order of fields as the nodes read them)."""
+"""
+Rotations and angles the core shares (pure numpy).
+
+Quaternions are w-x-y-z, MuJoCo's order and the ROS messages' order of fields as the
+nodes read them.
+"""
 
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ def yaw_of(q: ArrayLike) -> float:
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
-    """The w-x-y-z quaternion of a pure yaw."""
+    """Return the w-x-y-z quaternion of a pure yaw."""
     return math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)
 
 

@@ -1,4 +1,5 @@
-"""Isotropy analysis of ASOC robots (paper §IV, Figs. 3, 4, 6 and Table II).
+"""
+Isotropy analysis of ASOC robots (paper §IV, Figs. 3, 4, 6 and Table II).
 
 Longer than 350 lines: the metric, the batched closed form behind Fig. 6, the three
 terrain models of Table II and the ``isotropy`` executable that draws them are one study;
@@ -54,15 +55,15 @@ DEFAULT_SEED = 2008
 
 @dataclasses.dataclass(frozen=True)
 class TerrainModel:
-    """A distribution of terrain angles for terrain angles up to ``theta_max``.
+    """
+    A distribution of terrain angles for terrain angles up to ``theta_max``.
 
-    Attributes:
-        name: Key in :data:`TERRAIN_MODELS`.
-        description: One line for reports.
-        sample: ``sample(unit, theta_max) -> (beta (S, N), gamma (S, N, 2))`` mapping a
-            fixed array of uniform [0, 1) variates ``unit`` of shape (S, N, 3) to
-            angles, so one draw serves every theta (common random numbers: smooth
-            curves and a stable argmax).
+    :ivar name: Key in :data:`TERRAIN_MODELS`.
+    :ivar description: One line for reports.
+    :ivar sample: ``sample(unit, theta_max) -> (beta (S, N), gamma (S, N, 2))`` mapping a
+        fixed array of uniform [0, 1) variates ``unit`` of shape (S, N, 3) to
+        angles, so one draw serves every theta (common random numbers: smooth
+        curves and a stable argmax).
     """
 
     name: str
@@ -110,7 +111,7 @@ DEFAULT_MODEL = 'axle_roll'
 
 
 def _ratio_axis(ratio, sample_ndim: int = 2) -> np.ndarray:
-    """A (R,) ratio array as a leading axis in front of ``sample_ndim`` sample axes."""
+    """Return a (R,) ratio array as a leading axis in front of ``sample_ndim`` sample axes."""
     ratio = np.asarray(ratio, dtype=float)
     return ratio.reshape(ratio.shape + (1,) * sample_ndim) if ratio.ndim == 1 else ratio
 
@@ -118,20 +119,19 @@ def _ratio_axis(ratio, sample_ndim: int = 2) -> np.ndarray:
 def module_isotropy(ratio: float | np.ndarray, alpha: np.ndarray,
                     beta: Optional[np.ndarray] = None,
                     gamma: Optional[np.ndarray] = None) -> np.ndarray:
-    """Isotropy of each module's own 2 x 2 Jacobian (eq 7 / eq 9), closed form.
+    """
+    Isotropy of each module's own 2 x 2 Jacobian (eq 7 / eq 9), closed form.
 
     For ``[[a, b], [c, d]]`` the singular values are ``(E +- F) / 2`` with
     ``E = hypot(a + d, c - b)`` and ``F = hypot(a - d, b + c)``, so the ratio is
     ``|E - F| / (E + F)``: no square root of a near-zero difference, exact near 1.0.
 
-    Args:
-        ratio: l_split / l_offset: a scalar, or shape (R,) for R ratios at once.
-        alpha: Caster headings, any shape S.
-        beta: Axle roll, shape S, or None.
-        gamma: Wheel inclination, shape S + (2,), or None.
+    :param ratio: l_split / l_offset: a scalar, or shape (R,) for R ratios at once.
+    :param alpha: Caster headings, any shape S.
+    :param beta: Axle roll, shape S, or None.
+    :param gamma: Wheel inclination, shape S + (2,), or None.
 
-    Returns:
-        Isotropy in [0, 1], shape S, or (R,) + S for an array of ratios.
+    :return: Isotropy in [0, 1], shape S, or (R,) + S for an array of ratios.
     """
     c, s = np.cos(alpha), np.sin(alpha)
     cos_b = 1.0 if beta is None else np.cos(beta)
@@ -159,7 +159,8 @@ def _sym3_extreme_eigenvalues(a00, a01, a02, a11, a12, a22):
 
 
 def _gram_polynomial(alpha, beta, gamma):
-    """Per-sample 3 x 3 matrices H0, H1, H2 with ``M^T M = H0 + rho H1 + rho^2 H2``.
+    """
+    Per-sample 3 x 3 matrices H0, H1, H2 with ``M^T M = H0 + rho H1 + rho^2 H2``.
 
     Eq 9's inverse has rows ``p_1,2 = g +- (u/2) n`` (u = rho cos beta, g the caster
     heading, n its left normal), so with the eq 6 map ``A_n`` and wheel weights
@@ -169,9 +170,8 @@ def _gram_polynomial(alpha, beta, gamma):
     ``b = A^T n = (-sin alpha, cos alpha, cos(alpha - zeta))``.  The ratio then enters
     only as a polynomial, so a whole row of ratios costs a few multiply-adds per sample.
 
-    Returns:
-        Three tuples of the six upper-triangle entries (00, 01, 02, 11, 12, 22), each
-        entry of shape (S,).
+    :return: Three tuples of the six upper-triangle entries (00, 01, 02, 11, 12, 22), each
+    :return: entry of shape (S,).
     """
     num_modules = alpha.shape[-1]
     zeta = 2.0 * np.pi * np.arange(num_modules) / num_modules
@@ -195,19 +195,18 @@ def _gram_polynomial(alpha, beta, gamma):
 
 def robot_isotropy(ratio, alpha: np.ndarray, beta: Optional[np.ndarray] = None,
                    gamma: Optional[np.ndarray] = None) -> np.ndarray:
-    """Isotropy of the robot's inverse Jacobian (vx, vy, r*omega) -> 2N wheel speeds.
+    """
+    Isotropy of the robot's inverse Jacobian (vx, vy, r*omega) -> 2N wheel speeds.
 
     Uses ``M^T M`` (3 x 3, see :func:`_gram_polynomial`) and its closed-form extreme
     eigenvalues, so no per-sample SVD; the tests check it against ``np.linalg.svd``.
 
-    Args:
-        ratio: l_split / l_offset: a scalar, or shape (R,) to evaluate R ratios at once.
-        alpha: Caster headings, shape (S, N); module n at zeta = 2 pi n / N.
-        beta: Axle roll, shape (S, N), or None.
-        gamma: Wheel inclination, shape (S, N, 2), or None.
+    :param ratio: l_split / l_offset: a scalar, or shape (R,) to evaluate R ratios at once.
+    :param alpha: Caster headings, shape (S, N); module n at zeta = 2 pi n / N.
+    :param beta: Axle roll, shape (S, N), or None.
+    :param gamma: Wheel inclination, shape (S, N, 2), or None.
 
-    Returns:
-        Isotropy in [0, 1], shape (S,), or (R, S) for an array of ratios.
+    :return: Isotropy in [0, 1], shape (S,), or (R, S) for an array of ratios.
     """
     h0, h1, h2 = _gram_polynomial(alpha, beta, gamma)
     rho = _ratio_axis(ratio, 1)
@@ -219,18 +218,17 @@ def robot_isotropy(ratio, alpha: np.ndarray, beta: Optional[np.ndarray] = None,
 
 def robot_jacobian(ratio: float, alpha: np.ndarray, beta: Optional[np.ndarray] = None,
                    gamma: Optional[np.ndarray] = None) -> np.ndarray:
-    """The explicit (2N x 3) inverse Jacobian M, built with the kinematics core.
+    """
+    Return the explicit (2N x 3) inverse Jacobian M, built with the kinematics core.
 
     The reference the closed form is tested against, and the benchmark's baseline.
 
-    Args:
-        ratio: l_split / l_offset.
-        alpha: Caster headings, shape (..., N).
-        beta: Axle roll, shape (..., N), or None.
-        gamma: Wheel inclination, shape (..., N, 2), or None.
+    :param ratio: l_split / l_offset.
+    :param alpha: Caster headings, shape (..., N).
+    :param beta: Axle roll, shape (..., N), or None.
+    :param gamma: Wheel inclination, shape (..., N, 2), or None.
 
-    Returns:
-        Shape (..., 2N, 3); columns for unit vx, vy and r * omega.
+    :return: Shape (..., 2N, 3); columns for unit vx, vy and r * omega.
     """
     from asoc_ros.kinematics import module_inverse  # only for this explicit reference
     n = alpha.shape[-1]
@@ -259,22 +257,21 @@ def isotropy_grid(ratios: Sequence[float], thetas_deg: Sequence[float],
                   model: str = DEFAULT_MODEL, samples: int = DEFAULT_SAMPLES,
                   seed: int = DEFAULT_SEED, num_modules: int = 4,
                   level: str = 'robot', chunk: int = 1_000_000) -> np.ndarray:
-    """Average isotropy over alpha (uniform per module) and terrain, for every cell.
+    """
+    Average isotropy over alpha (uniform per module) and terrain, for every cell.
 
     The same alpha and terrain variates are used for every cell (common random numbers).
 
-    Args:
-        ratios: l_split / l_offset values.
-        thetas_deg: Maximum terrain angles in degrees (0 = flat).
-        model: Key of :data:`TERRAIN_MODELS`.
-        samples: Configurations (alpha of every module, terrain) per cell.
-        seed: RNG seed.
-        num_modules: N.
-        level: ``'robot'`` (vx, vy, r*omega) or ``'module'`` (each module's eq 7).
-        chunk: Elements (ratios x samples x modules) per numpy call, bounding memory.
+    :param ratios: l_split / l_offset values.
+    :param thetas_deg: Maximum terrain angles in degrees (0 = flat).
+    :param model: Key of :data:`TERRAIN_MODELS`.
+    :param samples: Configurations (alpha of every module, terrain) per cell.
+    :param seed: RNG seed.
+    :param num_modules: N.
+    :param level: ``'robot'`` (vx, vy, r*omega) or ``'module'`` (each module's eq 7).
+    :param chunk: Elements (ratios x samples x modules) per numpy call, bounding memory.
 
-    Returns:
-        Shape (len(thetas_deg), len(ratios)).
+    :return: Shape (len(thetas_deg), len(ratios)).
     """
     if model not in TERRAIN_MODELS:
         raise ValueError(f'unknown terrain model {model!r}; choose from {sorted(TERRAIN_MODELS)}')
@@ -308,10 +305,10 @@ def table_two(model: str = DEFAULT_MODEL, samples: int = DEFAULT_SAMPLES,
               seed: int = DEFAULT_SEED, level: str = 'robot',
               thetas_deg: Sequence[float] = tuple(row[0] for row in PAPER_TABLE_II),
               ratios: np.ndarray = TABLE_RATIOS, num_modules: int = 4) -> list[dict]:
-    """Table II: maximum average isotropy and the optimum ratio per terrain angle range.
+    """
+    Table II: maximum average isotropy and the optimum ratio per terrain angle range.
 
-    Returns:
-        ``[{"terrain_deg_max", "max_isotropy", "optimum_ratio"}, ...]``.
+    :return: ``[{"terrain_deg_max", "max_isotropy", "optimum_ratio"}, ...]``.
     """
     grid = isotropy_grid(ratios, thetas_deg, model, samples, seed, num_modules, level)
     best = grid.argmax(axis=1)
@@ -325,7 +322,7 @@ def table_two(model: str = DEFAULT_MODEL, samples: int = DEFAULT_SAMPLES,
 
 def write_figures(out_dir: Path, model: str, samples: int, seed: int,
                   num_modules: int = 4) -> list[Path]:
-    """Writes Fig. 3, 4 and 6 analogues as PNG files and returns their paths."""
+    """Write Fig. 3, 4 and 6 analogues as PNG files and returns their paths."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -392,7 +389,8 @@ def _format_table(rows_by_model: dict[str, list[dict]]) -> str:
         label = 'flat' if theta == 0 else f'0-{theta:.0f} deg'
         cells = [f'{rows[i]["max_isotropy"]:.3f} ({rows[i]["optimum_ratio"]:.2f})'
                  for rows in rows_by_model.values()]
-        lines.append(f'{label:>10} | {iso:.3f} ({ratio:.2f})  | ' + ' | '.join(f'{c:>16}' for c in cells))
+        lines.append(f'{label:>10} | {iso:.3f} ({ratio:.2f})  | '
+                     + ' | '.join(f'{c:>16}' for c in cells))
     return '\n'.join(lines)
 
 

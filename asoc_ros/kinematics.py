@@ -1,4 +1,5 @@
-"""ASOC robot kinematics: the paper's eqs 1-9, vectorised over modules (pure numpy).
+"""
+ASOC robot kinematics: the paper's eqs 1-9, vectorised over modules (pure numpy).
 
 Longer than 350 lines because eqs 1-9 are one chain (each equation's function is short
 and uses the ones before it); the tests check it against geometry built from the D-H
@@ -51,7 +52,7 @@ MAX_TILT = np.radians(85.0)
 
 
 def module_angles(num_modules: int) -> np.ndarray:
-    """Module placement angles zeta_n = 2*pi*(n-1)/N (Table I, joint 1), shape (N,)."""
+    """Return module placement angles zeta_n = 2*pi*(n-1)/N (Table I, joint 1), shape (N,)."""
     return 2.0 * np.pi * np.arange(num_modules) / num_modules
 
 
@@ -77,16 +78,15 @@ def _tilt(name: str, value: Optional[ArrayLike], shape: tuple[int, ...]) -> np.n
 # --------------------------------------------------------------------------- eqs 1-5
 
 def dh_transform(d: ArrayLike, zeta: ArrayLike, a: ArrayLike, xi: ArrayLike) -> np.ndarray:
-    """One Denavit-Hartenberg link, ``Rz(zeta) Tz(d) Tx(a) Rx(xi)`` (Table I's columns).
+    """
+    One Denavit-Hartenberg link, ``Rz(zeta) Tz(d) Tx(a) Rx(xi)`` (Table I's columns).
 
-    Args:
-        d: Offset along the previous z axis.
-        zeta: Joint angle about the previous z axis.
-        a: Length along the new x axis.
-        xi: Twist about the new x axis.
+    :param d: Offset along the previous z axis.
+    :param zeta: Joint angle about the previous z axis.
+    :param a: Length along the new x axis.
+    :param xi: Twist about the new x axis.
 
-    Returns:
-        Homogeneous transforms of shape ``broadcast(d, zeta, a, xi).shape + (4, 4)``.
+    :return: Homogeneous transforms of shape ``broadcast(d, zeta, a, xi).shape + (4, 4)``.
     """
     d, zeta, a, xi = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (d, zeta, a, xi)))
     ct, st, ca, sa = np.cos(zeta), np.sin(zeta), np.cos(xi), np.sin(xi)
@@ -105,14 +105,14 @@ def dh_joint_angle(zeta: ArrayLike, alpha: ArrayLike) -> np.ndarray:
 
 @dataclasses.dataclass(frozen=True)
 class ModuleChain:
-    """The D-H chain of every module, each transform mapping child to parent coordinates.
+    """
+    The D-H chain of every module, each transform mapping child to parent coordinates.
 
-    Attributes:
-        body_to_base: T_1^{2_n}, eq 1, shape (N, 4, 4).
-        base_to_link: T_2^{3_n}, eq 2, shape (N, 4, 4).
-        link_to_axle: T_3^{4_n}, eq 3, shape (N, 4, 4).
-        axle_to_wheel: T_4^{5_{n,m}}, eq 4, shape (2, 4, 4) (the same for every module).
-        body_to_wheel: T_1^{5_{n,m}}, eq 5, shape (N, 2, 4, 4).
+    :ivar body_to_base: T_1^{2_n}, eq 1, shape (N, 4, 4).
+    :ivar base_to_link: T_2^{3_n}, eq 2, shape (N, 4, 4).
+    :ivar link_to_axle: T_3^{4_n}, eq 3, shape (N, 4, 4).
+    :ivar axle_to_wheel: T_4^{5_{n,m}}, eq 4, shape (2, 4, 4) (the same for every module).
+    :ivar body_to_wheel: T_1^{5_{n,m}}, eq 5, shape (N, 2, 4, 4).
     """
 
     body_to_base: np.ndarray
@@ -129,15 +129,14 @@ class ModuleChain:
 
 def module_chain(robot: RobotDescription, alpha: ArrayLike,
                  beta: Optional[ArrayLike] = None) -> ModuleChain:
-    """Composes Table I / eqs 1-5 for every module (eq 5: T1^5 = T1^2 T2^3 T3^4 T4^5).
+    """
+    Composes Table I / eqs 1-5 for every module (eq 5: T1^5 = T1^2 T2^3 T3^4 T4^5).
 
-    Args:
-        robot: The robot description.
-        alpha: Caster headings in the body frame, shape (N,).
-        beta: Axle roll angles, shape (N,); zero when None.
+    :param robot: The robot description.
+    :param alpha: Caster headings in the body frame, shape (N,).
+    :param beta: Axle roll angles, shape (N,); zero when None.
 
-    Returns:
-        The chain of transforms; see :class:`ModuleChain`.
+    :return: The chain of transforms; see :class:`ModuleChain`.
     """
     n = robot.num_modules
     zeta = module_angles(n)
@@ -154,17 +153,16 @@ def module_chain(robot: RobotDescription, alpha: ArrayLike,
 # --------------------------------------------------------------------------- eqs 6-9
 
 def link_velocity(robot: RobotDescription, twist: ArrayLike) -> np.ndarray:
-    """Eq 6 (corrected): planar velocity of every module's alpha axis from the body twist.
+    """
+    Eq 6 (corrected): planar velocity of every module's alpha axis from the body twist.
 
     ``x_link_n = x_body + phi_dot * r * [-sin zeta_n, cos zeta_n]``; the paper prints the
     radial ``[cos, sin]``, which is not the velocity of a point on a yawing body.
 
-    Args:
-        robot: The robot description.
-        twist: ``(vx, vy, omega)`` in the body frame, shape (..., 3).
+    :param robot: The robot description.
+    :param twist: ``(vx, vy, omega)`` in the body frame, shape (..., 3).
 
-    Returns:
-        Link velocities in the body frame, shape (..., N, 2).
+    :return: Link velocities in the body frame, shape (..., N, 2).
     """
     twist = _finite('twist', twist)
     if twist.shape[-1:] != (3,):
@@ -178,21 +176,20 @@ def link_velocity(robot: RobotDescription, twist: ArrayLike) -> np.ndarray:
 def module_jacobian(alpha: ArrayLike, l_offset: float, l_split: float,
                     beta: Optional[ArrayLike] = None,
                     gamma: Optional[ArrayLike] = None) -> np.ndarray:
-    """Eq 7 / eq 9 matrix J with ``x_link = J @ [V1, V2]`` (V: wheel forward speeds).
+    """
+    Eq 7 / eq 9 matrix J with ``x_link = J @ [V1, V2]`` (V: wheel forward speeds).
 
     With beta the split is the effective ``l_split * cos(beta)`` (Fig. 5); with gamma
     each column is scaled by ``cos(gamma_m)``, the projection of the wheel's velocity onto
     the body x-y plane (Fig. 7).  Eq 9 is the inverse of this matrix.
 
-    Args:
-        alpha: Caster headings, any shape S.
-        l_offset: Offset length.
-        l_split: Wheel split.
-        beta: Axle roll, broadcastable to S, or None for flat.
-        gamma: Wheel inclination, broadcastable to S + (2,), or None for flat.
+    :param alpha: Caster headings, any shape S.
+    :param l_offset: Offset length.
+    :param l_split: Wheel split.
+    :param beta: Axle roll, broadcastable to S, or None for flat.
+    :param gamma: Wheel inclination, broadcastable to S + (2,), or None for flat.
 
-    Returns:
-        Shape S + (2, 2).
+    :return: Shape S + (2, 2).
     """
     alpha = _finite('alpha', alpha)
     shape = alpha.shape
@@ -212,25 +209,25 @@ def module_jacobian(alpha: ArrayLike, l_offset: float, l_split: float,
 def module_forward(alpha: ArrayLike, wheel_v: ArrayLike, l_offset: float, l_split: float,
                    beta: Optional[ArrayLike] = None,
                    gamma: Optional[ArrayLike] = None) -> np.ndarray:
-    """Eq 7 (eq 9 read forwards): link velocity from the two wheels' forward speeds.
+    """
+    Eq 7 (eq 9 read forwards): link velocity from the two wheels' forward speeds.
 
-    Args:
-        alpha: Caster headings, shape S.
-        wheel_v: Wheel forward speeds ``[V1, V2]`` in m/s, shape S + (2,).
-        l_offset: Offset length.
-        l_split: Wheel split.
-        beta: Axle roll, or None.
-        gamma: Wheel inclination, shape S + (2,), or None.
+    :param alpha: Caster headings, shape S.
+    :param wheel_v: Wheel forward speeds ``[V1, V2]`` in m/s, shape S + (2,).
+    :param l_offset: Offset length.
+    :param l_split: Wheel split.
+    :param beta: Axle roll, or None.
+    :param gamma: Wheel inclination, shape S + (2,), or None.
 
-    Returns:
-        Link velocities, shape S + (2,).
+    :return: Link velocities, shape S + (2,).
     """
     jac = module_jacobian(alpha, l_offset, l_split, beta, gamma)
     return np.einsum('...ij,...j->...i', jac, _finite('wheel_v', wheel_v))
 
 
 def _inverse(alpha, x, y, half_split):
-    """Eq 7/9 inverted in closed form (det = -l_offset / l_split_eff).
+    """
+    Eq 7/9 inverted in closed form (det = -l_offset / l_split_eff).
 
     The mean wheel speed is the link velocity along the caster heading g, the difference
     carries its normal part n: ``V_1,2 = g . x_link +- (l_split_eff / 2 l_offset) n . x_link``.
@@ -245,23 +242,22 @@ def _inverse(alpha, x, y, half_split):
 def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split: float,
                    beta: Optional[ArrayLike] = None,
                    gamma: Optional[ArrayLike] = None) -> np.ndarray:
-    """Eq 8 (flat) and eq 9 (rough terrain): wheel forward speeds for a link velocity.
+    """
+    Eq 8 (flat) and eq 9 (rough terrain): wheel forward speeds for a link velocity.
 
     Uses the closed-form inverse: ``det J = -l_offset / (l_split cos beta)``, never zero,
     so an ASOC module can produce any planar link velocity at any alpha (paper §II), and
     ``V_1,2 = g . x_link +- (l_split cos beta / 2 l_offset) n . x_link`` with g the caster
     heading and n its left normal.
 
-    Args:
-        alpha: Caster headings, shape S.
-        link_v: Desired link velocities, shape S + (2,).
-        l_offset: Offset length.
-        l_split: Wheel split.
-        beta: Axle roll, or None.
-        gamma: Wheel inclination, shape S + (2,), or None.
+    :param alpha: Caster headings, shape S.
+    :param link_v: Desired link velocities, shape S + (2,).
+    :param l_offset: Offset length.
+    :param l_split: Wheel split.
+    :param beta: Axle roll, or None.
+    :param gamma: Wheel inclination, shape S + (2,), or None.
 
-    Returns:
-        ``[V1, V2]`` in m/s, shape S + (2,).
+    :return: ``[V1, V2]`` in m/s, shape S + (2,).
     """
     alpha = _finite('alpha', alpha)
     link_v = _finite('link_v', link_v)
@@ -276,7 +272,8 @@ def module_inverse(alpha: ArrayLike, link_v: ArrayLike, l_offset: float, l_split
 def axle_yaw_rate(wheel_v: ArrayLike, l_split: float,
                   beta: Optional[ArrayLike] = None,
                   gamma: Optional[ArrayLike] = None) -> np.ndarray:
-    """Yaw rate of each axle in the world, ``(V1 cos g1 - V2 cos g2) / (l_split cos beta)``.
+    """
+    Yaw rate of each axle in the world, ``(V1 cos g1 - V2 cos g2) / (l_split cos beta)``.
 
     The caster joint rate is ``alpha_dot = axle_yaw_rate - body yaw rate``.
     """
@@ -291,14 +288,14 @@ def axle_yaw_rate(wheel_v: ArrayLike, l_split: float,
 
 @dataclasses.dataclass(frozen=True)
 class OdometrySolution:
-    """Body twist recovered from wheel speeds by least squares.
+    """
+    Body twist recovered from wheel speeds by least squares.
 
-    Attributes:
-        twist: ``(vx, vy, omega)`` in the body frame.
-        residual: Per-module link-velocity residual (measured minus rigid-body fit),
-            shape (N, 2), m/s.  Non-zero only when the wheels disagree with one rigid
-            body motion: wheel slip, a wrong alpha, or a wrong terrain angle.
-        slip: RMS of the residual over all link velocity components, m/s.
+    :ivar twist: ``(vx, vy, omega)`` in the body frame.
+    :ivar residual: Per-module link-velocity residual (measured minus rigid-body fit),
+        shape (N, 2), m/s.  Non-zero only when the wheels disagree with one rigid
+        body motion: wheel slip, a wrong alpha, or a wrong terrain angle.
+    :ivar slip: RMS of the residual over all link velocity components, m/s.
     """
 
     twist: np.ndarray
@@ -307,13 +304,13 @@ class OdometrySolution:
 
 
 class AsocKinematics:
-    """Robot-level maps between the body twist and the 2N wheel angular speeds.
+    """
+    Robot-level maps between the body twist and the 2N wheel angular speeds.
 
     The body-to-link map of eq 6 is constant, so its pseudo-inverse is computed once and
     every call is a few small numpy operations.
 
-    Args:
-        robot: The robot description.
+    :param robot: The robot description.
     """
 
     def __init__(self, robot: RobotDescription) -> None:
@@ -341,16 +338,15 @@ class AsocKinematics:
     def wheel_speeds(self, twist: ArrayLike, alpha: ArrayLike,
                      beta: Optional[ArrayLike] = None,
                      gamma: Optional[ArrayLike] = None) -> np.ndarray:
-        """Eqs 6 and 9: wheel angular speeds (rad/s) that produce a body twist.
+        """
+        Eqs 6 and 9: wheel angular speeds (rad/s) that produce a body twist.
 
-        Args:
-            twist: ``(vx, vy, omega)`` in the body frame.
-            alpha: Measured caster headings, shape (N,).
-            beta: Axle roll per module, shape (N,), or None (flat).
-            gamma: Wheel inclination, shape (N, 2), or None (flat).
+        :param twist: ``(vx, vy, omega)`` in the body frame.
+        :param alpha: Measured caster headings, shape (N,).
+        :param beta: Axle roll per module, shape (N,), or None (flat).
+        :param gamma: Wheel inclination, shape (N, 2), or None (flat).
 
-        Returns:
-            Shape (N, 2): ``[module][wheel]``, wheel 1 first.
+        :return: Shape (N, 2): ``[module][wheel]``, wheel 1 first.
         """
         # The hot path of the controller: validate with a few whole-array checks (not
         # module_inverse's per-argument ones), then the same closed form on all modules.
@@ -391,21 +387,20 @@ class AsocKinematics:
                    gamma: Optional[ArrayLike] = None,
                    robust_scale: float = 0.0,
                    weights: Optional[ArrayLike] = None) -> OdometrySolution:
-        """Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
+        """
+        Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
-        Args:
-            wheel_speeds: Measured wheel angular speeds, shape (N, 2) or (2N,), rad/s.
-            alpha: Measured caster headings, shape (N,).
-            beta: Axle roll per module, or None.
-            gamma: Wheel inclination, shape (N, 2), or None.
-            robust_scale: 0 for plain least squares; else the residual (m/s) at which a
-                module's weight halves in an iteratively re-weighted solution.  ``slip``
-                is always the plain least-squares residual.
-            weights: Prior weight of each module (N,), e.g. from its wheel load; None
-                weighs all alike.
+        :param wheel_speeds: Measured wheel angular speeds, shape (N, 2) or (2N,), rad/s.
+        :param alpha: Measured caster headings, shape (N,).
+        :param beta: Axle roll per module, or None.
+        :param gamma: Wheel inclination, shape (N, 2), or None.
+        :param robust_scale: 0 for plain least squares; else the residual (m/s) at which a
+            module's weight halves in an iteratively re-weighted solution.  ``slip``
+            is always the plain least-squares residual.
+        :param weights: Prior weight of each module (N,), e.g. from its wheel load; None
+            weighs all alike.
 
-        Returns:
-            The twist and the slip residual; see :class:`OdometrySolution`.
+        :return: The twist and the slip residual; see :class:`OdometrySolution`.
         """
         alpha, beta, gamma = self._angles(alpha, beta, gamma)
         n = self.robot.num_modules

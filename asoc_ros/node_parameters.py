@@ -1,4 +1,5 @@
-"""The ROS parameters of every node, each stated once (no rclpy).
+"""
+The ROS parameters of every node, each stated once (no rclpy).
 
 One frozen dataclass per node.  Fields declared with :func:`asoc_ros.params.param` are the
 node's own parameters; :func:`asoc_ros.params.nested` fields pull in a core config whose
@@ -201,17 +202,18 @@ CONFIG_HEADER = {
     'robot.yaml': ('The one robot description every asoc_ros node and tool reads (paper §VI).\n'
                    'An ordinary ROS 2 parameter file: `/**` gives every node the `robot.*`\n'
                    'parameters, so `--params-file config/robot.yaml` works for any node.'),
-    'controller.yaml': ('Defaults of the controller node (ros2_controllers\' names where '
+    'controller.yaml': ("Defaults of the controller node (ros2_controllers' names where "
                         'they exist).'),
 }
 
 
 def config_file(name: str) -> str:
-    """The text of ``config/<name>``, generated from the dataclasses."""
+    """Return the text of ``config/<name>``, generated from the dataclasses."""
     from asoc_ros.params import yaml_text
     node, cls, prefix = CONFIG_FILES[name]
-    header = CONFIG_HEADER[name] + ('\nGenerated from asoc_ros/node_parameters.py by `python -m '
-                                     'asoc_ros.params --write`; edit the dataclasses, not this.')
+    header = CONFIG_HEADER[name] + (
+        '\nGenerated from asoc_ros/node_parameters.py by `python -m '
+        'asoc_ros.node_parameters --write`; edit the dataclasses, not this.')
     return yaml_text(node, cls, prefix, header)
 
 
@@ -227,8 +229,11 @@ def readme_with_tables(text: str) -> str:
 
 
 def main(argv=None) -> int:
-    """Prints doc/parameters.md; with ``--write`` (re)writes it, config/*.yaml and the
-    README's table."""
+    """
+    Print doc/parameters.md; ``--write`` regenerates the generated files.
+
+    Those are doc/parameters.md, config/*.yaml and the README's table.
+    """
     from pathlib import Path
     import sys
     args = sys.argv[1:] if argv is None else argv

@@ -1,5 +1,8 @@
-"""Odometry: dead reckoning from wheel encoders and alpha, fused with absolute position
-fixes by a small extended Kalman filter (pure numpy, no rclpy).
+"""
+Odometry: dead reckoning fused with absolute position fixes (pure numpy, no rclpy).
+
+Dead reckoning from wheel encoders and alpha; the fixes enter through a small extended
+Kalman filter.
 
 The paper (§VI): "Simple dead reckoning was used to estimate vehicle position when in
 simulations without absolute position information and to interpolate between updates
@@ -23,16 +26,16 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class OdometryConfig:
-    """Parameters of :class:`OdometryEstimator`.
+    """
+    Parameters of :class:`OdometryEstimator`.
 
-    Attributes:
-        terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
-        use_gyro: Take the yaw rate from the IMU instead of the wheels.
-        distance_noise: Position drift, m per square-root metre travelled (random walk).
-        yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
-        slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
-        robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
-            re-weighted least squares (0 = plain least squares).
+    :ivar terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
+    :ivar use_gyro: Take the yaw rate from the IMU instead of the wheels.
+    :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
+    :ivar yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
+    :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
+    :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
+        re-weighted least squares (0 = plain least squares).
     """
 
     terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
@@ -50,12 +53,12 @@ class OdometryConfig:
 
 
 class OdometryEstimator:
-    """Planar pose (x, y, yaw) in the odom frame with its covariance.
+    """
+    Planar pose (x, y, yaw) in the odom frame with its covariance.
 
-    Args:
-        robot: The robot description.
-        config: Options and noise model.
-        pose: Initial (x, y, yaw).
+    :param robot: The robot description.
+    :param config: Options and noise model.
+    :param pose: Initial (x, y, yaw).
     """
 
     def __init__(self, robot: RobotDescription, config: OdometryConfig = OdometryConfig(),
@@ -75,22 +78,20 @@ class OdometryEstimator:
                 beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
                 yaw_rate: Optional[float] = None,
                 weights: Optional[np.ndarray] = None) -> OdometrySolution:
-        """Dead-reckons one interval (midpoint rule) and grows the covariance.
+        """
+        Dead-reckons one interval (midpoint rule) and grows the covariance.
 
-        Args:
-            wheel_speeds: Measured wheel angular speeds (2N,), rad/s.
-            alpha: Measured caster headings (N,).
-            dt: Interval, s (> 0).
-            beta: Axle roll (N,), used only with terrain compensation.
-            gamma: Wheel inclination (N, 2), used only with terrain compensation.
-            yaw_rate: IMU yaw rate, used when ``use_gyro``.
-            weights: Per-module weights (N,), e.g. from the axle loads, or None.
+        :param wheel_speeds: Measured wheel angular speeds (2N,), rad/s.
+        :param alpha: Measured caster headings (N,).
+        :param dt: Interval, s (> 0).
+        :param beta: Axle roll (N,), used only with terrain compensation.
+        :param gamma: Wheel inclination (N, 2), used only with terrain compensation.
+        :param yaw_rate: IMU yaw rate, used when ``use_gyro``.
+        :param weights: Per-module weights (N,), e.g. from the axle loads, or None.
 
-        Returns:
-            The least-squares body twist and slip residual of this interval.
+        :return: The least-squares body twist and slip residual of this interval.
 
-        Raises:
-            ValueError: on bad input (nothing is changed).
+        :raises ValueError: on bad input (nothing is changed).
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
@@ -115,22 +116,22 @@ class OdometryEstimator:
         # so the std grows with its square root, as wheel odometry errors do.
         q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
         q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
-        self.covariance = jac @ self.covariance @ jac.T + np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
+        process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
+        self.covariance = jac @ self.covariance @ jac.T + process
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip
         return solution
 
     def correct(self, x: float, y: float, yaw: float, covariance: np.ndarray) -> None:
-        """Fuses an absolute pose fix (Kalman update with H = I, yaw innovation wrapped).
+        """
+        Fuses an absolute pose fix (Kalman update with H = I, yaw innovation wrapped).
 
-        Args:
-            x: Fix position, m.
-            y: Fix position, m.
-            yaw: Fix heading, rad.
-            covariance: 3 x 3 covariance of (x, y, yaw).
+        :param x: Fix position, m.
+        :param y: Fix position, m.
+        :param yaw: Fix heading, rad.
+        :param covariance: 3 x 3 covariance of (x, y, yaw).
 
-        Raises:
-            ValueError: on non-finite values or a covariance that is not positive definite.
+        :raises ValueError: on non-finite values or a covariance that is not positive definite.
         """
         z = np.array([x, y, yaw], dtype=float)
         r = np.asarray(covariance, dtype=float)

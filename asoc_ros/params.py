@@ -1,4 +1,5 @@
-"""One source for every parameter: frozen dataclasses whose fields say it all (no rclpy).
+"""
+One source for every parameter: frozen dataclasses whose fields say it all (no rclpy).
 
 The idea of ros2_controllers' ``generate_parameter_library``, in Python: a field declared
 with :func:`param` carries its ROS name, type (the field's), default, description, range,
@@ -33,7 +34,8 @@ class Spec:
 def param(default: Any, description: str, low: Optional[float] = None,
           high: Optional[float] = None, *, runtime: bool = False, safety: bool = False,
           name: Optional[str] = None):
-    """A dataclass field that is also a ROS parameter (see the module docstring).
+    """
+    Return a dataclass field that is also a ROS parameter (see the module docstring).
 
     ``default`` may be a list (stored as a tuple, so the dataclass stays frozen).
     """
@@ -46,8 +48,12 @@ def param(default: Any, description: str, low: Optional[float] = None,
 
 
 def nested(factory, prefix: str = ''):
-    """A field holding another parameter dataclass (``factory()`` makes its default);
-    its parameters are named ``prefix + name`` ('' keeps them at the top level)."""
+    """
+    Return a field holding another parameter dataclass.
+
+    ``factory()`` makes its default; its parameters are named ``prefix + name`` ('' keeps
+    them at the top level).
+    """
     return dataclasses.field(default_factory=factory, metadata={'nested': prefix})
 
 
@@ -81,8 +87,11 @@ def _kind(hint) -> type:
 
 def parameters(cls, prefix: str = '', path: tuple = (),
                defaults: Any = None) -> Iterator[Parameter]:
-    """Every parameter of a parameter dataclass, nested ones flattened, in field order
-    (defaults from ``defaults``, an instance, or the class's own)."""
+    """
+    Yield every parameter of a parameter dataclass, nested ones flattened.
+
+    In field order; defaults come from ``defaults`` (an instance) or the class's own.
+    """
     hints = get_type_hints(cls, vars(sys.modules[cls.__module__]))
     defaults = cls() if defaults is None else defaults
     for field in dataclasses.fields(cls):
@@ -99,11 +108,13 @@ def parameters(cls, prefix: str = '', path: tuple = (),
 
 
 def build(cls, values: Mapping[str, Any], prefix: str = '', base: Any = None):
-    """An instance of ``cls`` from ROS-named values; what ``values`` lacks is taken from
-    ``base`` (default: the class's defaults), fields that are no parameter too.
+    """
+    Return an instance of ``cls`` from ROS-named values.
 
-    Raises:
-        ValueError: when a value is invalid (the dataclass's own checks, or an enum).
+    What ``values`` lacks is taken from ``base`` (default: the class's defaults), fields that
+    are no parameter too.
+
+    :raises ValueError: when a value is invalid (the dataclass's own checks, or an enum).
     """
     hints = get_type_hints(cls, vars(sys.modules[cls.__module__]))
     base = cls() if base is None else base
@@ -153,7 +164,7 @@ def _range(spec: Spec) -> str:
 
 
 def table(cls, prefix: str = '') -> str:
-    """A markdown table of a parameter dataclass: name, default, range, runtime, what."""
+    """Return a markdown table of a parameter dataclass: name, default, range, runtime, what."""
     rows = ['| parameter | default | range | runtime | description |', '|---|---|---|---|---|']
     for p in parameters(cls, prefix):
         default = p.default if not isinstance(p.default, str) else f"'{p.default}'"
@@ -165,8 +176,12 @@ def table(cls, prefix: str = '') -> str:
 
 
 def yaml_text(node: str, cls, prefix: str = '', header: str = '') -> str:
-    """A ROS parameter file holding every default of ``cls`` under ``node`` (``/**`` for
-    every node), one comment per parameter from its description."""
+    """
+    Return a ROS parameter file holding every default of ``cls`` under ``node``.
+
+    ``/**`` as the node applies it to every node; one comment per parameter from its
+    description.
+    """
     lines = [f'# {line}' if line else '#' for line in header.splitlines()]
     lines += [f'{node}:', '  ros__parameters:']
     opened: list[str] = []

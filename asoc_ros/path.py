@@ -1,4 +1,5 @@
-"""Desired paths, the path follower, and tracking-error metrics (pure numpy, no rclpy).
+"""
+Desired paths, the path follower, and tracking-error metrics (pure numpy, no rclpy).
 
 The paper's experiment (§VI): "a desired 4.5 m square path was commanded at a constant
 speed of 1.5 m/s".  The robot is omnidirectional, so it translates round the square
@@ -17,12 +18,12 @@ import numpy as np
 
 
 class Trajectory:
-    """A polyline traversed at constant speed from t = 0, then held at its last point.
+    """
+    A polyline traversed at constant speed from t = 0, then held at its last point.
 
-    Args:
-        waypoints: (K, 2) points, K >= 2, in the inertial (odom) frame.
-        speed: m/s along the path.
-        yaw: Desired constant heading, rad.
+    :param waypoints: (K, 2) points, K >= 2, in the inertial (odom) frame.
+    :param speed: m/s along the path.
+    :param yaw: Desired constant heading, rad.
     """
 
     def __init__(self, waypoints: Sequence[Sequence[float]], speed: float, yaw: float = 0.0):
@@ -64,7 +65,7 @@ class Trajectory:
 
 
 def square(side: float = 4.5, speed: float = 1.5, origin=(0.0, 0.0)) -> Trajectory:
-    """The paper's square: +x, +y, -x, -y from ``origin``, counter-clockwise."""
+    """Return the paper's square: +x, +y, -x, -y from ``origin``, counter-clockwise."""
     x0, y0 = origin
     return Trajectory([(x0, y0), (x0 + side, y0), (x0 + side, y0 + side), (x0, y0 + side),
                        (x0, y0)], speed)
@@ -72,14 +73,16 @@ def square(side: float = 4.5, speed: float = 1.5, origin=(0.0, 0.0)) -> Trajecto
 
 @dataclasses.dataclass(frozen=True)
 class FollowerConfig:
-    """Attributes:
-        position_gain: Feedback gain on the position error, 1/s.
-        yaw_gain: Feedback gain on the heading error, 1/s.
-        lead_time: The velocity feed-forward is taken this far ahead, s.  At a corner
-            the path's velocity jumps; an acceleration-limited robot needs ``v / a`` to
-            follow, so starting half of that before the corner centres the manoeuvre on
-            the corner instead of overshooting it by ``v^2 / 2a``.  The position
-            feedback stays on the reference at t.
+    """
+    Parameters of the path follower.
+
+    :ivar position_gain: Feedback gain on the position error, 1/s.
+    :ivar yaw_gain: Feedback gain on the heading error, 1/s.
+    :ivar lead_time: The velocity feed-forward is taken this far ahead, s.  At a corner
+        the path's velocity jumps; an acceleration-limited robot needs ``v / a`` to
+        follow, so starting half of that before the corner centres the manoeuvre on
+        the corner instead of overshooting it by ``v^2 / 2a``.  The position
+        feedback stays on the reference at t.
     """
 
     position_gain: float = param(3.0, 'position feedback gain, 1/s', 0.0, 100.0)
@@ -92,11 +95,11 @@ class FollowerConfig:
 
 
 class PathFollower:
-    """Feed-forward of the path velocity plus proportional feedback on the estimate.
+    """
+    Feed-forward of the path velocity plus proportional feedback on the estimate.
 
-    Args:
-        trajectory: The path.
-        config: Gains.
+    :param trajectory: The path.
+    :param config: Gains.
     """
 
     def __init__(self, trajectory: Trajectory, config: FollowerConfig = FollowerConfig()):
@@ -118,15 +121,15 @@ class PathFollower:
 
 @dataclasses.dataclass(frozen=True)
 class TrackingErrors:
-    """Tracking metrics of a run, in percent of the body length.
+    """
+    Tracking metrics of a run, in percent of the body length.
 
-    Attributes:
-        rms_pct_body: RMS over the run's samples (uniform in time, t in [0, duration]) of
-            the distance between the true position at t and the desired position at t:
-            the paper's "RMS path tracking error (% body)".
-        contour_rms_pct_body: RMS distance to the nearest point of the path (no timing).
-        max_pct_body: The largest time-indexed error.
-        samples: How many samples were scored.
+    :ivar rms_pct_body: RMS over the run's samples (uniform in time, t in [0, duration]) of
+        the distance between the true position at t and the desired position at t:
+        the paper's "RMS path tracking error (% body)".
+    :ivar contour_rms_pct_body: RMS distance to the nearest point of the path (no timing).
+    :ivar max_pct_body: The largest time-indexed error.
+    :ivar samples: How many samples were scored.
     """
 
     rms_pct_body: float
@@ -141,7 +144,7 @@ class TrackingErrors:
 
 def tracking_errors(times: np.ndarray, xy: np.ndarray, trajectory: Trajectory,
                     body_length: float) -> TrackingErrors:
-    """The :class:`TrackingErrors` of positions ``xy`` at ``times`` against a trajectory."""
+    """Return the :class:`TrackingErrors` of positions ``xy`` at ``times`` against a trajectory."""
     times = np.asarray(times, dtype=float)
     xy = np.asarray(xy, dtype=float)
     keep = (times >= 0.0) & (times <= trajectory.duration)

@@ -1,5 +1,8 @@
-"""Top views of desired vs actual paths (like the paper's Figs. 10 and 11), for bringup
-and the headless experiments alike (matplotlib, Agg; no rclpy)."""
+"""
+Top views of desired vs actual paths (like the paper's Figs. 10 and 11).
+
+For bringup and the headless experiments alike (matplotlib, Agg; no rclpy).
+"""
 
 from __future__ import annotations
 
@@ -11,14 +14,14 @@ import numpy as np
 
 def plot_paths(desired: np.ndarray, curves: Sequence[tuple[np.ndarray, str, str]],
                path: Path, title: str) -> Path:
-    """Writes a PNG: the desired path dashed, then each ``(xy, label, style)`` curve.
+    """
+    Write a PNG: the desired path dashed, then each ``(xy, label, style)`` curve.
 
-    Args:
-        desired: (T, 2) desired positions.
-        curves: Actual or estimated paths, (T, 2) each, with a legend label and a
-            matplotlib line style ('-' solid, ':' dotted).
-        path: The PNG to write (its folder is created).
-        title: Plot title.
+    :param desired: (T, 2) desired positions.
+    :param curves: Actual or estimated paths, (T, 2) each, with a legend label and a
+        matplotlib line style ('-' solid, ':' dotted).
+    :param path: The PNG to write (its folder is created).
+    :param title: Plot title.
     """
     import matplotlib
     matplotlib.use('Agg')

@@ -1,4 +1,5 @@
-"""The robot description shared by every node: geometry and mass of an ASOC robot.
+"""
+The robot description shared by every node: geometry and mass of an ASOC robot.
 
 Pure Python (no rclpy).  The defaults are the paper's §VI robot; the values live in
 ``config/robot.yaml``, which is also a ROS 2 parameter file (``/**: ros__parameters:``),
@@ -24,7 +25,8 @@ PARAM_PREFIX = 'robot'
 
 @dataclasses.dataclass(frozen=True)
 class RobotDescription:
-    """Geometry of an N-module ASOC robot (paper Table I and §VI).
+    """
+    Geometry of an N-module ASOC robot (paper Table I and §VI).
 
     Each field's meaning and unit is its :func:`~asoc_ros.params.param` description (the
     ``robot.*`` parameters, ``config/robot.yaml`` and ``doc/parameters.md`` say the same,
@@ -97,10 +99,10 @@ class RobotDescription:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any]) -> 'RobotDescription':
-        """Builds a description from a mapping of field names (unknown keys rejected).
+        """
+        Build a description from a mapping of field names (unknown keys rejected).
 
-        Raises:
-            ValueError: on an unknown key or an invalid value (the message names it).
+        :raises ValueError: on an unknown key or an invalid value (the message names it).
         """
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
@@ -109,21 +111,23 @@ class RobotDescription:
         kwargs = dict(values)
         # YAML writes 1.0 as float but users write `mass: 22`; accept ints for floats.
         for f in dataclasses.fields(cls):
-            if f.name in kwargs and f.type in ('float', float) and isinstance(kwargs[f.name], int) \
-                    and not isinstance(kwargs[f.name], bool):
+            value = kwargs.get(f.name)
+            if f.type in ('float', float) and isinstance(value, int) \
+                    and not isinstance(value, bool):
                 kwargs[f.name] = float(kwargs[f.name])
         return cls(**kwargs)
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, Any]) -> 'RobotDescription':
-        """Builds a description from flat ``robot.<field>`` parameters (others ignored)."""
+        """Build a description from flat ``robot.<field>`` parameters (others ignored)."""
         prefix = PARAM_PREFIX + '.'
         return cls.from_mapping({k[len(prefix):]: v for k, v in params.items()
                                  if k.startswith(prefix)})
 
 
 def default_robot_yaml() -> Path:
-    """Path of the package's ``config/robot.yaml``.
+    """
+    Path of the package's ``config/robot.yaml``.
 
     The source tree's copy wins (a developer running from a checkout); otherwise the
     installed share directory found through the ament index.
@@ -141,19 +145,17 @@ def default_robot_yaml() -> Path:
 
 
 def load_robot_description(path: str | os.PathLike | None = None) -> RobotDescription:
-    """Reads the robot description from a ROS 2 parameter file.
+    """
+    Read the robot description from a ROS 2 parameter file.
 
-    Args:
-        path: The YAML file; the package's ``config/robot.yaml`` when None.  Any node
-            section (``/**``, ``controller``, ...) holding ``ros__parameters.robot``
-            is accepted; the first one found wins.
+    :param path: The YAML file; the package's ``config/robot.yaml`` when None.  Any node
+        section (``/**``, ``controller``, ...) holding ``ros__parameters.robot``
+        is accepted; the first one found wins.
 
-    Returns:
-        The validated description.
+    :return: The validated description.
 
-    Raises:
-        FileNotFoundError: when the file does not exist.
-        ValueError: when it holds no robot section or an invalid value.
+    :raises FileNotFoundError: when the file does not exist.
+    :raises ValueError: when it holds no robot section or an invalid value.
     """
     path = Path(path) if path is not None else default_robot_yaml()
     with open(path, encoding='utf-8') as stream:
@@ -173,7 +175,8 @@ def load_robot_description(path: str | os.PathLike | None = None) -> RobotDescri
 
 @dataclasses.dataclass(frozen=True)
 class JointNames:
-    """Every name of an N-module robot's joints, links and sensors, spelled once.
+    """
+    Every name of an N-module robot's joints, links and sensors, spelled once.
 
     Lists are in module order; wheels module by module, wheel 1 first (the order of the
     kinematics core).  ``joint_states`` is the order the sim publishes them in.
@@ -183,7 +186,7 @@ class JointNames:
 
     @staticmethod
     def module(n: int) -> str:
-        """The prefix of module n (1-based): ``asoc_<n>``."""
+        """Return the prefix of module n (1-based): ``asoc_<n>``."""
         return f'asoc_{n}'
 
     def _each(self, suffix: str) -> list[str]:
@@ -213,9 +216,9 @@ class JointNames:
 
     @property
     def joint_states(self) -> list[str]:
-        """The joints on ``/joint_states``: wheels, then alpha, then beta."""
+        """Return the joints on ``/joint_states``: wheels, then alpha, then beta."""
         return self.wheel + self.alpha + self.beta
 
     def wrench_topic(self, n: int) -> str:
-        """Module n's axle force sensor topic."""
+        """Return module n's axle force sensor topic."""
         return f'/{self.module(n)}/axle_wrench'

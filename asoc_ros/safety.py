@@ -1,4 +1,5 @@
-"""When an input may still be used: freshness, time jumps and stamp checks (no rclpy).
+"""
+When an input may still be used: freshness, time jumps and stamp checks (no rclpy).
 
 A trusted base controller (ros2_controllers, a real robot's base driver) never drives on
 an expired command.  The rules the controller node applies, written once here so they are
@@ -28,7 +29,8 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class Clocks:
-    """The two clocks a node ages its inputs with, as float seconds.
+    """
+    The two clocks a node ages its inputs with, as float seconds.
 
     ``ros``: the node's ROS clock (0.0 while a sim-time clock has not started).
     ``steady``: a monotonic clock (``time.monotonic``).  A replay that feeds recorded
@@ -49,11 +51,11 @@ class Stamped:
 
 
 class Freshness:
-    """Named inputs with the two times they arrived at, and time-jump detection.
+    """
+    Named inputs with the two times they arrived at, and time-jump detection.
 
-    Args:
-        jump_threshold: A forward step of the ROS clock larger than this (s) between two
-            observations is a jump, like any backward step.
+    :param jump_threshold: A forward step of the ROS clock larger than this (s) between two
+        observations is a jump, like any backward step.
     """
 
     def __init__(self, jump_threshold: float = 1.0) -> None:
@@ -64,7 +66,7 @@ class Freshness:
         self._last_ros: Optional[float] = None
 
     def put(self, name: str, value: Any, ros_time: float, steady_time: float) -> None:
-        """Stores an input received now."""
+        """Store an input received now."""
         self._inputs[name] = Stamped(value, ros_time, steady_time)
 
     def drop(self, name: str) -> None:
@@ -76,11 +78,12 @@ class Freshness:
         self._inputs.clear()
 
     def stamped(self, name: str) -> Optional[Stamped]:
-        """The stored input, fresh or not (None if there is none)."""
+        """Return the stored input, fresh or not (None if there is none)."""
         return self._inputs.get(name)
 
     def fresh(self, name: str, ros_now: float, steady_now: float, timeout: float) -> Any:
-        """The input's value if it is younger than ``timeout`` on both clocks, else None.
+        """
+        Return the input's value if it is younger than ``timeout`` on both clocks, else None.
 
         An input stamped after ``ros_now`` (the clock went back without a jump being seen
         yet) is not fresh either: its age is unknown.
@@ -95,8 +98,11 @@ class Freshness:
         return entry.value
 
     def observe(self, ros_now: float) -> Optional[float]:
-        """Notes the ROS clock; on a jump clears every input and returns its size (s,
-        negative when the clock went back), else None."""
+        """
+        Note the ROS clock; on a jump clear every input.
+
+        Returns the jump's size (s, negative when the clock went back), else None.
+        """
         last, self._last_ros = self._last_ros, ros_now
         if last is None:
             return None
@@ -108,7 +114,8 @@ class Freshness:
 
 
 def stamp_error(stamp: float, now: float, tolerance: float) -> Optional[str]:
-    """Why a message stamp cannot be trusted against the receiver's clock, or None.
+    """
+    Why a message stamp cannot be trusted against the receiver's clock, or None.
 
     ``now == 0`` means the receiver's (sim-time) clock has not started: there is nothing
     to compare with, and the time-jump rule of :class:`Freshness` protects instead.
@@ -118,10 +125,10 @@ def stamp_error(stamp: float, now: float, tolerance: float) -> Optional[str]:
     if now <= 0.0:
         return None
     if stamp - now > tolerance:
-        return (f'stamped {stamp - now:.3f} s in the future of this node\'s clock '
+        return (f"stamped {stamp - now:.3f} s in the future of this node's clock "
                 f'(tolerance {tolerance} s)')
     if now - stamp > tolerance:
-        return (f'stamped {now - stamp:.3f} s in the past of this node\'s clock '
+        return (f"stamped {now - stamp:.3f} s in the past of this node's clock "
                 f'(tolerance {tolerance} s; is use_sim_time set alike on both sides?)')
     return None
 
@@ -131,12 +138,12 @@ QUATERNION_NORM_TOLERANCE = 0.05
 
 
 def unit_quaternion(w: float, x: float, y: float, z: float) -> np.ndarray:
-    """(w, x, y, z) normalised, after checking it is a rotation at all.
+    """
+    (w, x, y, z) normalised, after checking it is a rotation at all.
 
-    Raises:
-        ValueError: for a non-finite quaternion, or one whose norm is not within
-            :data:`QUATERNION_NORM_TOLERANCE` of 1 (zero, or scaled: a x3 quaternion read
-            as a rotation gives tens of degrees of heading error).
+    :raises ValueError: for a non-finite quaternion, or one whose norm is not within
+        :data:`QUATERNION_NORM_TOLERANCE` of 1 (zero, or scaled: a x3 quaternion read
+        as a rotation gives tens of degrees of heading error).
     """
     q = np.array([w, x, y, z], dtype=float)
     if not np.all(np.isfinite(q)):
@@ -161,8 +168,12 @@ JOINT_LIMITS = {'alpha': 1e4, 'beta': math.pi / 2, 'wheel_velocity': 1e4,
 
 
 def check_joint_values(**arrays: np.ndarray) -> None:
-    """Raises ValueError naming the first joint array that is non-finite or out of
-    :data:`JOINT_LIMITS` (keys: alpha, beta, wheel_velocity, wheel_effort)."""
+    """
+    Raise ValueError naming the first joint array that is non-finite or out of range.
+
+    The ranges are :data:`JOINT_LIMITS` (keys: alpha, beta, wheel_velocity,
+    wheel_effort).
+    """
     for name, values in arrays.items():
         values = np.asarray(values, dtype=float)
         if not np.all(np.isfinite(values)):
@@ -174,10 +185,10 @@ def check_joint_values(**arrays: np.ndarray) -> None:
 
 
 def check_tilt(beta: np.ndarray, gamma: np.ndarray, max_tilt: float) -> None:
-    """Terrain angles the robot cannot stand on are a sensor fault, not terrain.
+    """
+    Terrain angles the robot cannot stand on are a sensor fault, not terrain.
 
-    Raises:
-        ValueError: when any |beta| or |gamma| exceeds ``max_tilt`` (rad).
+    :raises ValueError: when any |beta| or |gamma| exceeds ``max_tilt`` (rad).
     """
     worst = max(float(np.max(np.abs(beta), initial=0.0)),
                 float(np.max(np.abs(gamma), initial=0.0)))

@@ -1,4 +1,5 @@
-"""Rough terrain of the paper's simulation study (§VI), as a pure-numpy model.
+"""
+Rough terrain of the paper's simulation study (§VI), as a pure-numpy model.
 
 "Terrain elevation was modeled as a zero-mean triangularized mesh with elevation points
 possessing a standard deviation of sigma."  Elevations are i.i.d. normal at the nodes of
@@ -21,18 +22,18 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class TerrainConfig:
-    """Parameters of a generated terrain.
+    """
+    Parameters of a generated terrain.
 
-    Attributes:
-        sigma: Standard deviation of the node elevations, m (0 = flat).
-        spacing: Distance between grid nodes, m.  0.28 m makes sigma = 1.5, 3.0 and 4.5 cm
-            give maximum inclinations of about 19, 35 and 46 degrees over the default
-            field, the paper's "approximately 20, 35, 45" (README, terrain section).
-        size: Side of the square terrain, m (default 36 cells of 0.28 m: the 4.5 m
-            square path with a margin of 2.8 m on every side).
-        center_x: x of the terrain centre in the world, m.
-        center_y: y of the terrain centre in the world, m.
-        seed: Seed of the elevation draw.
+    :ivar sigma: Standard deviation of the node elevations, m (0 = flat).
+    :ivar spacing: Distance between grid nodes, m.  0.28 m makes sigma = 1.5, 3.0 and 4.5 cm
+        give maximum inclinations of about 19, 35 and 46 degrees over the default
+        field, the paper's "approximately 20, 35, 45" (README, terrain section).
+    :ivar size: Side of the square terrain, m (default 36 cells of 0.28 m: the 4.5 m
+        square path with a margin of 2.8 m on every side).
+    :ivar center_x: x of the terrain centre in the world, m.
+    :ivar center_y: y of the terrain centre in the world, m.
+    :ivar seed: Seed of the elevation draw.
     """
 
     sigma: float = param(0.0, 'terrain elevation std, m (applied on ~/reset)', 0.0, 0.5,
@@ -60,11 +61,11 @@ class TerrainConfig:
 
 
 class Terrain:
-    """A triangulated height field.
+    """
+    A triangulated height field.
 
-    Args:
-        config: The terrain parameters; the elevations are drawn from ``config.seed``.
-        heights: Optional explicit heights (rows along y), overriding the draw.
+    :param config: The terrain parameters; the elevations are drawn from ``config.seed``.
+    :param heights: Optional explicit heights (rows along y), overriding the draw.
     """
 
     def __init__(self, config: TerrainConfig, heights: np.ndarray | None = None) -> None:

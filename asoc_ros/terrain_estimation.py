@@ -1,4 +1,5 @@
-"""Terrain inclination from the axle force/torque sensors (pure numpy, no rclpy).
+"""
+Terrain inclination from the axle force/torque sensors (pure numpy, no rclpy).
 
 The paper suggests estimating terrain inclination "via axle-mounted force sensors (to
 measure wheel-terrain interaction normal force direction)".  The force an axle carries is
@@ -31,11 +32,13 @@ GRAVITY = 9.81
 
 @dataclasses.dataclass(frozen=True)
 class TerrainEstimatorConfig:
-    """Attributes:
-        time_constant: First-order low-pass on the estimate, s (0 = none).
-        min_normal_force: Below this contact force (N) a module is taken as airborne and
-            its estimate is held.
-        max_angle: Estimates are clipped to +-this, rad.
+    """
+    Parameters of the force-sensor terrain estimator.
+
+    :ivar time_constant: First-order low-pass on the estimate, s (0 = none).
+    :ivar min_normal_force: Below this contact force (N) a module is taken as airborne and
+        its estimate is held.
+    :ivar max_angle: Estimates are clipped to +-this, rad.
     """
 
     time_constant: float = param(0.05, 'low-pass time constant, s', 0.0, 10.0)
@@ -49,11 +52,11 @@ class TerrainEstimatorConfig:
 
 
 class TerrainEstimator:
-    """Per-module wheel inclination gamma from axle wrenches, wheel torques and the IMU.
+    """
+    Per-module wheel inclination gamma from axle wrenches, wheel torques and the IMU.
 
-    Args:
-        robot: The robot description (masses below the sensors, wheel radius).
-        config: Filter options.
+    :param robot: The robot description (masses below the sensors, wheel radius).
+    :param config: Filter options.
     """
 
     def __init__(self, robot: RobotDescription,
@@ -68,21 +71,19 @@ class TerrainEstimator:
 
     def update(self, axle_force: np.ndarray, wheel_effort: np.ndarray, alpha: np.ndarray,
                beta: np.ndarray, body_orientation, dt: float) -> np.ndarray:
-        """One estimate.
+        """
+        One estimate.
 
-        Args:
-            axle_force: Load each axle carries, in its axle frame, shape (N, 3), N.
-            wheel_effort: Drive torques (2N,), N m.
-            alpha: Caster headings (N,), rad.
-            beta: Axle roll (N,), rad.
-            body_orientation: Body quaternion w-x-y-z (IMU), for the gravity direction.
-            dt: Time since the last update, s.
+        :param axle_force: Load each axle carries, in its axle frame, shape (N, 3), N.
+        :param wheel_effort: Drive torques (2N,), N m.
+        :param alpha: Caster headings (N,), rad.
+        :param beta: Axle roll (N,), rad.
+        :param body_orientation: Body quaternion w-x-y-z (IMU), for the gravity direction.
+        :param dt: Time since the last update, s.
 
-        Returns:
-            gamma, shape (N, 2), rad (a copy).
+        :return: gamma, shape (N, 2), rad (a copy).
 
-        Raises:
-            ValueError: on wrong shapes or non-finite values (the estimate is kept).
+        :raises ValueError: on wrong shapes or non-finite values (the estimate is kept).
         """
         n = self.robot.num_modules
         force = np.asarray(axle_force, dtype=float)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: the controller's cost and latency.
+"""
+Benchmark: the controller's cost and latency.
 
 1. Core update (limits, eq 6, eq 9, saturation) for 4 modules with terrain angles:
    mean and p99 microseconds per call (target <= 50 us), beside the bare eq 9
@@ -37,8 +38,9 @@ def core_times(calls: int = 20000):
     gamma = rng.uniform(-0.3, 0.3, (4, 2))
     twist = np.array([0.5, 0.2, 0.1])
     out = {}
-    for name, fn in (('controller.update', lambda: ctrl.update(twist, alpha, 0.01, beta, gamma)),
-                     ('kinematics.wheel_speeds', lambda: kin.wheel_speeds(twist, alpha, beta, gamma))):
+    calls = (('controller.update', lambda: ctrl.update(twist, alpha, 0.01, beta, gamma)),
+             ('kinematics.wheel_speeds', lambda: kin.wheel_speeds(twist, alpha, beta, gamma)))
+    for name, fn in calls:
         for _ in range(500):
             fn()
         samples = np.empty(calls)

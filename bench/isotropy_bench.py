@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
-"""Benchmark: the Fig. 6 grid (100 ratios x 100 terrain angles, 1000 alpha samples per
-cell) with the closed-form metric, beside a batched-SVD baseline measured in the same run.
+"""
+Benchmark: the Fig. 6 isotropy grid with the closed-form metric.
+
+100 ratios x 100 terrain angles, 1000 alpha samples per cell, beside a batched-SVD
+baseline measured in the same run.
 
 Target (issue 2): the whole grid in under 5 s on the 2-core CI machine.
 Run: ``./run.sh bench isotropy`` or ``python bench/isotropy_bench.py``.
@@ -46,7 +49,8 @@ def main() -> int:
         ok &= elapsed < TARGET_S
         print(f'  {model:>15}: {elapsed:6.2f} s  ({per_cell * 1e6:7.1f} us/cell, '
               f'{elapsed / (cells * SAMPLES) * 1e9:5.1f} ns/sample)  '
-              f'baseline Jacobian+svd {base * 1e3:5.1f} ms/cell  speed-up x{base / per_cell:7.0f}  '
+              f'baseline Jacobian+svd {base * 1e3:5.1f} ms/cell  '
+              f'speed-up x{base / per_cell:7.0f}  '
               f'target < {TARGET_S:.0f} s: {"ok" if elapsed < TARGET_S else "MISSED"}  '
               f'(max {grid.max():.3f})')
     return 0 if ok else 1

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: recording throughput and replay timing.
+"""
+Benchmark: recording throughput and replay timing.
 
 1. Writer throughput: N serialized JointState messages (the sim's 16-joint message) into
    our BagWriter, beside rosbags' own rosbag2 writer (storage mcap) on the same bytes.
@@ -95,8 +96,12 @@ print(sent, sent / elapsed)
 
 
 def record_rate(tmp: Path, rate: float, seconds: float = 2.0, drain: bool = True):
-    """A talker process publishes JointState at ``rate``; the recorder (this process, its
-    own loop as `record` runs it) writes what arrives.  Returns (rate sent, got, sent)."""
+    """
+    Record what a talker process publishes as JointState at ``rate``.
+
+    The recorder (this process, its own loop as `record` runs it) writes what arrives.
+    Returns (rate sent, got, sent).
+    """
     import subprocess
 
     from asoc_ros.bag.record import RecorderNode
@@ -159,8 +164,11 @@ def replay_lateness(tmp: Path):
 
 
 def pacing_baseline(n: int = 2000, period: float = 0.001):
-    """The same wait as the player (sleep, then spin the last 2 ms), nothing published:
-    how late this machine wakes a Python thread at all."""
+    """
+    Time the player's wait (sleep, then spin the last 2 ms) with nothing published.
+
+    It says how late this machine wakes a Python thread at all.
+    """
     from asoc_ros.bag.player import wait_until
     late = []
     start = time.perf_counter()

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: real-time factors of the emulated robot, side by side in one run.
+"""
+Benchmark: real-time factors of the emulated robot, side by side in one run.
 
 * raw ``mj_step`` throughput of the model (the ceiling),
 * the headless ``World`` (step + read every control period, as experiments use it),

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Report: what each terrain sigma produces, and how well the wheels keep contact.
+"""
+Report: what each terrain sigma produces, and how well the wheels keep contact.
 
 For sigma = 0, 1.5, 3.0, 4.5 cm (and 2.2 cm, any value works) over three terrain seeds:
 the measured elevation std, the maximum and 99th-percentile triangle inclination (the

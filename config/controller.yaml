@@ -1,5 +1,5 @@
 # Defaults of the controller node (ros2_controllers' names where they exist).
-# Generated from asoc_ros/node_parameters.py by `python -m asoc_ros.params --write`; edit the dataclasses, not this.
+# Generated from asoc_ros/node_parameters.py by `python -m asoc_ros.node_parameters --write`; edit the dataclasses, not this.
 controller:
   ros__parameters:
     update_rate: 100.0  # wheel command rate with trigger timer, Hz

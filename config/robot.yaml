@@ -1,7 +1,7 @@
 # The one robot description every asoc_ros node and tool reads (paper §VI).
 # An ordinary ROS 2 parameter file: `/**` gives every node the `robot.*`
 # parameters, so `--params-file config/robot.yaml` works for any node.
-# Generated from asoc_ros/node_parameters.py by `python -m asoc_ros.params --write`; edit the dataclasses, not this.
+# Generated from asoc_ros/node_parameters.py by `python -m asoc_ros.node_parameters --write`; edit the dataclasses, not this.
 /**:
   ros__parameters:
     robot:

@@ -1,4 +1,5 @@
-"""Full-Jazzy mirror of ``ros2 run asoc_ros bringup``: the same nodes and parameters.
+"""
+Full-Jazzy mirror of ``ros2 run asoc_ros bringup``: the same nodes and parameters.
 
     ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth
 

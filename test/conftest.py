@@ -1,4 +1,5 @@
-"""Test-wide set-up: keep DDS on loopback, on a domain of this run's own.
+"""
+Test-wide set-up: keep DDS on loopback, on a domain of this run's own.
 
 Set here, at import, so that it holds before anything imports rclpy, however pytest is
 started (./run.sh test, .ci/run, or plain `python -m pytest`).
@@ -32,7 +33,7 @@ PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros',
 
 
 def wait_for(predicate, timeout=10.0, interval=0.01):
-    """Polls ``predicate`` until it is truthy or ``timeout`` s pass; returns its last value."""
+    """Poll ``predicate`` until it is truthy or ``timeout`` s pass; returns its last value."""
     deadline = time.monotonic() + timeout
     while True:
         value = predicate()
@@ -43,7 +44,7 @@ def wait_for(predicate, timeout=10.0, interval=0.01):
 
 @pytest.fixture(scope='session')
 def colcon_ws(tmp_path_factory):
-    """The package built by colcon from a copy of only what it ships."""
+    """Return the package built by colcon from a copy of only what it ships."""
     if subprocess.run([sys.executable, '-m', 'colcon', '--help'],
                       capture_output=True).returncode != 0:
         pytest.fail('colcon is not installed: pip install colcon-common-extensions')
@@ -64,7 +65,7 @@ def colcon_ws(tmp_path_factory):
 
 
 def sourced_env(ws):
-    """The environment `source install/setup.bash` gives, as a dict."""
+    """Return the environment `source install/setup.bash` gives, as a dict."""
     env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
     out = subprocess.run(['bash', '-c', f'source {ws}/install/setup.bash && env -0'],
                          env=env, capture_output=True, check=True).stdout
@@ -73,7 +74,7 @@ def sourced_env(ws):
 
 @pytest.fixture
 def ros_context():
-    """A private rclpy Context (tier-2 tests): init, yield, shut down."""
+    """Return a private rclpy Context (tier-2 tests): init, yield, shut down."""
     import rclpy
     from rclpy.context import Context
     context = Context()
@@ -83,19 +84,19 @@ def ros_context():
 
 
 class TopicWatcher:
-    """A test node keeping the latest message and a count per watched topic.
+    """
+    A test node keeping the latest message and a count per watched topic.
 
-    Args:
-        context: The rclpy Context.
-        topics: topic -> message type.
-        name: Node name.
+    :param context: The rclpy Context.
+    :param topics: topic -> message type.
+    :param name: Node name.
     """
 
     def __init__(self, context, topics, name='watcher'):
         import rclpy
         self.node = rclpy.create_node(name, context=context)
         self.lock = threading.Lock()
-        self.last, self.count = {}, {t: 0 for t in topics}
+        self.last, self.count = {}, dict.fromkeys(topics, 0)
         for topic, kind in topics.items():
             self.node.create_subscription(kind, topic, self._keeper(topic), 50)
 
@@ -108,7 +109,8 @@ class TopicWatcher:
 
 
 class Spinner:
-    """Spins each node in its own single-threaded executor thread; stop() joins them.
+    """
+    Spins each node in its own single-threaded executor thread; stop() joins them.
 
     One executor per node, as separate processes would have: a node flooded with
     messages (a probe subscribed to everything) cannot starve another's callbacks.

@@ -45,7 +45,7 @@ def write_sample(path, n=200, **kwargs):
 
 
 def read_both(bag: Path):
-    """Counts per topic from rosbags (checks hashes vs metadata.yaml) and mcap_ros2."""
+    """Count per topic from rosbags (checks hashes vs metadata.yaml) and mcap_ros2."""
     with AnyReader([bag]) as reader:
         # Topics that were subscribed but got no message are listed with count 0.
         counts = {c.topic: c.msgcount for c in reader.connections if c.msgcount}
@@ -152,6 +152,7 @@ def test_a_cut_off_bag_keeps_its_complete_chunks_and_reindexes(tmp_path, caplog)
 
 
 class Talker:
+
     def __init__(self, context):
         import rclpy
         self.node = rclpy.create_node('talker', context=context)
@@ -252,8 +253,11 @@ def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, m
 
 
 def test_a_write_cut_short_is_not_counted(tmp_path):
-    """metadata.yaml never names a message the file lacks: an exception inside a write
-    (a signal, a full disk) leaves the counts as they were."""
+    """
+    metadata.yaml never names a message the file lacks.
+
+    An exception inside a write (a signal, a full disk) leaves the counts as they were.
+    """
     writer = BagWriter(tmp_path / 'cut')
     writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
     data = serialize_message(joint_state(1))

@@ -1,6 +1,9 @@
-"""Fault injection on bags: a flipped byte in each chunk, a full disk (a small tmpfs where
-the machine allows mounting one), corrupt metadata, and the command lines around them
-(tier 3: files, processes)."""
+"""
+Fault injection on bags (tier 3: files, processes).
+
+A flipped byte in each chunk, a full disk (a small tmpfs where the machine allows
+mounting one), corrupt metadata, and the command lines around them.
+"""
 import os
 from pathlib import Path
 import signal
@@ -89,7 +92,11 @@ def test_a_broken_record_length_is_skipped_to_the_next_chunk(tmp_path):
 
 @pytest.fixture
 def tmpfs(tmp_path):
-    """A 2 MiB tmpfs (skipped where mounting is not allowed: /dev/full tests cover it)."""
+    """
+    Mount a small (2 MiB) tmpfs; skipped where mounting is not allowed.
+
+    /dev/full tests cover the full disk there.
+    """
     mount = tmp_path / 'tmpfs'
     mount.mkdir()
     if subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=2m', 'tmpfs', str(mount)],
@@ -100,7 +107,7 @@ def tmpfs(tmp_path):
 
 
 def fill(directory: Path) -> Path:
-    """Fills a file system up to the last byte."""
+    """Fill a file system up to the last byte."""
     filler = directory / 'filler'
     with open(filler, 'wb') as out:
         try:

@@ -1,4 +1,5 @@
-"""Tier 3: the installed `bringup` (the main job) tracks the square on rough terrain.
+"""
+Tier 3: the installed `bringup` (the main job) tracks the square on rough terrain.
 
 In a module of its own so that no other graph shares the domain or the two cores with it.
 """
@@ -38,8 +39,11 @@ def test_invalid_parameter_is_a_clear_error_not_a_traceback(colcon_ws):
 
 @pytest.fixture(scope='module')
 def recorded_run(colcon_ws, tmp_path_factory):
-    """One recorded bringup run (force-sensor terrain estimate, so all three replayed
-    nodes compute), shared by the bag and replay-as-regression tests."""
+    """
+    Record one bringup run, shared by the bag and replay-as-regression tests.
+
+    It uses the force-sensor terrain estimate, so all three replayed nodes compute.
+    """
     out = tmp_path_factory.mktemp('recorded')
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     bag = out / 'run'
@@ -66,7 +70,7 @@ def test_bringup_record_writes_a_bag_both_readers_open(recorded_run):
 
 
 def offline(colcon_ws, bag, params, *extra, exe='regress'):
-    """The installed `regress` (or `replay --offline`, the same check)."""
+    """Return the installed `regress` (or `replay --offline`, the same check)."""
     path = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / exe
     flag = ['--offline'] if exe == 'replay' else []
     return subprocess.run([str(path), str(bag), *flag, '--ros-args', '--params-file',
@@ -86,8 +90,8 @@ def test_offline_replay_reproduces_the_recorded_run_bit_for_bit(colcon_ws, recor
             r'(\d+) reproduced / (\d+) recorded, (\d+) bit-identical', rows[topic]).groups())
         assert reproduced == recorded == identical > 0, (topic, rows[topic])
         counts[topic] = recorded
-    computations = dict((name, int(n)) for name, n in
-                        re.findall(r'^  (\w+): (\d+) computations replayed$', result.stdout, re.M))
+    computations = {name: int(n) for name, n in
+                    re.findall(r'^  (\w+): (\d+) computations replayed$', result.stdout, re.M)}
     # Every computation the controller's journal recorded gave one command, compared bit
     # for bit: the count is the run's own, whatever the machine's speed.
     assert counts['/wheel_velocity_controller/commands'] == computations['controller'] > 0
@@ -108,10 +112,10 @@ def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorde
     from asoc_ros.bag.live_replay import replay_live
     bag, params = recorded_run
     live = replay_live(bag, ['--ros-args', '--params-file', str(params)])
-    print(live.format())
+    print(live.summary())
     assert live.compared >= 0.95 * live.recorded, live
     # Measured p50 0.03-0.11 rad/s, p99 1.8-3.3 rad/s (wheel speeds reach 30 rad/s): the
     # live nodes keep up with every tick, where the recorded ones (one shared executor on
     # two cores beside the recorder) sometimes took a stale estimate or dropped a tick.
-    assert live.p50_abs < 0.5, live.format()
-    assert live.p99_abs < 10.0, live.format()
+    assert live.p50_abs < 0.5, live.summary()
+    assert live.p99_abs < 10.0, live.summary()

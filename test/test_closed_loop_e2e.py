@@ -1,4 +1,5 @@
-"""Tier 3: the installed executables, each in its own process, over DDS on loopback.
+"""
+Tier 3: the installed executables, each in its own process, over DDS on loopback.
 
 sim, controller, odometry and terrain_estimator are started as `ros2 run` would start
 them (install/asoc_ros/lib/asoc_ros/<exe> in a sourced environment); this test process
@@ -24,8 +25,11 @@ SIM_TIME = ['-p', 'use_sim_time:=true']
 
 
 def start(ws, logs, exe, *args):
-    """Starts an installed executable; its output goes to a file (a pipe nobody reads
-    would fill up and block the node's logging, freezing it)."""
+    """
+    Start an installed executable; its output goes to a file.
+
+    A pipe nobody reads would fill up and block the node's logging, freezing it.
+    """
     path = ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / exe
     log = open(logs / f'{exe}.log', 'w')
     proc = subprocess.Popen([str(path), '--ros-args', *args], env=sourced_env(ws),
@@ -60,7 +64,7 @@ class Operator:
         self.wheels = np.array(msg.data)
 
     def drive(self, vx, vy, wz, sim_seconds, timeout=60.0):
-        """Publishes the Twist at 20 Hz (wall) until `sim_seconds` of sim time have passed."""
+        """Publish the Twist at 20 Hz (wall) until `sim_seconds` of sim time have passed."""
         t0 = self.stamp
         deadline = time.monotonic() + timeout
         msg = Twist()

@@ -1,5 +1,8 @@
-"""The package builds with colcon as on a Jazzy install, and `ros2 run` would find every
-executable: `ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE."""
+"""
+The package builds with colcon as on a Jazzy install; `ros2 run` finds every executable.
+
+`ros2 run asoc_ros EXE` runs install/asoc_ros/lib/asoc_ros/EXE.
+"""
 import json
 import os
 from pathlib import Path
@@ -23,7 +26,7 @@ def workspace(colcon_ws):
 
 
 def run_sourced(ws, command, cwd):
-    """Runs `command` after `source install/setup.bash`, as a Jazzy user's shell would."""
+    """Run `command` after `source install/setup.bash`, as a Jazzy user's shell would."""
     env = {k: v for k, v in os.environ.items() if k not in ('PYTHONPATH',)}
     script = f'source {ws}/install/setup.bash && {command}'
     return subprocess.run(['bash', '-c', script], cwd=cwd, env=env, capture_output=True,

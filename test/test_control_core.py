@@ -109,7 +109,7 @@ def test_terrain_odometry_corrects_the_slope_projection():
 
 
 def _axle_load(gamma, traction, normal, beta=0.0, alpha=0.0):
-    """The load an axle would carry on a slope gamma, level body (for the estimator)."""
+    """Return the load an axle would carry on a slope gamma, level body (for the estimator)."""
     contact = np.array([traction * math.cos(gamma) - normal * math.sin(gamma), 0.0,
                         traction * math.sin(gamma) + normal * math.cos(gamma)])
     g_axle = np.array([0.0, -9.81 * math.sin(beta), -9.81 * math.cos(beta)])

@@ -70,7 +70,7 @@ class Rig:
         (publisher or self.pub_cmd).publish(msg)
 
     def hold(self, seconds, vx, vy, wz, publisher=None):
-        """Keeps commanding for a while (faster than cmd_vel_timeout)."""
+        """Keep commanding for a while (faster than cmd_vel_timeout)."""
         end = self.node.get_clock().now().nanoseconds * 1e-9 + seconds
         while self.node.get_clock().now().nanoseconds * 1e-9 < end:
             self.twist(vx, vy, wz, publisher)

@@ -1,6 +1,9 @@
-"""Fault injection on the controller node as bringup runs it: ``use_sim_time`` and
-``trigger: joint_states``, fed by a rig that plays the sim (its own /clock and joint
-states), so time jumps, future stamps and a dead sim can be staged (tier 2)."""
+"""
+Fault injection on the controller node as bringup runs it (tier 2).
+
+``use_sim_time`` and ``trigger: joint_states``, fed by a rig that plays the sim (its own
+/clock and joint states), so time jumps, future stamps and a dead sim can be staged.
+"""
 import math
 import threading
 import time
@@ -25,8 +28,12 @@ BETA = np.zeros(4)
 
 
 class SimRig:
-    """Plays the sim: /clock and /joint_states at 100 Hz of wall time, sim time advancing
-    0.01 s per tick from ``t``; records every wheel command and cmd_vel_out."""
+    """
+    Play the sim: /clock and /joint_states at 100 Hz of wall time.
+
+    Sim time advances 0.01 s per tick from ``t``; every wheel command and cmd_vel_out is
+    recorded.
+    """
 
     def __init__(self, context):
         import rclpy

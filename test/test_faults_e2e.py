@@ -1,5 +1,8 @@
-"""Fault injection on the real graph, every node in its own process as the launch file
-starts them: kill -9 of each node, and a sim restarted under a running controller (tier 3).
+"""
+Fault injection on the real graph, every node in its own process (tier 3).
+
+As the launch file starts them: kill -9 of each node, and a sim restarted under a
+running controller.
 
 In a module of its own so that no other graph shares the domain with it.
 """
@@ -29,8 +32,11 @@ NODES = {
 
 
 class Driver:
-    """Sends cmd_vel (or cmd_vel_inertial) at 20 Hz; records wheel commands and joint
-    states with their wall arrival times."""
+    """
+    Send cmd_vel (or cmd_vel_inertial) at 20 Hz.
+
+    Records wheel commands and joint states with their wall arrival times.
+    """
 
     def __init__(self, context):
         import rclpy

@@ -62,7 +62,8 @@ def test_isotropy_is_one_at_ratio_two_for_every_configuration(rng):
 
 
 def test_isotropy_depends_on_the_ratio_alone(rng):
-    """Fig. 4: robots of different size with the same ratio have the same isotropy.
+    """
+    Fig. 4: robots of different size with the same ratio have the same isotropy.
 
     Built from the kinematics core (absolute lengths), independently of isotropy.py.
     """

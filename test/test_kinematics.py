@@ -79,7 +79,8 @@ def test_slip_residual_detects_a_slipping_wheel(rng):
 
 
 def _joint_velocities_from_axles(robot, wheel_v, alpha, beta, gamma):
-    """Velocity of each alpha axis implied by its axle's wheels, shape (N, 2).
+    """
+    Velocity of each alpha axis implied by its axle's wheels, shape (N, 2).
 
     The axle is built from the D-H chain (positions); the wheels move along the caster
     heading with the given forward speeds and no lateral slip.  Nothing from eqs 6-9 is
@@ -173,13 +174,13 @@ def test_dh_transform_is_the_standard_link():
 
 
 @pytest.mark.parametrize('bad', [
-    dict(twist=[np.nan, 0, 0]), dict(twist=[1, 2]), dict(alpha=np.zeros(3)),
-    dict(alpha=[0, 0, np.inf, 0]), dict(beta=np.full(4, np.radians(89))),
-    dict(gamma=np.zeros((4, 3))),
+    {'twist': [np.nan, 0, 0]}, {'twist': [1, 2]}, {'alpha': np.zeros(3)},
+    {'alpha': [0, 0, np.inf, 0]}, {'beta': np.full(4, np.radians(89))},
+    {'gamma': np.zeros((4, 3))},
 ])
 def test_bad_input_raises_value_error(bad):
     kin = AsocKinematics(ROBOT)
-    args = dict(twist=[1.0, 0.0, 0.0], alpha=np.zeros(4), beta=None, gamma=None)
+    args = {'twist': [1.0, 0.0, 0.0], 'alpha': np.zeros(4), 'beta': None, 'gamma': None}
     args.update(bad)
     with pytest.raises(ValueError):
         kin.wheel_speeds(**args)

@@ -1,4 +1,5 @@
-"""DDS stays on this host: the sockets of a running node (tier 3).
+"""
+DDS stays on this host: the sockets of a running node (tier 3).
 
 rmw_fastrtps in ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST mode adds a UDP transport of its
 own with no interface restriction; config/fastdds_loopback.xml puts a loopback-only UDP

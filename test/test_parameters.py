@@ -1,5 +1,9 @@
-"""One source per parameter: the nodes declare exactly what asoc_ros.node_parameters
-states, and config/*.yaml and doc/parameters.md are what it generates (tier 2)."""
+"""
+One source per parameter (tier 2).
+
+The nodes declare exactly what asoc_ros.node_parameters states, and config/*.yaml and
+doc/parameters.md are what it generates.
+"""
 import math
 
 from asoc_ros.node_parameters import config_file, CONFIG_FILES, document, NODE_PARAMETERS

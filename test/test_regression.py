@@ -1,4 +1,5 @@
-"""Replay as regression: input journals, re-timing, and the offline harness's errors.
+"""
+Replay as regression: input journals, re-timing, and the offline harness's errors.
 
 The full round trip (a recorded bringup run reproduced bit for bit offline, and closely
 over DDS) is in test_bringup_e2e.py; these are the parts, on small made-up inputs.

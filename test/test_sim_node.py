@@ -1,5 +1,8 @@
-"""The sim node in-process on a private Context (tier 2), and the installed `sim`
-executable in its own process (tier 3)."""
+"""
+The sim node on a private Context (tier 2) and as the installed `sim` (tier 3).
+
+In-process first, then the installed executable in its own process.
+"""
 import time
 
 from asoc_ros.nodes.messages import inclination_from_msg
@@ -203,8 +206,12 @@ def test_the_world_knows_when_the_robot_is_off_the_field():
 
 
 def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context):
-    """Free-running, sim time outruns the controller many times over; a command timeout
-    measured in sim time alone fired dozens of times while commands kept coming."""
+    """
+    Free-running, the sim's command timeout needs wall time too.
+
+    Sim time outruns the controller many times over; a command timeout measured in sim
+    time alone fired dozens of times while commands kept coming.
+    """
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.sim import SimNode
     from geometry_msgs.msg import Twist

@@ -156,8 +156,10 @@ def test_ground_truth_terrain_angles():
     # body frame over the split (beta > 0 lowers wheel 1).
     chassis = rough.data.body('chassis')
     rot, origin = chassis.xmat.reshape(3, 3), chassis.xpos
-    in_body = [[rot.T @ (rough.data.body(f'{JointNames.module(n)}_wheel_{m}').xpos - origin) for m in (1, 2)]
-               for n in range(1, 5)]
+
+    def wheel(n, m):
+        return rough.data.body(f'{JointNames.module(n)}_wheel_{m}').xpos
+    in_body = [[rot.T @ (wheel(n, m) - origin) for m in (1, 2)] for n in range(1, 5)]
     drop = np.array([w2[2] - w1[2] for w1, w2 in in_body])
     np.testing.assert_allclose(np.sin(beta) * rough.robot.l_split, drop, atol=1e-6)
     assert np.any(np.abs(beta) > np.radians(1))

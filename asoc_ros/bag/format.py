@@ -1,4 +1,5 @@
-"""rosbag2-compatible MCAP bags: type lookup, QoS and the writer (no rclpy).
+r"""
+rosbag2-compatible MCAP bags: type lookup, QoS and the writer (no rclpy).
 
 Reading, repair and reindex are in :mod:`asoc_ros.bag.reader`.  The writer is our own, on
 top of the ``mcap`` package's low-level ``Writer``, because rosbags' ``Writer.write``
@@ -8,7 +9,7 @@ needs both (the input journals name messages by their DDS publication sequence n
 A bag is a directory ``NAME/`` with ``metadata.yaml`` (rosbag2 version 9) and
 ``NAME_0.mcap``, ``NAME_1.mcap``, ... written as rosbag2 Jazzy's MCAP storage plugin
 writes them: profile ``ros2``; one schema per type (encoding ``ros2msg``: the type's
-``.msg`` text, then every dependency as ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n" + text``,
+``.msg`` text, then every dependency as ``"\n" + "=" * 80 + "\nMSG: pkg/Type\n" + text``,
 from the installed definitions); channels with message encoding ``cdr`` and metadata
 ``offered_qos_profiles`` and ``topic_type_hash`` (RIHS01, from the installed
 ``share/<pkg>/msg/<Type>.json``); ``log_time`` = receive time and ``publish_time`` = send
@@ -58,7 +59,7 @@ def _interface_file(type_name: str, suffix: str) -> Path:
 
 
 def message_definition(type_name: str) -> str:
-    """The ``ros2msg`` schema text of a type with all its dependencies (rosbag2 layout)."""
+    """Return the ``ros2msg`` schema text of a type with all its dependencies (rosbag2 layout)."""
     text = _interface_file(type_name, '.msg').read_text()
     description = json.loads(_interface_file(type_name, '.json').read_text())
     deps = [t['type_name'] for t in
@@ -66,15 +67,16 @@ def message_definition(type_name: str) -> str:
     parts = [text.rstrip('\n')]
     for dep in deps:
         package, _, name = dep.split('/')
-        parts.append(f'MSG: {package}/{name}\n' + _interface_file(dep, '.msg').read_text().rstrip('\n'))
+        text = _interface_file(dep, '.msg').read_text().rstrip('\n')
+        parts.append(f'MSG: {package}/{name}\n' + text)
     return SEPARATOR.join(parts) + '\n'
 
 
 def import_message(type_name: str):
-    """The Python class of ``pkg/msg/Type``.
+    """
+    Return the Python class of ``pkg/msg/Type``.
 
-    Raises:
-        BagError: when the package is not installed.
+    :raises BagError: when the package is not installed.
     """
     try:
         package, kind, name = type_name.split('/')
@@ -85,7 +87,7 @@ def import_message(type_name: str):
 
 
 def type_hash(type_name: str) -> str:
-    """The RIHS01 type hash of a type, from its installed type description."""
+    """Return the RIHS01 type hash of a type, from its installed type description."""
     description = json.loads(_interface_file(type_name, '.json').read_text())
     for entry in description['type_hashes']:
         if entry['type_name'] == type_name:
@@ -117,7 +119,7 @@ class QosProfile:
 
     @classmethod
     def from_yaml(cls, text: str) -> 'QosProfile':
-        """Parses rosbag2's ``offered_qos_profiles`` (v9 names, or older integer enums)."""
+        """Parse rosbag2's ``offered_qos_profiles`` (v9 names, or older integer enums)."""
         try:
             profiles = yaml.safe_load(text) or []
         except yaml.YAMLError:
@@ -134,23 +136,23 @@ class QosProfile:
             return names[key].get(value, default) if isinstance(value, int) else str(value)
         depth = p.get('depth', 10)
         return cls(pick('reliability', 'reliable'), pick('durability', 'volatile'),
-                   pick('history', 'keep_last'), int(depth) if isinstance(depth, int) and depth > 0 else 10)
+                   pick('history', 'keep_last'),
+                   int(depth) if isinstance(depth, int) and depth > 0 else 10)
 
 
 # --------------------------------------------------------------------------- writer
 
 
 class BagWriter:
-    """Writes a rosbag2 bag directory of MCAP files.
+    """
+    Writes a rosbag2 bag directory of MCAP files.
 
-    Args:
-        path: The bag directory (must not exist yet; its parent must be writable).
-        max_bytes: Start a new file once the current one is this big (0 = never).
-        max_duration_ns: Start a new file after this much log time (0 = never).
-        chunk_size: MCAP chunk size in bytes (what survives a SIGKILL is whole chunks).
+    :param path: The bag directory (must not exist yet; its parent must be writable).
+    :param max_bytes: Start a new file once the current one is this big (0 = never).
+    :param max_duration_ns: Start a new file after this much log time (0 = never).
+    :param chunk_size: MCAP chunk size in bytes (what survives a SIGKILL is whole chunks).
 
-    Raises:
-        BagError: when the directory exists or cannot be created.
+    :raises BagError: when the directory exists or cannot be created.
     """
 
     def __init__(self, path: os.PathLike | str, max_bytes: int = 0, max_duration_ns: int = 0,
@@ -162,7 +164,8 @@ class BagWriter:
             self.path.mkdir(parents=True)
         except OSError as exc:
             raise BagError(f'cannot create bag directory {self.path}: {exc.strerror}') from exc
-        self.max_bytes, self.max_duration_ns, self.chunk_size = max_bytes, max_duration_ns, chunk_size
+        self.max_bytes, self.max_duration_ns = max_bytes, max_duration_ns
+        self.chunk_size = chunk_size
         self.topics: dict[str, TopicInfo] = {}
         self.files: list[FileInfo] = []
         self._writer: Optional[Writer] = None
@@ -175,10 +178,10 @@ class BagWriter:
         self.failed: Optional[str] = None
 
     def add_topic(self, name: str, type_name: str, qos: QosProfile = QosProfile()) -> None:
-        """Declares a topic (its type must be installed: definition and hash are needed).
+        """
+        Declare a topic (its type must be installed: definition and hash are needed).
 
-        Raises:
-            BagError: for an unknown type.
+        :raises BagError: for an unknown type.
         """
         if name in self.topics:
             return
@@ -215,15 +218,15 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int,
               sequence: Optional[int] = None) -> None:
-        """Writes one serialized (CDR) message.
+        """
+        Write one serialized (CDR) message.
 
         ``sequence`` goes into the MCAP message's ``sequence`` field ("a counter assigned by
         the publisher"): the recorder passes the DDS publication sequence number, which
         names the sample the same way in every subscriber (the input journals of
         :mod:`asoc_ros.bag.regression` refer to it).  Default: a per-topic count.
 
-        Raises:
-            BagError: for an undeclared topic, after close, or on a write error (disk full).
+        :raises BagError: for an undeclared topic, after close, or on a write error (disk full).
         """
         if self.closed:
             raise BagError('bag is closed')
@@ -293,7 +296,7 @@ class BagWriter:
                            f'--reindex {self.path}` makes it readable)')
 
     def discard(self) -> None:
-        """Removes the bag directory of a recording that never started (nothing in it)."""
+        """Remove the bag directory of a recording that never started (nothing in it)."""
         if self._writer is not None or any(t.count for t in self.topics.values()):
             raise BagError(f'{self.path} holds a recording: not discarding it')
         self.closed = True
@@ -302,7 +305,7 @@ class BagWriter:
         self.path.rmdir()
 
     def metadata(self) -> dict:
-        """The rosbag2 v9 metadata of what was written so far."""
+        """Return the rosbag2 v9 metadata of what was written so far."""
         return build_metadata(list(self.topics.values()), self.files)
 
     def metadata_yaml(self) -> str:

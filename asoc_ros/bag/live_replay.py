@@ -1,5 +1,9 @@
-"""Replay over DDS: a recorded run played into freshly started estimator, odometry and
-controller nodes, their wheel commands compared with the recorded ones by stamp."""
+"""
+Replay over DDS: a recorded run played into freshly started nodes.
+
+Estimator, odometry and controller nodes; their wheel commands are compared with the
+recorded ones by stamp.
+"""
 
 from __future__ import annotations
 
@@ -31,19 +35,19 @@ CMD_OUT = '/controller/cmd_vel_out'
 
 @dataclasses.dataclass
 class LiveComparison:
-    """Wheel commands of live nodes fed a replayed bag, against the recorded ones.
+    """
+    Wheel commands of live nodes fed a replayed bag, against the recorded ones.
 
     Commands are paired by the joint_states stamp they were computed from (the
     controller's ``~/cmd_vel_out`` carries it).
 
-    Attributes:
-        recorded: Wheel commands in the bag.
-        live: Wheel commands the live controller published.
-        compared: Stamps present in both.
-        exact: Compared commands equal to 1e-9 rad/s in every wheel.
-        p50_abs: Median of the per-command largest wheel speed difference, rad/s.
-        p99_abs: Its 99th percentile, rad/s.
-        max_abs: Largest wheel speed difference, rad/s.
+    :ivar recorded: Wheel commands in the bag.
+    :ivar live: Wheel commands the live controller published.
+    :ivar compared: Stamps present in both.
+    :ivar exact: Compared commands equal to 1e-9 rad/s in every wheel.
+    :ivar p50_abs: Median of the per-command largest wheel speed difference, rad/s.
+    :ivar p99_abs: Its 99th percentile, rad/s.
+    :ivar max_abs: Largest wheel speed difference, rad/s.
     """
 
     recorded: int
@@ -54,7 +58,7 @@ class LiveComparison:
     p99_abs: float
     max_abs: float
 
-    def format(self) -> str:
+    def summary(self) -> str:
         return (f'replayed over DDS into live nodes: {self.compared} of {self.recorded} '
                 f'recorded wheel commands compared ({self.live} published), {self.exact} '
                 f'equal to 1e-9 rad/s; per-command largest |diff| p50 {self.p50_abs:.3g}, '
@@ -62,8 +66,11 @@ class LiveComparison:
 
 
 def commands_by_stamp(cmd_out: Sequence, wheels: Sequence) -> dict[int, np.ndarray]:
-    """Pairs the k-th ``~/cmd_vel_out`` with the k-th wheel command (same update); the
-    watchdog's zeros have no ``cmd_vel_out`` and are left out."""
+    """
+    Pair the k-th ``~/cmd_vel_out`` with the k-th wheel command (same update).
+
+    The watchdog's zeros have no ``cmd_vel_out`` and are left out.
+    """
     wheels = [w for w in wheels if not is_watchdog(w)]
     return {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec: np.asarray(w.data)
             for m, w in zip(cmd_out, wheels)}
@@ -81,10 +88,12 @@ def compare_commands(recorded: dict[int, np.ndarray],
 
 
 def journal_timed(messages: Sequence[BagMessage]) -> list[BagMessage]:
-    """The messages, each input re-timed to just before the trigger it was first taken
-    with (by the input journals), so a player puts every input where the recording's
-    nodes took it rather than where the recorder happened to log it.  Messages no journal
-    names keep their log time.
+    """
+    Return the messages, each input re-timed to just before its trigger.
+
+    The trigger is the one the input was first taken with (by the input journals), so a
+    player puts every input where the recording's nodes took it rather than where the
+    recorder happened to log it.  Messages no journal names keep their log time.
     """
     by_topic: dict[str, dict[int, BagMessage]] = {}
     for m in messages:
@@ -109,15 +118,17 @@ def journal_timed(messages: Sequence[BagMessage]) -> list[BagMessage]:
 
 def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0,
                 timeout: float = 300.0, journal_timing: bool = True) -> LiveComparison:
-    """Replays a bag's sensor and command topics over DDS into freshly started estimator,
-    odometry and controller nodes (one executor thread each, as separate processes would
-    have) and compares their wheel commands with the recorded ones.
+    """
+    Replay a bag's sensor and command topics over DDS into fresh nodes.
+
+    Estimator, odometry and controller nodes are started anew (one executor thread each,
+    as separate processes would have); their wheel commands are compared with the recorded
+    ones.
 
     With ``journal_timing`` each input is played just before the trigger the recording's
     node took it with (:func:`journal_timed`); otherwise at its recorded log time.
 
-    Raises:
-        BagError: for an unreadable bag, or one without wheel commands.
+    :raises BagError: for an unreadable bag, or one without wheel commands.
     """
     messages = list(read_messages(bag))
     by_topic: dict[str, list[BagMessage]] = {}

@@ -1,5 +1,8 @@
-"""rosbag2 ``metadata.yaml`` (version 9): built from topic and file summaries, written
-atomically (no rclpy)."""
+"""
+rosbag2 ``metadata.yaml`` (version 9), written atomically (no rclpy).
+
+Built from topic and file summaries.
+"""
 
 from __future__ import annotations
 
@@ -64,11 +67,12 @@ def build_metadata(topics: Sequence[TopicInfo], files: Sequence[FileInfo]) -> di
 
 
 def write_metadata(bag: Path, metadata: dict) -> None:
-    """Writes ``metadata.yaml`` atomically: a crash or a full disk never leaves half a
-    file, nor replaces a good one with it.
+    """
+    Write ``metadata.yaml`` atomically.
 
-    Raises:
-        OSError: when it cannot be written (the old file, if any, is untouched).
+    A crash or a full disk never leaves half a file, nor replaces a good one with it.
+
+    :raises OSError: when it cannot be written (the old file, if any, is untouched).
     """
     tmp = bag / 'metadata.yaml.tmp'
     try:

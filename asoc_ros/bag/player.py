@@ -1,5 +1,9 @@
-"""Playing bag messages onto topics with their recorded timing and QoS (the player node,
-used by ``replay`` and by the DDS replay of :mod:`asoc_ros.bag.live_replay`)."""
+"""
+Play bag messages onto topics with their recorded timing and QoS.
+
+The player node, used by ``replay`` and by the DDS replay of
+:mod:`asoc_ros.bag.live_replay`.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,7 @@ from std_srvs.srv import Trigger
 
 def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),
            exclude: Optional[str] = None, start_offset: float = 0.0) -> list[BagMessage]:
-    """Filters and time-orders messages (pure, for the player and for offline replay)."""
+    """Filter and time-orders messages (pure, for the player and for offline replay)."""
     pattern = re.compile(exclude) if exclude else None
     keep = [m for m in messages if (not topics or m.topic in topics)
             and not (pattern and pattern.fullmatch(m.topic))]
@@ -30,9 +34,12 @@ def select(messages: Sequence[BagMessage], topics: Sequence[str] = (),
 
 
 def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bool:
-    """Waits for ``time.perf_counter()`` to reach ``wall_target``: sleeps in 1 ms steps,
-    then spins (yielding the GIL) for the last 2 ms, since a sleep can overshoot by a
-    scheduler tick.  Returns False when ``stop`` was set first."""
+    """
+    Wait for ``time.perf_counter()`` to reach ``wall_target``.
+
+    Sleeps in 1 ms steps, then spins (yielding the GIL) for the last 2 ms, since a sleep
+    can overshoot by a scheduler tick.  Returns False when ``stop`` was set first.
+    """
     while stop is None or not stop.is_set():
         now = time.perf_counter()
         if now >= wall_target:
@@ -42,16 +49,16 @@ def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bo
 
 
 class PlayerNode(Node):
-    """Publishes bag messages on their (remapped) topics with the recorded timing.
+    """
+    Publishes bag messages on their (remapped) topics with the recorded timing.
 
-    Args:
-        messages: Time-ordered messages (see :func:`select`).
-        rate: Playback speed factor (> 0).
-        loop: Start over at the end.
-        remap: Topic renames, old -> new.
-        clock_hz: Publish /clock with bag time at this rate (0 = no clock).
-        start_paused: Wait for ``~/resume``.
-        kwargs: Passed to ``rclpy.node.Node``.
+    :param messages: Time-ordered messages (see :func:`select`).
+    :param rate: Playback speed factor (> 0).
+    :param loop: Start over at the end.
+    :param remap: Topic renames, old -> new.
+    :param clock_hz: Publish /clock with bag time at this rate (0 = no clock).
+    :param start_paused: Wait for ``~/resume``.
+    :param kwargs: Passed to ``rclpy.node.Node``.
     """
 
     def __init__(self, messages: Sequence[BagMessage], rate: float = 1.0, loop: bool = False,

@@ -1,4 +1,5 @@
-"""Reading rosbag2 MCAP bags, damaged ones included: one record scan, repair, reindex.
+"""
+Reading rosbag2 MCAP bags, damaged ones included: one record scan, repair, reindex.
 
 Every reader here goes through :func:`scan`, which walks an MCAP file record by record
 (memory-mapped) and, unlike a plain MCAP reader, survives damage:
@@ -52,18 +53,18 @@ class BagMessage:
 
 @dataclasses.dataclass
 class Scan:
-    """What one MCAP file holds, and what of it was damaged.
+    """
+    What one MCAP file holds, and what of it was damaged.
 
-    Attributes:
-        schemas: By id.
-        channels: By id.
-        messages: Every readable message, in log-time order.
-        bad_chunks: Chunks (or records) skipped as damaged.
-        lost: Messages known to be in the damaged parts (a lower bound when
-            ``lost_exact`` is False: the file had no summary to count them by).
-        lost_exact: ``lost`` comes from the file's own statistics.
-        truncated: The file ends inside a record.
-        complete: The file ends with a footer (it was finished).
+    :ivar schemas: By id.
+    :ivar channels: By id.
+    :ivar messages: Every readable message, in log-time order.
+    :ivar bad_chunks: Chunks (or records) skipped as damaged.
+    :ivar lost: Messages known to be in the damaged parts (a lower bound when
+        ``lost_exact`` is False: the file had no summary to count them by).
+    :ivar lost_exact: ``lost`` comes from the file's own statistics.
+    :ivar truncated: The file ends inside a record.
+    :ivar complete: The file ends with a footer (it was finished).
     """
 
     schemas: dict[int, Schema]
@@ -92,7 +93,7 @@ class Scan:
 
 
 def _chunk_records(body: bytes) -> list:
-    """The records of a chunk body, after its CRC check (raises on any damage)."""
+    """Return the records of a chunk body, after its CRC check (raises on any damage)."""
     chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
     if chunk.compression not in ('', 'zstd', 'lz4'):
         raise ValueError(f'unknown chunk compression {chunk.compression[:16]!r}')
@@ -117,10 +118,10 @@ def _resync(data, start: int) -> Optional[int]:
 
 
 def scan(file: Path) -> Scan:
-    """Reads every record of one MCAP file that can be read (see the module docstring).
+    """
+    Read every record of one MCAP file that can be read (see the module docstring).
 
-    Raises:
-        BagError: when the file cannot be opened or is not MCAP at all.
+    :raises BagError: when the file cannot be opened or is not MCAP at all.
     """
     try:
         with open(file, 'rb') as stream:
@@ -200,13 +201,13 @@ def _keep(result: Scan, record) -> None:
 
 
 def mcap_files(path: os.PathLike | str) -> list[Path]:
-    """The MCAP files of a bag directory (metadata order) or a bare ``.mcap`` file.
+    """
+    Return the MCAP files of a bag directory (metadata order) or a bare ``.mcap`` file.
 
     A missing, corrupt or incomplete ``metadata.yaml`` is not fatal: the directory's
     ``.mcap`` files are used instead, with a warning.
 
-    Raises:
-        BagError: when the path holds no bag.
+    :raises BagError: when the path holds no bag.
     """
     path = Path(path)
     if path.is_file():
@@ -249,11 +250,12 @@ def _bag_messages(result: Scan) -> Iterator[BagMessage]:
 
 
 def read_messages(path: os.PathLike | str) -> Iterator[BagMessage]:
-    """Messages of a bag, in log-time order per file; damage is skipped and logged
-    (one warning per damaged file saying what was lost).
+    """
+    Return the messages of a bag, in log-time order per file.
 
-    Raises:
-        BagError: when there is no bag, or a file is not MCAP at all.
+    Damage is skipped and logged (one warning per damaged file saying what was lost).
+
+    :raises BagError: when there is no bag, or a file is not MCAP at all.
     """
     for file in mcap_files(path):
         result = scan(file)

@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros record``: record topics to a rosbag2-compatible MCAP bag.
+"""
+``ros2 run asoc_ros record``: record topics to a rosbag2-compatible MCAP bag.
 
     record /joint_states /imu/data -o run1      # explicit topics
     record -a --exclude-regex '/ground_truth/.*'  # everything, less some
@@ -39,28 +40,28 @@ IMPLICIT = {'/rosout', '/parameter_events'}
 
 
 def offered_qos(node: Node, topic: str) -> QosProfile:
-    """What the publishers of a topic offer (best effort if any of them is)."""
+    """Return what the publishers of a topic offer (best effort if any of them is)."""
     infos = node.get_publishers_info_by_topic(topic)
     if not infos:
         return QosProfile()
     qos = infos[0].qos_profile
     reliability = 'best_effort' if any(
         i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos) else 'reliable'
-    durability = 'transient_local' if all(
-        i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos) else 'volatile'
+    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    durability = 'transient_local' if latched else 'volatile'
     history = 'keep_all' if qos.history == HistoryPolicy.KEEP_ALL else 'keep_last'
     return QosProfile(reliability, durability, history, max(int(qos.depth), 1))
 
 
 class RecorderNode(Node):
-    """Subscribes (raw) to the selected topics and writes them to a :class:`BagWriter`.
+    """
+    Subscribes (raw) to the selected topics and writes them to a :class:`BagWriter`.
 
-    Args:
-        writer: The open bag.
-        topics: Explicit topic names (recorded once they appear).
-        all_topics: Record every topic (``-a``), except ``exclude`` and /rosout etc.
-        exclude: Regular expression of topics not to record.
-        kwargs: Passed to ``rclpy.node.Node``.
+    :param writer: The open bag.
+    :param topics: Explicit topic names (recorded once they appear).
+    :param all_topics: Record every topic (``-a``), except ``exclude`` and /rosout etc.
+    :param exclude: Regular expression of topics not to record.
+    :param kwargs: Passed to ``rclpy.node.Node``.
     """
 
     def __init__(self, writer: BagWriter, topics: Sequence[str] = (), all_topics: bool = False,
@@ -136,10 +137,13 @@ class RecorderNode(Node):
             self.failed = str(exc)
 
     def drain(self) -> int:
-        """Takes every message waiting on every subscription and writes it; returns how
-        many.  The executor hands a callback one message per wake-up, at roughly 250 us
-        of Python per message; taking a topic's whole backlog straight from its handle is
-        what lets the recorder keep up with 10 000+ messages per second."""
+        """
+        Take every message waiting on every subscription and writes it; returns how many.
+
+        The executor hands a callback one message per wake-up, at roughly 250 us of Python per
+        message; taking a topic's whole backlog straight from its handle is what lets the recorder
+        keep up with 10 000+ messages per second.
+        """
         taken = 0
         for topic, sub in list(self._subs.items()):
             while True:
@@ -152,8 +156,11 @@ class RecorderNode(Node):
         return taken
 
     def spin(self, executor, should_stop) -> None:
-        """Runs the recorder: timers and callbacks through ``executor``, backlogs through
-        :meth:`drain`, until ``should_stop()``."""
+        """
+        Run the recorder until ``should_stop()``.
+
+        Timers and callbacks go through ``executor``, backlogs through :meth:`drain`.
+        """
         while not should_stop():
             executor.spin_once(timeout_sec=0.01)
             self.drain()

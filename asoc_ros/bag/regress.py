@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros regress BAG``: replay as regression, offline (no DDS).
+"""
+``ros2 run asoc_ros regress BAG``: replay as regression, offline (no DDS).
 
     regress out/run1 --ros-args --params-file out/bringup/parameters.yaml
 
@@ -40,7 +41,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except RCLError as exc:  # an unreadable --params-file
         print(f'regress: cannot start: {str(exc).splitlines()[0]}', file=sys.stderr)
         return 2
-    print(report.format(args.tolerance))
+    print(report.summary(args.tolerance))
     return 0 if report.ok(args.tolerance) else 1
 
 

@@ -1,4 +1,5 @@
-"""Replay as regression: a recorded run through the same node code, offline.
+"""
+Replay as regression: a recorded run through the same node code, offline.
 
 ``replay BAG --offline`` builds the terrain estimator, the odometry and the controller --
 the very node classes ``ros2 run`` starts -- on a private context, never spins them, and
@@ -9,7 +10,7 @@ bit for bit).
 
 Order.  Each node's output depends on the order it took its inputs in, which a recorder in
 another process cannot see.  The nodes therefore publish ``~/input_journal``
-(:class:`asoc_ros.nodes.messages.InputJournal`): after every trigger callback, the DDS
+(:class:`asoc_ros.nodes.journal.InputJournal`): after every trigger callback, the DDS
 publication sequence number of the last message taken on each input.  The recorder keeps
 those numbers in the MCAP ``sequence`` field, so here each node is given exactly the
 messages it took, in its order: the non-trigger inputs of an interval in receive order, then
@@ -17,6 +18,9 @@ the trigger.  Topics one of these nodes publishes (``terrain_inclination``, ``od
 not taken from the bag but from the reproduced node (a chain: estimator -> odometry ->
 controller), and both versions are compared.  A bag without journals is fed in log-time
 order instead, with recorded intermediate topics; the report says which mode ran.
+
+Longer than 350 lines by a little: the feeding order above and its report are one
+algorithm.
 
 The nodes must start with the bag (``bringup --record`` holds the sim until the recorder
 listens), and get the run's parameters (``--ros-args --params-file`` the
@@ -79,15 +83,15 @@ def numeric_values(msg) -> list[float]:
 
 @dataclasses.dataclass
 class TopicResult:
-    """One output topic: recorded vs reproduced, message by message in publish order.
+    """
+    One output topic: recorded vs reproduced, message by message in publish order.
 
-    Attributes:
-        topic: Topic name.
-        recorded: Messages in the bag.
-        reproduced: Messages the replayed node published.
-        identical: Pairs whose serialized bytes are equal.
-        max_abs_diff: Largest difference of any number in any compared pair (inf when a
-            pair differs in shape).
+    :ivar topic: Topic name.
+    :ivar recorded: Messages in the bag.
+    :ivar reproduced: Messages the replayed node published.
+    :ivar identical: Pairs whose serialized bytes are equal.
+    :ivar max_abs_diff: Largest difference of any number in any compared pair (inf when a
+        pair differs in shape).
     """
 
     topic: str
@@ -116,7 +120,7 @@ class RegressionReport:
     def result(self, topic: str) -> TopicResult:
         return next(r for r in self.results if r.topic == topic)
 
-    def format(self, tolerance: float = 1e-9) -> str:
+    def summary(self, tolerance: float = 1e-9) -> str:
         lines = [f'offline replay ({self.mode}):']
         for r in self.results:
             lines.append(f'  {r.topic}: {r.reproduced} reproduced / {r.recorded} recorded, '
@@ -132,9 +136,13 @@ class RegressionReport:
 
 def make_node(name: str, context: Context, clocks: Optional[Clocks] = None,
               use_sim_time: bool = False):
-    """One of :data:`REGRESSION_NODES` as a replay runs it: no journal of its own, and the
-    controller triggered by joint_states (what a journal implies).  ``clocks`` replaces
-    the controller's ROS and steady clocks (offline, nothing spins: recorded time)."""
+    """
+    Return one of :data:`REGRESSION_NODES` as a replay runs it.
+
+    No journal of its own, and the controller triggered by joint_states (what a journal
+    implies).  ``clocks`` replaces the controller's ROS and steady clocks (offline, nothing
+    spins: recorded time).
+    """
     overrides = [Parameter('publish_input_journal', value=False),
                  Parameter('use_sim_time', value=use_sim_time)]
     kwargs = {}
@@ -171,17 +179,16 @@ class _Replayed:
 
 
 class OfflineReplay:
-    """Feeds a recorded run through the estimator, odometry and controller node code.
+    """
+    Feeds a recorded run through the estimator, odometry and controller node code.
 
-    Args:
-        messages: The bag's messages.
-        ros_args: ROS arguments for the private context (``--ros-args --params-file F``).
-        nodes: Which of :data:`REGRESSION_NODES` to replay (default: those with a journal
-            in the bag, or all three).
+    :param messages: The bag's messages.
+    :param ros_args: ROS arguments for the private context (``--ros-args --params-file F``).
+    :param nodes: Which of :data:`REGRESSION_NODES` to replay (default: those with a journal
+        in the bag, or all three).
 
-    Raises:
-        BagError: when the bag cannot be replayed (a journal names a message that is not in
-            it, two publishers share a topic, ...).
+    :raises BagError: when the bag cannot be replayed (a journal names a message that is not in
+        it, two publishers share a topic, ...).
     """
 
     def __init__(self, messages: Sequence[BagMessage], ros_args: Sequence[str] = (),
@@ -313,7 +320,7 @@ class OfflineReplay:
                 if cut:
                     recorded = [m for m in recorded if m.publish_time <= last]
                     self.notes.append(f'{topic}: {len(cut)} output(s) published after the '
-                                      f"last recorded journal entry of {producer.name} (the "
+                                      f'last recorded journal entry of {producer.name} (the '
                                       'recording ended between them) not compared')
             identical, worst = 0, 0.0
             cls = import_message(recorded[0].type_name)
@@ -346,10 +353,10 @@ class OfflineReplay:
 
 def regress(bag: Path | str, ros_args: Sequence[str] = (),
             nodes: Optional[Sequence[str]] = None) -> RegressionReport:
-    """Offline replay of a bag (see the module docstring).
+    """
+    Offline replay of a bag (see the module docstring).
 
-    Raises:
-        BagError: for an unreadable bag, or one that cannot be replayed.
+    :raises BagError: for an unreadable bag, or one that cannot be replayed.
     """
     replay = OfflineReplay(list(read_messages(bag)), ros_args, nodes)
     try:

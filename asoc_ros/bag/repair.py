@@ -1,4 +1,5 @@
-"""Repairing a damaged bag and rebuilding its ``metadata.yaml`` (``record --reindex``).
+"""
+Repairing a damaged bag and rebuilding its ``metadata.yaml`` (``record --reindex``).
 
 :func:`repair` rewrites a damaged file from what :func:`asoc_ros.bag.reader.scan`
 recovered, beside the original (``NAME.mcap.repair``), verifies the output by scanning it
@@ -53,16 +54,15 @@ def _write_mcap(out: Path, result: Scan) -> int:
 
 
 def repair(file: Path, result: Optional[Scan] = None) -> Scan:
-    """Rewrites a damaged MCAP file as a complete one holding everything readable.
+    """
+    Rewrites a damaged MCAP file as a complete one holding everything readable.
 
     The output is written beside the original and verified before anything is replaced;
     the original is kept as ``<name>.damaged`` (or ``.damaged.1``, ...).
 
-    Returns:
-        The scan of the repaired file.
+    :return: The scan of the repaired file.
 
-    Raises:
-        BagError: when the repair cannot finish (the original is then untouched).
+    :raises BagError: when the repair cannot finish (the original is then untouched).
     """
     file = Path(file)
     result = result or scan(file)
@@ -85,14 +85,15 @@ def repair(file: Path, result: Optional[Scan] = None) -> Scan:
 
 
 def reindex(bag: os.PathLike | str) -> dict:
-    """Verifies every MCAP file of a bag (every chunk, even when the summary is intact),
-    repairs the damaged ones (:func:`repair`), and rebuilds ``metadata.yaml``.
+    """
+    Verify every MCAP file of a bag, repair the damaged ones, rebuild the metadata.
 
-    Returns:
-        The metadata written.
+    Every chunk is checked, even when the summary is intact; damaged files go through
+    :func:`repair` and ``metadata.yaml`` is rebuilt.
 
-    Raises:
-        BagError: when the directory holds no MCAP file, or a repair cannot finish.
+    :return: The metadata written.
+
+    :raises BagError: when the directory holds no MCAP file, or a repair cannot finish.
     """
     bag = Path(bag)
     files = sorted(bag.glob('*.mcap'), key=lambda p: (len(p.name), p.name))

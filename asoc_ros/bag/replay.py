@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros replay BAG``: play a bag (directory or bare .mcap) back onto topics.
+"""
+``ros2 run asoc_ros replay BAG``: play a bag (directory or bare .mcap) back onto topics.
 
 Publishes the recorded serialized bytes with the recorded timing and QoS:
 

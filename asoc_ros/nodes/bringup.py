@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros bringup``: the whole graph in one process (the main job).
+"""
+``ros2 run asoc_ros bringup``: the whole graph in one process (the main job).
 
 sim, controller, odometry, terrain_estimator and path_follower (or, with ``--teleop``,
 keyboard teleop) as node objects composed in one executor, every node but the sim on
@@ -45,8 +46,12 @@ def plot_report(report: dict, path: Path, title: str) -> Path:
 
 
 def write_parameters(nodes, path: Path) -> Path:
-    """Every parameter of ``nodes`` as a ``--params-file`` (what ``ros2 param dump``
-    writes), so a run can be repeated, or replayed as a regression, with its settings."""
+    """
+    Return every parameter of ``nodes`` as a ``--params-file``.
+
+    It is what ``ros2 param dump`` writes, so a run can be repeated, or replayed as a
+    regression, with its settings.
+    """
     import yaml
     out = {}
     for node in nodes:
@@ -65,9 +70,13 @@ def write_parameters(nodes, path: Path) -> Path:
 
 
 def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0) -> None:
-    """Unpauses the sim (its ``~/pause`` service) once the recorder subscribes to every
-    topic of the graph, so the bag holds the run from its first message -- which replay as
-    regression needs, since the nodes' state is built from all of it."""
+    """
+    Unpause the sim once the recorder subscribes to every topic of the graph.
+
+    The sim's ``~/pause`` service is called so the bag holds the run from its first
+    message -- which replay as regression needs, since the nodes' state is built from all
+    of it.
+    """
     from asoc_ros.bag.record import IMPLICIT
     from std_srvs.srv import SetBool
     deadline = time.monotonic() + timeout
@@ -94,7 +103,7 @@ def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0)
 
 
 def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[str]]:
-    """bringup's own options, and the ROS arguments after ``--ros-args``."""
+    """Parse bringup's own options, and the ROS arguments after ``--ros-args``."""
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n')[0])
     parser.add_argument('--sigma-cm', type=float, default=3.0, help='terrain roughness, cm')
     parser.add_argument('--seed', type=int, default=0, help='terrain seed')
@@ -138,7 +147,7 @@ class Graph:
 
 
 def make_graph(args: argparse.Namespace) -> Graph:
-    """The node objects bringup composes, configured from its options."""
+    """Return the node objects bringup composes, configured from its options."""
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
@@ -173,8 +182,11 @@ def make_graph(args: argparse.Namespace) -> Graph:
 
 
 class Recorder:
-    """``record -a`` as a process of its own, as ``ros2 bag record`` would be: it takes
-    every message of every topic and must not steal the control loop's time."""
+    """
+    Run ``record -a`` as a process of its own, as ``ros2 bag record`` would be.
+
+    It takes every message of every topic and must not steal the control loop's time.
+    """
 
     def __init__(self, bag: Path) -> None:
         self.bag = bag
@@ -182,8 +194,12 @@ class Recorder:
                                          '--use-sim-time', '-o', str(bag)])
 
     def stop(self) -> None:
-        """SIGINT (the recorder finalises the bag); a recorder that died or had to be
-        killed gets its bag reindexed, keeping what reached the disk."""
+        """
+        Stop the recorder with SIGINT (it finalises the bag).
+
+        A recorder that died or had to be killed gets its bag reindexed, keeping what reached
+        the disk.
+        """
         self.process.send_signal(signal.SIGINT)
         try:
             self.process.wait(timeout=30)
@@ -205,7 +221,7 @@ class Recorder:
 
 
 def report_square(follower, args: argparse.Namespace) -> int:
-    """Waits for the path to finish; prints the RMS error, writes the plot."""
+    """Wait for the path to finish; prints the RMS error, writes the plot."""
     deadline = time.monotonic() + args.timeout
     while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
         time.sleep(0.1)

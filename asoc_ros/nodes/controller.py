@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros controller``: the Fig. 8 control scheme as a ROS node.
+"""
+``ros2 run asoc_ros controller``: the Fig. 8 control scheme as a ROS node.
 
 Subscribes ``cmd_vel`` (body frame, REP-103; Twist, or TwistStamped with
 ``use_stamped_vel``), ``cmd_vel_inertial`` (Twist in the odom frame: the paper's input,
@@ -40,17 +41,17 @@ WATCHDOG_LABEL = 'watchdog'
 
 
 def is_watchdog(msg: Float64MultiArray) -> bool:
-    """True for a wheel command sent by the watchdog rather than by an update."""
+    """Return True for a wheel command sent by the watchdog rather than by an update."""
     return bool(msg.layout.dim) and msg.layout.dim[0].label == WATCHDOG_LABEL
 
 
 class ControllerNode(Node):
-    """The controller.
+    """
+    The controller.
 
-    Args:
-        clocks: The ROS and steady clocks inputs are aged with (default: the node's
-            clock and ``time.monotonic``); an offline replay injects recorded time.
-        kwargs: Passed to ``rclpy.node.Node``.
+    :param clocks: The ROS and steady clocks inputs are aged with (default: the node's
+        clock and ``time.monotonic``); an offline replay injects recorded time.
+    :param kwargs: Passed to ``rclpy.node.Node``.
     """
 
     def __init__(self, clocks: Optional[Clocks] = None, **kwargs) -> None:

@@ -1,5 +1,8 @@
-"""Input journals: which input messages each computation of a node took (replay as
-regression, :mod:`asoc_ros.bag.regression`, feeds them back in that order)."""
+"""
+Input journals: which input messages each computation of a node took.
+
+Replay as regression (:mod:`asoc_ros.bag.regression`) feeds them back in that order.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +14,8 @@ from std_msgs.msg import MultiArrayDimension, UInt64MultiArray
 
 
 class InputJournal:
-    """Says, on ``~/input_journal``, which input messages a node had taken when it ran.
+    """
+    Says, on ``~/input_journal``, which input messages a node had taken when it ran.
 
     Replay as regression (:mod:`asoc_ros.bag.regression`) has to feed a node its inputs in
     the order the node took them.  A recorder in another process sees the same samples
@@ -23,10 +27,9 @@ class InputJournal:
     stores the same numbers in the MCAP ``sequence`` field, so an offline replay can give
     the node exactly those messages in that order.  Costs one small message per trigger.
 
-    Args:
-        node: The node.
-        enabled: Publish the journal (parameter ``publish_input_journal``); when False the
-            subscriptions are plain ones.
+    :param node: The node.
+    :param enabled: Publish the journal (parameter ``publish_input_journal``); when False the
+        subscriptions are plain ones.
     """
 
     TOPIC = '~/input_journal'
@@ -40,8 +43,11 @@ class InputJournal:
             if enabled else None
 
     def subscribe(self, msg_type, topic: str, callback: Callable, qos, trigger: bool = False):
-        """``node.create_subscription`` that keeps the journal (``trigger``: this topic's
-        callbacks are the node's computations)."""
+        """
+        Call ``node.create_subscription`` and keep the journal.
+
+        With ``trigger``, this topic's callbacks are the node's computations.
+        """
         if not self.enabled:
             return self.node.create_subscription(msg_type, topic, callback, qos)
         slot = len(self._seq)
@@ -67,10 +73,10 @@ class InputJournal:
 
 
 def parse_journal(msg) -> tuple[tuple[str, int], list[tuple[str, int]]]:
-    """An ``~/input_journal`` message as ``((trigger topic, seq), [(input topic, seq)...])``.
+    """
+    Return an ``~/input_journal`` message as ``((trigger topic, seq), [(input topic, seq)...])``.
 
-    Raises:
-        ValueError: when no dimension is labelled ``trigger:``.
+    :raises ValueError: when no dimension is labelled ``trigger:``.
     """
     trigger, inputs = None, []
     for dim, seq in zip(msg.layout.dim, msg.data):

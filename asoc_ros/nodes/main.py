@@ -11,7 +11,8 @@ from rclpy.node import Node
 
 
 def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = None) -> int:
-    """Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C or external shutdown.
+    """
+    Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C or external shutdown.
 
     A node that fails to start (an invalid parameter, say) logs one clear error and the
     process exits with status 1 instead of a traceback.  A callback that races the
@@ -45,6 +46,6 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
 
 
 def _rcl_reason(exc: Exception) -> str:
-    """The first line of an rcl error (it appends a C backtrace after it)."""
+    """Return the first line of an rcl error (it appends a C backtrace after it)."""
     text = str(exc).strip().splitlines()
     return text[0] if text else exc.__class__.__name__

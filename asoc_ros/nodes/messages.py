@@ -1,5 +1,9 @@
-"""Messages in and out of the nodes: the labelled terrain-inclination array, stamps,
-joint states picked by name, checked quaternions, and logging bad input instead of dying."""
+"""
+Messages in and out of the nodes.
+
+The labelled terrain-inclination array, stamps, joint states picked by name, checked
+quaternions, and logging bad input instead of dying.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,8 @@ INCLINATION_LABELS = ('beta', 'gamma')
 
 
 def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray:
-    """Terrain angles as a labelled ``std_msgs/Float64MultiArray``.
+    """
+    Terrain angles as a labelled ``std_msgs/Float64MultiArray``.
 
     Layout: ``dim[0]`` is ``beta`` (size N: one per module), ``dim[1]`` is ``gamma``
     (size 2N: module by module, wheel 1 first).  ``data`` is beta followed by gamma,
@@ -32,21 +37,22 @@ def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray
     beta = np.asarray(beta, dtype=float).reshape(-1)
     gamma = np.asarray(gamma, dtype=float).reshape(-1)
     msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
-                      MultiArrayDimension(label='gamma', size=gamma.size, stride=gamma.size)]
+    msg.layout.dim = [
+        MultiArrayDimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
+        MultiArrayDimension(label='gamma', size=gamma.size, stride=gamma.size)]
     msg.data = np.concatenate([beta, gamma]).tolist()
     return msg
 
 
 def inclination_from_msg(msg: Float64MultiArray, num_modules: int,
                          max_tilt: Optional[float] = None) -> tuple[np.ndarray, np.ndarray]:
-    """Inverse of :func:`inclination_to_msg`, validating layout, sizes and values.
+    """
+    Inverse of :func:`inclination_to_msg`, validating layout, sizes and values.
 
     With ``max_tilt`` (rad), angles the robot cannot stand on are refused as a sensor
     fault (:func:`asoc_ros.safety.check_tilt`) rather than clipped and used.
 
-    Raises:
-        ValueError: naming what is wrong.
+    :raises ValueError: naming what is wrong.
     """
     labels = tuple(d.label for d in msg.layout.dim)
     if labels != INCLINATION_LABELS:
@@ -74,10 +80,10 @@ def stamp_to_msg(seconds: float):
 
 
 class JointStateView:
-    """Picks the ASOC joints out of ``sensor_msgs/JointState`` messages by name.
+    """
+    Picks the ASOC joints out of ``sensor_msgs/JointState`` messages by name.
 
-    Args:
-        num_modules: N.
+    :param num_modules: N.
 
     ``update(msg)`` validates and stores; every array is in module order, wheels
     ``asoc_<n>_wheel_1`` then ``_2``, the order the kinematics core uses.
@@ -91,20 +97,22 @@ class JointStateView:
         self.stamp: Optional[float] = None
 
     def update(self, msg, stamp: float) -> None:
-        """Stores the joints of one message.
+        """
+        Store the joints of one message.
 
-        Raises:
-            ValueError: when a joint is missing or a value is not finite (nothing stored).
+        :raises ValueError: when a joint is missing or a value is not finite (nothing stored).
         """
         index = {name: i for i, name in enumerate(msg.name)}
         missing = [n for n in self.alpha_names + self.beta_names + self.wheel_names
                    if n not in index]
         if missing:
-            raise ValueError(f'joint_states lacks {missing[:4]}{"..." if len(missing) > 4 else ""}')
+            more = '...' if len(missing) > 4 else ''
+            raise ValueError(f'joint_states lacks {missing[:4]}{more}')
         if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
             raise ValueError('joint_states position/velocity length differs from name')
         pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
-        eff = np.asarray(msg.effort) if len(msg.effort) == len(msg.name) else np.zeros(len(msg.name))
+        has_effort = len(msg.effort) == len(msg.name)
+        eff = np.asarray(msg.effort) if has_effort else np.zeros(len(msg.name))
         a = pos[[index[n] for n in self.alpha_names]]
         b = pos[[index[n] for n in self.beta_names]]
         wi = [index[n] for n in self.wheel_names]
@@ -120,8 +128,12 @@ def wheel_joint_names(num_modules: int) -> list[str]:
 
 
 def checked(node: Node, what: str, fn: Callable, *args):
-    """Runs ``fn(*args)``; a ValueError (bad input) is logged, throttled, as
-    ``ignored <what>: <reason>`` and gives None, so a callback never dies on input."""
+    """
+    Run ``fn(*args)``, logging bad input instead of raising.
+
+    A ValueError is logged, throttled, as ``ignored <what>: <reason>`` and gives None, so a
+    callback never dies on input.
+    """
     try:
         result = fn(*args)
     except ValueError as exc:
@@ -136,9 +148,9 @@ def time_of(stamp) -> float:
 
 
 def yaw_from_quaternion(q) -> float:
-    """Yaw of a geometry_msgs Quaternion, checked and normalised.
+    """
+    Yaw of a geometry_msgs Quaternion, checked and normalised.
 
-    Raises:
-        ValueError: for a zero, non-finite or clearly non-unit quaternion.
+    :raises ValueError: for a zero, non-finite or clearly non-unit quaternion.
     """
     return yaw_of_quaternion(q.w, q.x, q.y, q.z)

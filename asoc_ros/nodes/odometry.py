@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros odometry``: dead reckoning fused with absolute position fixes.
+"""
+``ros2 run asoc_ros odometry``: dead reckoning fused with absolute position fixes.
 
 Subscribes ``/joint_states`` (wheel speeds, alpha, beta), ``terrain_inclination``
 (optional: terrain-compensated kinematics), ``/imu/data`` (optional yaw rate) and

@@ -1,6 +1,9 @@
-"""Node parameters from the parameter dataclasses (:mod:`asoc_ros.node_parameters`):
-typed, range-checked declarations, the robot description as ``robot.*``, and the rule that
-every writable parameter takes effect at once or is refused."""
+"""
+Node parameters from the parameter dataclasses (:mod:`asoc_ros.node_parameters`).
+
+Typed, range-checked declarations, the robot description as ``robot.*``, and the rule
+that every writable parameter takes effect at once or is refused.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +23,8 @@ from rclpy.node import Node
 def declare(node: Node, name: str, default: Any, description: str,
             low: Optional[float] = None, high: Optional[float] = None,
             read_only: bool = False) -> Any:
-    """Declares one typed parameter with an optional inclusive range; returns its value.
+    """
+    Declare one typed parameter with an optional inclusive range; returns its value.
 
     Ranges are enforced by rcl on every later set; a value from a parameter file or an
     override outside the range makes the declaration raise, so a node never starts with
@@ -43,21 +47,21 @@ def declare(node: Node, name: str, default: Any, description: str,
 
 def declare_parameters(node: Node, cls, derived: Optional[dict] = None,
                        on_change: Optional[Callable[[str, Any], None]] = None):
-    """Declares every parameter of the parameter dataclass ``cls`` (see
-    :mod:`asoc_ros.params`) and returns the frozen instance they make.
+    """
+    Declare every parameter of the dataclass ``cls``; return the frozen instance.
+
+    See :mod:`asoc_ros.params` for how the dataclass states them.
 
     Runtime parameters update ``node.params`` (a new frozen instance, validated by the
     dataclass) when set, then call ``on_change(name, value)``; every other parameter is
     read-only (:func:`runtime_parameters`).
 
-    Args:
-        node: The node; its ``params`` attribute is set.
-        cls: The parameter dataclass (:mod:`asoc_ros.node_parameters`).
-        derived: ROS defaults computed by the node (``wheel_joints`` from the robot).
-        on_change: Called after a runtime change took effect.
+    :param node: The node; its ``params`` attribute is set.
+    :param cls: The parameter dataclass (:mod:`asoc_ros.node_parameters`).
+    :param derived: ROS defaults computed by the node (``wheel_joints`` from the robot).
+    :param on_change: Called after a runtime change took effect.
 
-    Raises:
-        ValueError: when the declared values make an invalid configuration.
+    :raises ValueError: when the declared values make an invalid configuration.
     """
     derived = derived or {}
     values = {p.name: declare(node, p.name, derived.get(p.name, p.default), p.spec.description,
@@ -82,12 +86,12 @@ def declare_parameters(node: Node, cls, derived: Optional[dict] = None,
 
 
 def declare_robot(node: Node) -> RobotDescription:
-    """Declares ``robot.*`` (defaults from ``config/robot.yaml``) and returns the robot.
+    """
+    Declare ``robot.*`` (defaults from ``config/robot.yaml``) and returns the robot.
 
     The parameters are read-only: every node must see the one robot it was started with.
 
-    Raises:
-        ValueError: if the resulting description is invalid (the message names the field).
+    :raises ValueError: if the resulting description is invalid (the message names the field).
     """
     defaults = load_robot_description()
     values = {p.name: declare(node, p.name, p.default, p.spec.description, read_only=True)
@@ -97,7 +101,8 @@ def declare_robot(node: Node) -> RobotDescription:
 
 def runtime_parameters(node: Node, handlers: dict[str, Callable[[Any], Optional[str]]],
                        safety: Sequence[str] = ()) -> None:
-    """Makes every writable parameter of ``node`` take effect at once, or refuses it.
+    """
+    Make every writable parameter of ``node`` take effect at once, or refuses it.
 
     Installs a set-parameters callback.  A parameter with a handler is applied by it (the
     handler returns an error string to refuse the value, None to accept).  Any other
@@ -106,10 +111,9 @@ def runtime_parameters(node: Node, handlers: dict[str, Callable[[Any], Optional[
     names (timeouts, limits) are logged at WARN, since they change when the robot stops.
     Read-only parameters are refused by rcl itself.
 
-    Args:
-        node: The node (call after declaring every parameter).
-        handlers: name -> apply-and-validate function.
-        safety: Names whose changes are logged at WARN.
+    :param node: The node (call after declaring every parameter).
+    :param handlers: name -> apply-and-validate function.
+    :param safety: Names whose changes are logged at WARN.
     """
     node.runtime_parameters = frozenset(handlers)  # what tests and docs can read back
 

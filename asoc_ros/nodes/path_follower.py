@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros path_follower``: the paper's square (or YAML waypoints) at speed.
+"""
+``ros2 run asoc_ros path_follower``: the paper's square (or YAML waypoints) at speed.
 
 Feed-forward of the path velocity plus proportional feedback on ``odom``, published as an
 inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input).  At the

@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros sim``: the MuJoCo robot behind the topics a real robot exposes.
+"""
+``ros2 run asoc_ros sim``: the MuJoCo robot behind the topics a real robot exposes.
 
 Topics follow ros2_control's controllers and broadcasters, so a real robot can take its
 place without the controller noticing:
@@ -84,8 +85,9 @@ class SimNode(Node):
         self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                  self._on_command, reliable)
         self.pub_joints = self.create_publisher(JointState, '/joint_states', reliable)
-        self.pub_wrench = [self.create_publisher(WrenchStamped, self.names.wrench_topic(k), reliable)
-                           for k in range(1, n + 1)]
+        self.pub_wrench = [
+            self.create_publisher(WrenchStamped, self.names.wrench_topic(k), reliable)
+            for k in range(1, n + 1)]
         self.pub_imu = self.create_publisher(Imu, '/imu/data', reliable)
         self.pub_odom = self.create_publisher(Odometry, '/ground_truth/odom', reliable)
         self.pub_incl = self.create_publisher(Float64MultiArray,
@@ -129,7 +131,8 @@ class SimNode(Node):
                          f'(order: wheel_joints)')
             return
         if not np.all(np.isfinite(values)):
-            self._reject(f'non-finite values at indices {np.nonzero(~np.isfinite(values))[0].tolist()}')
+            bad = np.nonzero(~np.isfinite(values))[0].tolist()
+            self._reject(f'non-finite values at indices {bad}')
             return
         command = np.empty_like(values)
         command[self._order] = values
@@ -249,8 +252,8 @@ class SimNode(Node):
         self.pub_joints.publish(msgs.fill_joint_state(self._joint_msg, r, stamp, self._order))
         for pub, wrench in zip(self.pub_wrench, msgs.axle_wrenches(r, stamp, self.names.axle)):
             pub.publish(wrench)
-        std = self.noise.std if self.noise.enabled else dict(orientation=1e-6, gyro=1e-6,
-                                                             accel=1e-6)
+        quiet = {'orientation': 1e-6, 'gyro': 1e-6, 'accel': 1e-6}
+        std = self.noise.std if self.noise.enabled else quiet
         self.pub_imu.publish(msgs.imu(r, stamp, params.base_frame, std))
         self.pub_odom.publish(msgs.ground_truth_odom(raw, stamp, params.odom_frame,
                                                      params.base_frame))

@@ -1,5 +1,8 @@
-"""The sim's readings as the messages a real robot's drivers publish: one function per
-message, from a :class:`asoc_ros.sim.world.Reading` (no node state)."""
+"""
+The sim's readings as the messages a real robot's drivers publish.
+
+One function per message, from a :class:`asoc_ros.sim.world.Reading` (no node state).
+"""
 
 from __future__ import annotations
 
@@ -38,7 +41,7 @@ def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str]) -> list[Wrench
 
 
 def imu(r: Reading, stamp: Time, frame: str, std: dict) -> Imu:
-    """The IMU with diagonal covariances from the noise std (keys orientation, gyro, accel)."""
+    """Return the IMU, diagonal covariances from the noise std (orientation, gyro, accel)."""
     msg = Imu()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     o = msg.orientation
@@ -53,7 +56,7 @@ def imu(r: Reading, stamp: Time, frame: str, std: dict) -> Imu:
 
 
 def ground_truth_odom(raw: Reading, stamp: Time, odom_frame: str, base_frame: str) -> Odometry:
-    """The true pose and twist (twist in the body frame, as nav_msgs/Odometry has it)."""
+    """Return the true pose and twist (twist in the body frame, as nav_msgs/Odometry has it)."""
     msg = Odometry()
     msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, odom_frame, base_frame
     pos, quat = raw.base_position, raw.base_orientation
@@ -72,12 +75,13 @@ def ground_truth_odom(raw: Reading, stamp: Time, odom_frame: str, base_frame: st
 
 
 def position_fix(sample, z: float, stamp: Time, frame: str) -> PoseWithCovarianceStamped:
-    """A fix ``(x, y, yaw, covariance 3x3)`` from the fix source as the message."""
+    """Return a fix ``(x, y, yaw, covariance 3x3)`` from the fix source as the message."""
     x, y, yaw, cov = sample
     msg = PoseWithCovarianceStamped()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     msg.pose.pose.position.x, msg.pose.pose.position.y, msg.pose.pose.position.z = x, y, z
     o = msg.pose.pose.orientation
     o.w, o.x, o.y, o.z = yaw_quaternion(yaw)
-    msg.pose.covariance = np.diag([cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]]).ravel().tolist()
+    diagonal = [cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]]
+    msg.pose.covariance = np.diag(diagonal).ravel().tolist()
     return msg

@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros teleop``: keyboard teleop with teleop_twist_keyboard's layout.
+"""
+``ros2 run asoc_ros teleop``: keyboard teleop with teleop_twist_keyboard's layout.
 
     Moving around:          Holonomic (hold Shift):
        u    i    o             U    I    O
@@ -46,7 +47,7 @@ class TeleopState:
         self.direction = (0, 0, 0)
 
     def key(self, k: str) -> bool:
-        """Applies one key; returns False for a key that means nothing."""
+        """Apply one key; returns False for a key that means nothing."""
         if k in MOVE:
             self.direction = MOVE[k]
         elif k in SPEED:
@@ -82,7 +83,7 @@ class TeleopNode(Node):
             setattr(self.state, name, value)
 
     def press(self, k: str) -> None:
-        """Feeds one key (the terminal loop calls this; tests may too)."""
+        """Feed one key (the terminal loop calls this; tests may too)."""
         with self._lock:
             if self.state.key(k):
                 self._last_key = time.monotonic()
@@ -90,7 +91,8 @@ class TeleopNode(Node):
 
     def _publish(self, zero: bool = False) -> None:
         with self._lock:
-            idle = self.params.key_timeout > 0 and time.monotonic() - self._last_key > self.params.key_timeout
+            timeout = self.params.key_timeout
+            idle = timeout > 0 and time.monotonic() - self._last_key > timeout
             if idle:
                 self.state.direction = (0, 0, 0)
             x, y, yaw = (0.0, 0.0, 0.0) if zero else self.state.twist()
@@ -105,7 +107,7 @@ class TeleopNode(Node):
             self.pub.publish(twist)
 
     def run_keyboard(self, stream=None) -> None:
-        """Reads keys from the terminal (raw mode) until Ctrl-C, then publishes zero."""
+        """Read keys from the terminal (raw mode) until Ctrl-C, then publishes zero."""
         stream = stream or sys.stdin
         import termios
         import tty

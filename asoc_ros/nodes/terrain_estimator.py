@@ -1,4 +1,5 @@
-"""``ros2 run asoc_ros terrain_estimator``: terrain angles for eq 9.
+"""
+``ros2 run asoc_ros terrain_estimator``: terrain angles for eq 9.
 
 ``source: force`` (default) estimates gamma from the axle force/torque sensors, the drive
 torques and the IMU (see :mod:`asoc_ros.terrain_estimation`), with beta from the axle
@@ -86,7 +87,8 @@ class TerrainEstimatorNode(Node):
         self._last_stamp = stamp
         if dt <= 0.0:
             return
-        fresh = [w is not None and abs(stamp - w[1]) <= self.params.wrench_timeout for w in self._wrench]
+        timeout = self.params.wrench_timeout
+        fresh = [w is not None and abs(stamp - w[1]) <= timeout for w in self._wrench]
         if not all(fresh):
             self.get_logger().warning('axle wrenches missing or stale: terrain estimate held',
                                       throttle_duration_sec=5.0)

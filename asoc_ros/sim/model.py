@@ -1,4 +1,5 @@
-"""The MuJoCo model built from the robot description: the paper's ASOC robot on a height field.
+"""
+The MuJoCo model built from the robot description: the paper's ASOC robot on a height field.
 
 There is no XML: :func:`build_spec` builds the model with ``mujoco.MjSpec`` from
 :class:`~asoc_ros.robot_description.RobotDescription`, :class:`SimConfig` and a
@@ -43,20 +44,20 @@ _Z_TO_Y = (math.cos(-math.pi / 4), math.sin(-math.pi / 4), 0.0, 0.0)
 
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """Physics parameters of the emulated robot.
+    """
+    Physics parameters of the emulated robot.
 
-    Attributes:
-        timestep: Physics timestep, s.
-        control_period: Period at which wheel setpoints change, s; must be a whole
-            multiple of ``timestep``.
-        friction: Coulomb friction coefficient mu between wheels and terrain.
-        kp: Wheel PD velocity loop proportional gain, N m s/rad (paper: 7.3).
-        kd: Wheel PD velocity loop derivative gain, N m s^2/rad (paper: 0.02).
-        torque_limit: Wheel drive torque limit, N m.
-        impratio: Frictional-to-normal constraint impedance ratio (> 1 resists slip).
-        alpha_damping: Viscous damping of the passive caster joints, N m s/rad.
-        beta_damping: Viscous damping of the passive axle roll joints, N m s/rad.
-        beta_limit_deg: Range of the axle roll joints, degrees.
+    :ivar timestep: Physics timestep, s.
+    :ivar control_period: Period at which wheel setpoints change, s; must be a whole
+        multiple of ``timestep``.
+    :ivar friction: Coulomb friction coefficient mu between wheels and terrain.
+    :ivar kp: Wheel PD velocity loop proportional gain, N m s/rad (paper: 7.3).
+    :ivar kd: Wheel PD velocity loop derivative gain, N m s^2/rad (paper: 0.02).
+    :ivar torque_limit: Wheel drive torque limit, N m.
+    :ivar impratio: Frictional-to-normal constraint impedance ratio (> 1 resists slip).
+    :ivar alpha_damping: Viscous damping of the passive caster joints, N m s/rad.
+    :ivar beta_damping: Viscous damping of the passive axle roll joints, N m s/rad.
+    :ivar beta_limit_deg: Range of the axle roll joints, degrees.
     """
 
     timestep: float = param(0.002, 'physics timestep, s', 1e-4, 0.01)
@@ -94,7 +95,8 @@ def _box_inertia(mass, sx, sy, sz):
 
 
 def build_spec(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> mujoco.MjSpec:
-    """The robot on the terrain as a :class:`mujoco.MjSpec` (``.compile()`` gives the model).
+    """
+    Return the robot on the terrain as a :class:`mujoco.MjSpec` (``.compile()`` gives the model).
 
     The robot starts at the world origin, its wheels just above the terrain there;
     :class:`~asoc_ros.sim.world.World` places and settles it.

@@ -1,4 +1,5 @@
-"""Seeded sensor noise for the emulated robot (pure numpy; MuJoCo has none of its own).
+"""
+Seeded sensor noise for the emulated robot (pure numpy; MuJoCo has none of its own).
 
 Shared by the ``sim`` node and the headless experiments, so both see the same sensors.
 """
@@ -52,12 +53,12 @@ class FixConfig:
 
 
 class SensorNoise:
-    """Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
+    """
+    Seeded sensor noise (numpy; MuJoCo has no seeded noise of its own).
 
-    Args:
-        enabled: False returns every reading unchanged.
-        seed: Generator seed.
-        config: The noise levels.
+    :param enabled: False returns every reading unchanged.
+    :param seed: Generator seed.
+    :param config: The noise levels.
     """
 
     def __init__(self, enabled: bool, seed: int,
@@ -65,9 +66,9 @@ class SensorNoise:
         self.enabled = enabled
         self.rng = np.random.default_rng(seed)
         self.tick = 2.0 * math.pi / config.encoder_ticks
-        self.std = dict(wheel_velocity=config.wheel_velocity, force=config.force,
-                        torque=config.torque, gyro=config.gyro, accel=config.accel,
-                        orientation=config.orientation)
+        self.std = {'wheel_velocity': config.wheel_velocity, 'force': config.force,
+                    'torque': config.torque, 'gyro': config.gyro, 'accel': config.accel,
+                    'orientation': config.orientation}
 
     def __call__(self, r: Reading) -> Reading:
         if not self.enabled:
@@ -76,7 +77,8 @@ class SensorNoise:
         return Reading(
             stamp=r.stamp,
             wheel_position=np.round(r.wheel_position / tick) * tick,
-            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'], r.wheel_velocity.shape),
+            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'],
+                                                       r.wheel_velocity.shape),
             wheel_effort=r.wheel_effort,
             alpha=np.round(r.alpha / tick) * tick, alpha_rate=r.alpha_rate,
             beta=np.round(r.beta / tick) * tick, beta_rate=r.beta_rate,
@@ -92,11 +94,11 @@ class SensorNoise:
 
 
 class PositionFixSource:
-    """The paper's absolute position updates: a noisy pose at ``rate`` Hz (0 = none).
+    """
+    The paper's absolute position updates: a noisy pose at ``rate`` Hz (0 = none).
 
-    Args:
-        config: Rate (Hz, paper 0.5; 0 = none) and noise.
-        seed: Generator seed.
+    :param config: Rate (Hz, paper 0.5; 0 = none) and noise.
+    :param seed: Generator seed.
     """
 
     def __init__(self, config: FixConfig = FixConfig(), seed: int = 0) -> None:
@@ -112,7 +114,7 @@ class PositionFixSource:
         self.next_time = 0.0
 
     def sample(self, stamp: float, x: float, y: float, yaw: float):
-        """A fix ``(x, y, yaw, covariance 3x3)`` when one is due at ``stamp``, else None."""
+        """Return a fix ``(x, y, yaw, covariance 3x3)`` when one is due at ``stamp``, else None."""
         if self.rate <= 0.0 or stamp < self.next_time:
             return None
         self.next_time = stamp + 1.0 / self.rate

@@ -1,4 +1,5 @@
-"""Headless MuJoCo world of the ASOC robot: the API the sim node and experiments share.
+"""
+Headless MuJoCo world of the ASOC robot: the API the sim node and experiments share.
 
 ``World.reset(seed, sigma)`` builds (or reuses) the model for a terrain, places the robot
 and lets it settle; ``World.step(setpoints)`` holds wheel velocity setpoints for one
@@ -28,7 +29,8 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class Reading:
-    """One consistent set of sensor values (see the module docstring for ``stamp``).
+    """
+    One consistent set of sensor values (see the module docstring for ``stamp``).
 
     Arrays are ordered module by module; wheels with wheel 1 first.
     """
@@ -55,13 +57,13 @@ class Reading:
 
 
 class World:
-    """The robot on a rough terrain, stepped at the control period.
+    """
+    The robot on a rough terrain, stepped at the control period.
 
-    Args:
-        robot: The robot description (``config/robot.yaml`` by default).
-        config: Physics parameters.
-        terrain: Terrain parameters (its sigma and seed are what ``reset`` changes).
-        settle_time: Seconds of physics with the wheels braked after placing the robot.
+    :param robot: The robot description (``config/robot.yaml`` by default).
+    :param config: Physics parameters.
+    :param terrain: Terrain parameters (its sigma and seed are what ``reset`` changes).
+    :param settle_time: Seconds of physics with the wheels braked after placing the robot.
     """
 
     def __init__(self, robot: Optional[RobotDescription] = None,
@@ -131,17 +133,16 @@ class World:
 
     def reset(self, seed: Optional[int] = None, sigma: Optional[float] = None,
               x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> Reading:
-        """Puts the robot at (x, y, yaw) on a (possibly new) terrain and lets it settle.
+        """
+        Put the robot at (x, y, yaw) on a (possibly new) terrain and lets it settle.
 
-        Args:
-            seed: Terrain seed (unchanged when None).
-            sigma: Terrain elevation standard deviation in m (unchanged when None).
-            x: Start position, m.
-            y: Start position, m.
-            yaw: Start heading, rad.  The casters start aligned with the body x axis.
+        :param seed: Terrain seed (unchanged when None).
+        :param sigma: Terrain elevation standard deviation in m (unchanged when None).
+        :param x: Start position, m.
+        :param y: Start position, m.
+        :param yaw: Start heading, rad.  The casters start aligned with the body x axis.
 
-        Returns:
-            The reading after settling, at time 0.
+        :return: The reading after settling, at time 0.
         """
         for name, value in (('x', x), ('y', y), ('yaw', yaw)):
             if not math.isfinite(value):
@@ -187,16 +188,14 @@ class World:
         return self._setpoints.copy()
 
     def step(self, wheel_setpoints: Optional[np.ndarray] = None) -> float:
-        """Holds wheel velocity setpoints (rad/s, 2N, module by module) for one period.
+        """
+        Hold wheel velocity setpoints (rad/s, 2N, module by module) for one period.
 
-        Args:
-            wheel_setpoints: New setpoints, or None to keep the current ones.
+        :param wheel_setpoints: New setpoints, or None to keep the current ones.
 
-        Returns:
-            The physics time after the step.
+        :return: The physics time after the step.
 
-        Raises:
-            ValueError: on a wrong length or a non-finite value (nothing is applied).
+        :raises ValueError: on a wrong length or a non-finite value (nothing is applied).
         """
         if wheel_setpoints is not None:
             values = np.asarray(wheel_setpoints, dtype=float).reshape(-1)
@@ -213,11 +212,11 @@ class World:
     # ------------------------------------------------------------------ reading
 
     def joint(self, name: str):
-        """MuJoCo's named joint accessor (``.qpos``, ``.qvel``)."""
+        """Return the named joint's MuJoCo accessor (``.qpos``, ``.qvel``)."""
         return self.data.joint(name)
 
     def sensor(self, name: str):
-        """MuJoCo's named sensor accessor (``.data``)."""
+        """Return the named sensor's MuJoCo accessor (``.data``)."""
         return self.data.sensor(name)
 
     def read(self) -> Reading:
@@ -251,7 +250,8 @@ class World:
         return forces.reshape(self.robot.num_modules, 2)
 
     def wheel_contact_normals(self) -> np.ndarray:
-        """Ground truth: unit terrain normal under each wheel (world), shape (N, 2, 3).
+        """
+        Ground truth: unit terrain normal under each wheel (world), shape (N, 2, 3).
 
         The normal of the contact when the wheel touches, else the terrain triangle
         below the wheel centre.
@@ -270,13 +270,13 @@ class World:
         return normals.reshape(self.robot.num_modules, 2, 3)
 
     def terrain_inclination(self) -> tuple[np.ndarray, np.ndarray]:
-        """Ground-truth terrain angles the controller's eq 9 needs.
+        """
+        Ground-truth terrain angles the controller's eq 9 needs.
 
-        Returns:
-            ``beta`` (N,): each axle's roll relative to the body (the beta joint), and
-            ``gamma`` (N, 2): the angle between each wheel's forward motion on the terrain
-            (perpendicular to its axle and to the terrain normal) and the body x-y plane,
-            positive when the wheel climbs.
+        :return: ``beta`` (N,): each axle's roll relative to the body (the beta joint), and
+        :return: ``gamma`` (N, 2): the angle between each wheel's forward motion on the terrain
+        :return: (perpendicular to its axle and to the terrain normal) and the body x-y plane,
+        :return: positive when the wheel climbs.
         """
         data = self.data
         beta = np.array([data.joint(j).qpos[0] for j in self.names.beta])
@@ -295,7 +295,8 @@ class World:
         return float(qpos[q]), float(qpos[q + 1]), yaw_of(qpos[q + 3:q + 7])
 
     def off_terrain(self) -> Optional[str]:
-        """Why the robot is no longer on the height field (None while it is).
+        """
+        Why the robot is no longer on the height field (None while it is).
 
         Off the field's edge (the body centre beyond it: the wheels are over nothing) or
         below the ground (fallen through it) -- either way it would fall for ever.
