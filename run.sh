@@ -53,6 +53,35 @@ export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/c
 export FASTDDS_DEFAULT_PROFILES_FILE="${FASTDDS_DEFAULT_PROFILES_FILE:-$FASTRTPS_DEFAULT_PROFILES_FILE}"
 export MPLBACKEND=Agg
 
+# tf2_msgs has no PyPI wheel: build the minimal interface package in interfaces/ into the
+# venv once (about 20 s; needs cmake and a C/C++ compiler), unless a ROS distribution on
+# AMENT_PREFIX_PATH already has tf2_msgs -- the system's is never shadowed.
+ensure_tf2_msgs() {
+  local prefix
+  for prefix in ${AMENT_PREFIX_PATH//:/ }; do
+    if [ "$prefix" != "$venv" ] && [ -d "$prefix/share/tf2_msgs" ]; then return 0; fi
+  done
+  local stamp="$venv/.asoc_interfaces" want
+  want="$(cd "$here/interfaces" && cat fix_wheel_includes.cmake tf2_msgs/CMakeLists.txt \
+          tf2_msgs/package.xml tf2_msgs/msg/*.msg | sha256sum)"
+  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then return 0; fi
+  echo "run.sh: building interfaces/tf2_msgs into $venv" >&2
+  local build="$venv/build/tf2_msgs" log="$venv/tf2_msgs-build.log"
+  rm -rf "$build"
+  if ! { CMAKE_PREFIX_PATH="$venv" cmake -S "$here/interfaces/tf2_msgs" -B "$build" \
+           -DCMAKE_INSTALL_PREFIX="$venv" -DBUILD_TESTING=OFF \
+           -DCMAKE_PROJECT_INCLUDE="$here/interfaces/fix_wheel_includes.cmake" \
+           -DPython3_EXECUTABLE="$venv/bin/python" \
+         && cmake --build "$build" -j "$(nproc)" && cmake --install "$build"; } >"$log" 2>&1
+  then
+    tail -n 30 "$log" >&2
+    echo "run.sh: building tf2_msgs failed (full log: $log)" >&2
+    exit 1
+  fi
+  echo "$want" >"$stamp"
+}
+ensure_tf2_msgs
+
 cmd="${1:-main}"
 [ $# -gt 0 ] && shift
 case "$cmd" in

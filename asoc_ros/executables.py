@@ -15,12 +15,14 @@ from typing import Optional, Sequence
 #: executable name -> ``module:function``.
 CONSOLE_SCRIPTS = {
     'isotropy': 'asoc_ros.isotropy:main',
+    'urdf': 'asoc_ros.urdf:main',
     'sim': 'asoc_ros.nodes.sim:main',
     'controller': 'asoc_ros.nodes.controller:main',
     'odometry': 'asoc_ros.nodes.odometry:main',
     'terrain_estimator': 'asoc_ros.nodes.terrain_estimator:main',
     'path_follower': 'asoc_ros.nodes.path_follower:main',
     'teleop': 'asoc_ros.nodes.teleop:main',
+    'state_publisher': 'asoc_ros.nodes.state_publisher:main',
     'bringup': 'asoc_ros.nodes.bringup:main',
     'experiments': 'asoc_ros.experiments:main',
     'record': 'asoc_ros.bag.record:main',

@@ -36,3 +36,27 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
 def wrap_angle(angle: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def quaternion_multiply(a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """Return the w-x-y-z product ``a * b`` (rotation ``b`` first, then ``a``)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw])
+
+
+def axis_angle_quaternion(axis: ArrayLike, angle: float) -> np.ndarray:
+    """Return the w-x-y-z quaternion of a rotation by ``angle`` (rad) about ``axis``."""
+    axis = np.asarray(axis, dtype=float)
+    axis = axis / np.linalg.norm(axis)
+    return np.concatenate([[math.cos(angle / 2.0)], math.sin(angle / 2.0) * axis])
+
+
+def rpy_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Return the w-x-y-z quaternion of URDF's fixed-axis roll, pitch, yaw (Rz Ry Rx)."""
+    q = axis_angle_quaternion((0.0, 0.0, 1.0), yaw)
+    q = quaternion_multiply(q, axis_angle_quaternion((0.0, 1.0, 0.0), pitch))
+    return quaternion_multiply(q, axis_angle_quaternion((1.0, 0.0, 0.0), roll))

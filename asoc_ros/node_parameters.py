@@ -165,6 +165,16 @@ class SimParameters:
                                'subscribe before the first step')
 
 
+@dataclasses.dataclass(frozen=True)
+class StatePublisherParameters:
+    """``state_publisher``: robot_state_publisher's role (URDF, /tf_static, /tf)."""
+
+    publish_frequency: float = param(20.0, 'most /tf messages per second from /joint_states, '
+                                     'Hz (0 = one per joint state)', 0.0, 1000.0,
+                                     runtime=True)
+    frame_prefix: str = param('', 'prefix of every published frame id (several robots)')
+
+
 #: node name -> its parameters.
 NODE_PARAMETERS = {
     'controller': ControllerParameters,
@@ -173,6 +183,7 @@ NODE_PARAMETERS = {
     'path_follower': PathFollowerParameters,
     'teleop': TeleopParameters,
     'sim': SimParameters,
+    'state_publisher': StatePublisherParameters,
 }
 
 

@@ -21,6 +21,8 @@ import yaml
 PACKAGE = 'asoc_ros'
 #: Prefix of the robot parameters inside ``ros__parameters``.
 PARAM_PREFIX = 'robot'
+#: Thickness of the body plate, m: its inertia and its picture (MuJoCo model and URDF).
+BODY_THICKNESS = 0.06
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,6 +52,7 @@ class RobotDescription:
     suspension_stiffness: float = param(1000.0, 'module suspension spring rate, N/m')
     suspension_damping: float = param(60.0, 'module suspension damping, N s/m')
     suspension_travel: float = param(0.10, 'module suspension half range, m (0 = rigid)')
+    beta_limit_deg: float = param(60.0, 'axle roll (beta) joint range, +- degrees', 1.0, 85.0)
     max_wheel_speed: float = param(40.0, "the drive's wheel speed limit, rad/s (motor "
                                    'drivers saturate here)')
 
@@ -68,6 +71,8 @@ class RobotDescription:
         if self.body_mass <= 0.0:
             raise ValueError(f'mass {self.mass} kg leaves nothing for the body after the '
                              f'modules ({self.mass - self.body_mass:.2f} kg)')
+        if not 1.0 <= self.beta_limit_deg <= 85.0:
+            raise ValueError(f'beta_limit_deg must be in [1, 85], got {self.beta_limit_deg}')
         if self.suspension_travel > 0.0 and self.suspension_stiffness <= 0.0:
             raise ValueError('suspension_stiffness must be > 0 when suspension_travel > 0')
 
@@ -216,8 +221,17 @@ class JointNames:
 
     @property
     def joint_states(self) -> list[str]:
-        """Return the joints on ``/joint_states``: wheels, then alpha, then beta."""
+        """Return the joints the controller reads: wheels, then alpha, then beta."""
         return self.wheel + self.alpha + self.beta
+
+    def state_joints(self, suspension: bool) -> list[str]:
+        """
+        Return every joint the sim (or a robot's drivers) reports on ``/joint_states``.
+
+        :attr:`joint_states`, then the suspension travel of each module when the robot has
+        a suspension, so a state publisher can place every link of the URDF.
+        """
+        return self.joint_states + (self.suspension if suspension else [])
 
     def wrench_topic(self, n: int) -> str:
         """Return module n's axle force sensor topic."""

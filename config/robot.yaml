@@ -20,4 +20,5 @@
       suspension_stiffness: 1000.0  # module suspension spring rate, N/m
       suspension_damping: 60.0  # module suspension damping, N s/m
       suspension_travel: 0.1  # module suspension half range, m (0 = rigid)
+      beta_limit_deg: 60.0  # axle roll (beta) joint range, +- degrees
       max_wheel_speed: 40.0  # the drive's wheel speed limit, rad/s (motor drivers saturate here)

@@ -29,7 +29,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'asoc_ros', 'config',
-                 'launch')
+                 'launch', 'urdf')
 
 
 def wait_for(predicate, timeout=10.0, interval=0.01):

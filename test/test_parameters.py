@@ -21,11 +21,12 @@ def node_class(name):
     from asoc_ros.nodes.odometry import OdometryNode
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.sim import SimNode
+    from asoc_ros.nodes.state_publisher import StatePublisherNode
     from asoc_ros.nodes.teleop import TeleopNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     return {'controller': ControllerNode, 'odometry': OdometryNode,
             'terrain_estimator': TerrainEstimatorNode, 'path_follower': PathFollowerNode,
-            'teleop': TeleopNode, 'sim': SimNode}[name]
+            'teleop': TeleopNode, 'sim': SimNode, 'state_publisher': StatePublisherNode}[name]
 
 
 @pytest.mark.parametrize('name', sorted(NODE_PARAMETERS))

@@ -59,7 +59,8 @@ def test_publishes_every_topic_a_real_robot_would(sim):
     js = probe.last['/joint_states']
     assert js.name[:2] == ['asoc_1_wheel_1', 'asoc_1_wheel_2']
     assert 'asoc_4_alpha' in js.name and 'asoc_4_beta' in js.name
-    assert len(js.position) == len(js.velocity) == len(js.effort) == len(js.name) == 16
+    assert 'asoc_4_suspension' in js.name  # the URDF's prismatic joints: /tf places them
+    assert len(js.position) == len(js.velocity) == len(js.effort) == len(js.name) == 20
     wrench = probe.last['/asoc_1/axle_wrench']
     assert wrench.header.frame_id == 'asoc_1_axle'
     assert 20.0 < wrench.wrench.force.z < 120.0  # carries a share of 22 kg

@@ -98,7 +98,9 @@ class SimNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
 
         self._joint_msg = JointState()
-        self._joint_msg.name = list(wheel_joints) + self.names.alpha + self.names.beta
+        suspension = self.names.suspension if self.robot.suspension_travel > 0.0 else []
+        self._joint_msg.name = (list(wheel_joints) + self.names.alpha + self.names.beta
+                                + suspension)
         self._running = True
         self._thread = threading.Thread(target=self._loop, name='sim_physics', daemon=True)
         self._thread.start()

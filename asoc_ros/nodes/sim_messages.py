@@ -18,12 +18,22 @@ from sensor_msgs.msg import Imu, JointState
 
 
 def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray) -> JointState:
-    """``msg`` (names already set: wheels in ``order``, alphas, betas) with reading ``r``."""
+    """
+    Fill ``msg`` with reading ``r``.
+
+    Its names are already set: wheels in ``order``, alphas, betas, then the suspension
+    joints if the names go on that far (a robot with a suspension).
+    """
     msg.header.stamp = stamp
-    zeros = [0.0] * (2 * len(r.alpha))
-    msg.position = r.wheel_position[order].tolist() + r.alpha.tolist() + r.beta.tolist()
-    msg.velocity = (r.wheel_velocity[order].tolist() + r.alpha_rate.tolist()
-                    + r.beta_rate.tolist())
+    n = len(r.alpha)
+    suspension = len(msg.name) > 4 * n
+    zeros = [0.0] * ((3 if suspension else 2) * n)
+    position = r.wheel_position[order].tolist() + r.alpha.tolist() + r.beta.tolist()
+    velocity = r.wheel_velocity[order].tolist() + r.alpha_rate.tolist() + r.beta_rate.tolist()
+    if suspension:
+        position += r.suspension.tolist()
+        velocity += r.suspension_rate.tolist()
+    msg.position, msg.velocity = position, velocity
     msg.effort = r.wheel_effort[order].tolist() + zeros
     return msg
 

@@ -33,7 +33,7 @@ import math
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
-from asoc_ros.robot_description import JointNames, RobotDescription
+from asoc_ros.robot_description import BODY_THICKNESS, JointNames, RobotDescription
 from asoc_ros.terrain import Terrain
 import mujoco
 import numpy as np
@@ -57,7 +57,6 @@ class SimConfig:
     :ivar impratio: Frictional-to-normal constraint impedance ratio (> 1 resists slip).
     :ivar alpha_damping: Viscous damping of the passive caster joints, N m s/rad.
     :ivar beta_damping: Viscous damping of the passive axle roll joints, N m s/rad.
-    :ivar beta_limit_deg: Range of the axle roll joints, degrees.
     """
 
     timestep: float = param(0.002, 'physics timestep, s', 1e-4, 0.01)
@@ -70,14 +69,11 @@ class SimConfig:
     impratio: float = 10.0
     alpha_damping: float = 0.02
     beta_damping: float = 0.05
-    beta_limit_deg: float = 60.0
 
     def __post_init__(self) -> None:
         check_numbers(self, positive=('timestep', 'control_period', 'friction', 'kp',
-                                      'torque_limit', 'impratio', 'beta_limit_deg'),
+                                      'torque_limit', 'impratio'),
                       nonnegative=('kd', 'alpha_damping', 'beta_damping'))
-        if self.beta_limit_deg >= 85.0:
-            raise ValueError('beta_limit_deg must be < 85')
         ratio = self.control_period / self.timestep
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(f'control_period {self.control_period} s must be a whole '
@@ -106,7 +102,7 @@ def build_spec(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> 
     rad = robot.wheel_radius
     lo, ls = robot.l_offset, robot.l_split
     side = robot.body_length
-    thickness = 0.06
+    thickness = BODY_THICKNESS
     radius_x, radius_y = terrain.half_extent
     z_min, z_max = float(terrain.heights.min()), float(terrain.heights.max())
     rows, cols = terrain.heights.shape
@@ -181,7 +177,7 @@ def build_spec(robot: RobotDescription, config: SimConfig, terrain: Terrain) -> 
                              ipos=[0, 0, 0],
                              inertia=[axle_i, 1e-4, axle_i], explicitinertial=True)
         axle.add_joint(name=f'{p}_beta', type=mujoco.mjtJoint.mjJNT_HINGE, axis=[1, 0, 0],
-                       range=[-config.beta_limit_deg, config.beta_limit_deg],
+                       range=[-robot.beta_limit_deg, robot.beta_limit_deg],
                        limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=config.beta_damping)
         axle.add_geom(visual, type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                       fromto=[0, -ls / 2, 0, 0, ls / 2, 0], size=[0.01, 0, 0])
