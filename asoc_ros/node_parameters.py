@@ -89,8 +89,11 @@ class OdometryParameters:
     use_position_fix: bool = param(True, 'fuse /position_fix')
     terrain_timeout: float = param(0.5, 'terrain data age limit (sensor time), s', 0.01, 60.0,
                                    runtime=True, safety=True)
-    odom_frame: str = param('odom', 'odometry frame')
+    map_frame: str = param('map', 'frame of the fused estimate on odom (REP-105 map: where '
+                           'the position fixes are given)')
+    odom_frame: str = param('odom', 'frame of the dead reckoning (REP-105 odom: continuous)')
     base_frame: str = param('base_link', 'body frame')
+    publish_tf: bool = param(True, 'publish map -> odom and odom -> base_link on /tf')
     diagnostics_rate: float = param(1.0, '/diagnostics rate, Hz', 0.01, 100.0)
     initial_x: float = param(0.0, 'initial x, m')
     initial_y: float = param(0.0, 'initial y, m')
@@ -159,8 +162,14 @@ class SimParameters:
     noise: bool = param(True, 'add sensor noise (false: exact sensors)', runtime=True)
     noise_seed: int = param(0, 'sensor noise seed', 0, 2 ** 31 - 1)
     sensors: SensorNoiseConfig = nested(SensorNoiseConfig)
-    odom_frame: str = param('odom', 'world-fixed frame')
-    base_frame: str = param('base_link', 'body frame')
+    map_frame: str = param('map', 'frame of the ground truth and the position fixes (the '
+                           "sim's world, which a map frame is)")
+    base_frame: str = param('base_link', 'body frame of the IMU')
+    ground_truth_frame: str = param('base_link_ground_truth', 'child frame of the ground '
+                                    'truth odometry: never base_link, so truth and estimate '
+                                    'never fight')
+    publish_ground_truth_tf: bool = param(True, 'publish map -> ground_truth_frame on /tf '
+                                          '(a ghost of the true pose in RViz)')
     start_paused: bool = param(False, 'start paused (~/pause false to run): lets a recorder '
                                'subscribe before the first step')
 

@@ -68,8 +68,15 @@ class OdometryEstimator:
         self.reset(pose)
 
     def reset(self, pose=(0.0, 0.0, 0.0)) -> None:
-        """Restarts at a known pose with a small covariance."""
+        """
+        Restart at a known pose with a small covariance.
+
+        ``pose`` is the fused estimate (REP-105's map -> base_link); ``dead_reckoning``
+        integrates the same motion without the fixes (odom -> base_link: continuous, it
+        never jumps).  Both start at ``pose``.
+        """
         self.pose = np.array(pose, dtype=float)
+        self.dead_reckoning = np.array(pose, dtype=float)
         self.covariance = np.diag([1e-6, 1e-6, 1e-6])
         self.twist = np.zeros(3)
         self.slip = 0.0
@@ -104,11 +111,8 @@ class OdometryEstimator:
             if not math.isfinite(yaw_rate):
                 raise ValueError(f'yaw_rate must be finite, got {yaw_rate}')
             omega = float(yaw_rate)
-        x, y, yaw = self.pose
-        mid = yaw + 0.5 * omega * dt
-        c, s = math.cos(mid), math.sin(mid)
-        dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
-        self.pose = np.array([x + dx, y + dy, wrap_angle(yaw + omega * dt)])
+        self.dead_reckoning, _, _ = _integrate(self.dead_reckoning, vx, vy, omega, dt)
+        self.pose, dx, dy = _integrate(self.pose, vx, vy, omega, dt)
         jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
         dist = math.hypot(dx, dy)
         cfg = self.config
@@ -121,6 +125,19 @@ class OdometryEstimator:
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip
         return solution
+
+    def map_from_odom(self) -> np.ndarray:
+        """
+        Return REP-105's map -> odom transform (x, y, yaw): fused pose after dead reckoning.
+
+        ``map_from_odom`` composed with ``dead_reckoning`` is ``pose``; it moves only when a
+        fix corrects the estimate.
+        """
+        x, y, yaw = self.pose
+        ox, oy, oyaw = self.dead_reckoning
+        rot = wrap_angle(yaw - oyaw)
+        c, s = math.cos(rot), math.sin(rot)
+        return np.array([x - (c * ox - s * oy), y - (s * ox + c * oy), rot])
 
     def correct(self, x: float, y: float, yaw: float, covariance: np.ndarray) -> None:
         """
@@ -148,3 +165,12 @@ class OdometryEstimator:
         self.pose[2] = wrap_angle(self.pose[2])
         ikh = np.eye(3) - gain
         self.covariance = ikh @ self.covariance @ ikh.T + gain @ r @ gain.T
+
+
+def _integrate(pose: np.ndarray, vx: float, vy: float, omega: float, dt: float):
+    """Return ``pose`` moved by the body twist over ``dt`` (midpoint rule), and dx, dy."""
+    x, y, yaw = pose
+    mid = yaw + 0.5 * omega * dt
+    c, s = math.cos(mid), math.sin(mid)
+    dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
+    return np.array([x + dx, y + dy, wrap_angle(yaw + omega * dt)]), dx, dy

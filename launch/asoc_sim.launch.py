@@ -19,6 +19,9 @@ def generate_launch_description():
     robot = os.path.join(get_package_share_directory('asoc_ros'), 'config', 'robot.yaml')
     controller_yaml = os.path.join(get_package_share_directory('asoc_ros'), 'config',
                                    'controller.yaml')
+    with open(os.path.join(get_package_share_directory('asoc_ros'), 'urdf',
+                           'asoc_robot.urdf')) as stream:
+        urdf = stream.read()  # generated from config/robot.yaml (ros2 run asoc_ros urdf)
     sigma = LaunchConfiguration('sigma')
     seed = LaunchConfiguration('seed')
     source = LaunchConfiguration('terrain_source')
@@ -38,4 +41,9 @@ def generate_launch_description():
              parameters=[robot, sim_time, {'source': source}]),
         Node(package='asoc_ros', executable='path_follower', name='path_follower',
              parameters=[robot, sim_time]),
+        # The real robot_state_publisher on a full install (asoc_ros's state_publisher
+        # plays its part in bringup): the same URDF, /tf and /tf_static.
+        Node(package='robot_state_publisher', executable='robot_state_publisher',
+             name='robot_state_publisher',
+             parameters=[sim_time, {'robot_description': urdf}]),
     ])

@@ -119,3 +119,56 @@ def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorde
     # two cores beside the recorder) sometimes took a stale estimate or dropped a tick.
     assert live.p50_abs < 0.5, live.summary()
     assert live.p99_abs < 10.0, live.summary()
+
+
+def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run):
+    """REP-105 frames in the bag: map -> odom -> base_link -> asoc_1_wheel_1, latched URDF."""
+    from asoc_ros.bag.format import import_message
+    from asoc_ros.bag.reader import read_messages
+    from asoc_ros.tf_buffer import matrix_of, TfBuffer
+    import numpy as np
+    from rclpy.serialization import deserialize_message
+
+    def pose_matrix(p):
+        return matrix_of((p.position.x, p.position.y, p.position.z),
+                         (p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z))
+
+    bag, _ = recorded_run
+    tf, odom, truth, latched = TfBuffer(), [], [], {}
+    for m in read_messages(bag):
+        if m.topic not in ('/tf', '/tf_static', '/odom', '/ground_truth/odom',
+                           '/robot_description'):
+            continue
+        msg = deserialize_message(m.data, import_message(m.type_name))
+        if m.topic in ('/tf', '/tf_static'):
+            tf.add_message(msg, static=m.topic == '/tf_static')
+        if m.topic in ('/tf_static', '/robot_description'):
+            latched[m.topic] = m.qos.durability
+        elif m.topic in ('/odom', '/ground_truth/odom'):
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            (odom if m.topic == '/odom' else truth).append((stamp, pose_matrix(msg.pose.pose)))
+    assert latched == {'/tf_static': 'transient_local', '/robot_description': 'transient_local'}
+    assert len(odom) > 1000 and len(truth) > 1000
+    start, end = odom[0][0], odom[-1][0]
+    true_pose = dict(truth)
+    errors = []
+    for stamp, map_base in odom[::25]:  # every 0.25 s of the run
+        assert start <= stamp <= end
+        wheel = tf.lookup('map', 'asoc_1_wheel_1', stamp)  # raises if any link is missing
+        # The plumbing is exact: the /tf chain is the fused odom pose, then the URDF.
+        np.testing.assert_allclose(tf.lookup('map', 'base_link', stamp), map_base, atol=1e-9)
+        np.testing.assert_allclose(
+            tf.lookup('odom', 'base_link', stamp) @ np.linalg.inv(map_base)
+            @ tf.lookup('map', 'odom', stamp), np.eye(4), atol=1e-9)
+        # MuJoCo's wheel: the sim's true base pose, then the same joints.
+        ghost = tf.lookup('map', 'base_link_ground_truth', stamp)
+        np.testing.assert_allclose(ghost, true_pose[stamp], atol=1e-9)
+        true_wheel = ghost @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
+        errors.append(float(np.hypot(*(wheel[:2, 3] - true_wheel[:2, 3]))))
+    errors = np.array(errors)
+    print(f'estimated vs MuJoCo wheel position (horizontal): mean {errors.mean() * 100:.1f} cm, '
+          f'p95 {np.percentile(errors, 95) * 100:.1f} cm, max {errors.max() * 100:.1f} cm '
+          f'over {errors.size} samples')
+    # The estimate's own error (0.5 Hz fixes on sigma = 3 cm): a sanity bound that a frame
+    # mix-up (map vs odom, a missing fix correction) exceeds by metres.
+    assert np.median(errors) < 0.15, errors

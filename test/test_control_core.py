@@ -80,6 +80,27 @@ def test_dead_reckoning_integrates_a_circle():
     assert odom.covariance[0, 0] > 1e-5
 
 
+def test_fixes_move_map_to_odom_and_never_the_dead_reckoning():
+    """REP-105: odom -> base_link is continuous; map -> odom absorbs the fix corrections."""
+    odom = OdometryEstimator(ROBOT, pose=(1.0, 2.0, 0.3))
+    kin = AsocKinematics(ROBOT)
+    alpha = np.full(4, 0.2)
+    wheels = kin.wheel_speeds([0.8, 0.2, 0.4], alpha)
+    for k in range(300):
+        odom.predict(wheels, alpha, 0.01)
+        if k % 50 == 49:
+            before = odom.dead_reckoning.copy()
+            odom.correct(odom.pose[0] + 0.3, odom.pose[1] - 0.2, odom.pose[2] + 0.1,
+                         np.diag([1e-4, 1e-4, 1e-4]))
+            np.testing.assert_array_equal(odom.dead_reckoning, before)
+    mx, my, myaw = odom.map_from_odom()
+    assert math.hypot(mx, my) > 0.5 and abs(myaw) > 0.2  # the fixes went somewhere
+    ox, oy, oyaw = odom.dead_reckoning
+    composed = (mx + math.cos(myaw) * ox - math.sin(myaw) * oy,
+                my + math.sin(myaw) * ox + math.cos(myaw) * oy, wrap_angle(myaw + oyaw))
+    np.testing.assert_allclose(composed, odom.pose, atol=1e-12)
+
+
 def test_kalman_fix_pulls_the_estimate_by_the_covariance_ratio():
     odom = OdometryEstimator(ROBOT)
     odom.covariance = np.diag([0.04, 0.04, 0.01])

@@ -14,6 +14,7 @@ import pytest
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
+from tf2_msgs.msg import TFMessage
 
 pytestmark = pytest.mark.node
 
@@ -35,7 +36,8 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
     from asoc_ros.nodes.odometry import OdometryNode
     node = OdometryNode(context=ros_context,
                         parameter_overrides=[Parameter('use_imu', value=False)])
-    rec = TopicWatcher(ros_context, {'odom': Odometry, '/diagnostics': DiagnosticArray})
+    rec = TopicWatcher(ros_context, {'odom': Odometry, '/diagnostics': DiagnosticArray,
+                                     '/tf': TFMessage})
     pub = rec.node.create_publisher(JointState, '/joint_states', 10)
     fix_pub = rec.node.create_publisher(PoseWithCovarianceStamped, '/position_fix', 10)
     spinner = Spinner(ros_context, node, rec.node)
@@ -50,7 +52,7 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
         assert wait_for(lambda: rec.count['odom'] >= 95, 10.0), rec.count
         odom = rec.last['odom']
         assert odom.pose.pose.position.x == pytest.approx(0.5, rel=0.03)
-        assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+        assert (odom.header.frame_id, odom.child_frame_id) == ('map', 'base_link')
         assert odom.twist.twist.linear.x == pytest.approx(0.5, rel=1e-6)
         assert odom.pose.covariance[0] > 0.0
         diag = rec.last['/diagnostics'].status[0]
@@ -73,6 +75,16 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
         pub.publish(joint_state(2.04, wheels, alpha))
         assert wait_for(lambda: rec.last['odom'].pose.pose.position.x > x_before + 0.5, 5.0)
         assert rec.last['odom'].pose.pose.position.x < 2.01
+        # REP-105 on /tf: odom -> base_link kept dead reckoning (no jump at the fix) and
+        # map -> odom took the correction, so map -> base_link is the fused odom pose.
+        assert wait_for(lambda: rec.last['/tf'].transforms[0].header.stamp.nanosec
+                        == rec.last['odom'].header.stamp.nanosec, 5.0)
+        map_odom, odom_base = rec.last['/tf'].transforms
+        assert (map_odom.header.frame_id, map_odom.child_frame_id) == ('map', 'odom')
+        assert (odom_base.header.frame_id, odom_base.child_frame_id) == ('odom', 'base_link')
+        assert odom_base.transform.translation.x == pytest.approx(x_before, abs=0.02)
+        assert map_odom.transform.translation.x + odom_base.transform.translation.x == \
+            pytest.approx(rec.last['odom'].pose.pose.position.x, abs=1e-9)
     finally:
         spinner.stop()
 

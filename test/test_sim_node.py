@@ -65,12 +65,12 @@ def test_publishes_every_topic_a_real_robot_would(sim):
     assert wrench.header.frame_id == 'asoc_1_axle'
     assert 20.0 < wrench.wrench.force.z < 120.0  # carries a share of 22 kg
     odom = probe.last['/ground_truth/odom']
-    assert (odom.header.frame_id, odom.child_frame_id) == ('odom', 'base_link')
+    assert (odom.header.frame_id, odom.child_frame_id) == ('map', 'base_link_ground_truth')
     beta, gamma = inclination_from_msg(probe.last['/ground_truth/terrain_inclination'], 4)
     assert beta.shape == (4,) and gamma.shape == (4, 2)
     imu = probe.last['/imu/data']
     assert imu.linear_acceleration.z == pytest.approx(9.81, abs=1.0)
-    assert probe.last['/position_fix'].header.frame_id == 'odom'
+    assert probe.last['/position_fix'].header.frame_id == 'map'
     # Stamps are physics time, the time /clock publishes.
     stamp = js.header.stamp.sec + js.header.stamp.nanosec * 1e-9
     assert stamp > 0 and probe.clock() >= stamp - 0.05

@@ -146,6 +146,10 @@ def make_node(name: str, context: Context, clocks: Optional[Clocks] = None,
     overrides = [Parameter('publish_input_journal', value=False),
                  Parameter('use_sim_time', value=use_sim_time)]
     kwargs = {}
+    if name == 'odometry':
+        # /tf has a second publisher (the state publisher) that sequence numbers cannot
+        # tell apart, and the odometry's transforms say what its compared odom says.
+        overrides.append(Parameter('publish_tf', value=False))
     if name == 'controller':
         overrides.append(Parameter('trigger', value='joint_states'))
         kwargs['clocks'] = clocks

@@ -119,6 +119,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='controller and odometry assume flat terrain')
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
+    parser.add_argument('--no-tf', action='store_true',
+                        help='no /tf, /tf_static or /robot_description (state publisher off)')
     parser.add_argument('--out-dir', type=Path, default=Path('out/bringup'))
     parser.add_argument('--record', type=Path, nargs='?', const=Path('auto'), default=None,
                         metavar='BAG', help='record every topic of the run to a bag '
@@ -140,10 +142,12 @@ class Graph:
     estimators: list[Node]  # controller, odometry, terrain estimator (replayed by regress)
     follower: Optional[Node] = None
     teleop: Optional[Node] = None
+    state_publisher: Optional[Node] = None
 
     @property
     def nodes(self) -> list[Node]:
-        return [self.sim, *self.estimators] + [n for n in (self.follower, self.teleop) if n]
+        return [self.sim, *self.estimators] + [
+            n for n in (self.follower, self.teleop, self.state_publisher) if n]
 
 
 def make_graph(args: argparse.Namespace) -> Graph:
@@ -165,7 +169,11 @@ def make_graph(args: argparse.Namespace) -> Graph:
         graph.estimators.append(ControllerNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, trigger=Trigger.JOINT_STATES.value)))
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
-            terrain_compensation=terrain, use_position_fix=not args.no_position_fix)))
+            terrain_compensation=terrain, use_position_fix=not args.no_position_fix,
+            publish_tf=not args.no_tf)))
+        if not args.no_tf:
+            from asoc_ros.nodes.state_publisher import StatePublisherNode
+            graph.state_publisher = StatePublisherNode(parameter_overrides=sim_time)
         graph.estimators.append(TerrainEstimatorNode(
             parameter_overrides=sim_time + journal + _params(source=args.terrain_source)))
         if args.teleop:

@@ -12,6 +12,7 @@ from typing import Callable, Optional
 
 from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
+from geometry_msgs.msg import TransformStamped
 import numpy as np
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -154,3 +155,13 @@ def yaw_from_quaternion(q) -> float:
     :raises ValueError: for a zero, non-finite or clearly non-unit quaternion.
     """
     return yaw_of_quaternion(q.w, q.x, q.y, q.z)
+
+
+def transform_message(parent: str, child: str, xyz, q, stamp) -> TransformStamped:
+    """Return one TransformStamped (``q`` w-x-y-z) from ``parent`` to ``child``."""
+    msg = TransformStamped()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
+    t, r = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in xyz)
+    r.w, r.x, r.y, r.z = (float(v) for v in q)
+    return msg

@@ -3,8 +3,11 @@
 
 Subscribes ``/joint_states`` (wheel speeds, alpha, beta), ``terrain_inclination``
 (optional: terrain-compensated kinematics), ``/imu/data`` (optional yaw rate) and
-``/position_fix``; publishes ``odom`` (nav_msgs/Odometry, odom -> base_link, pose and twist
-with their covariances) and the least-squares slip residual on ``/diagnostics``.
+``/position_fix``; publishes ``odom`` (nav_msgs/Odometry: the fused pose in ``map_frame``,
+the twist in ``base_link``, both with their covariances), the least-squares slip residual
+on ``/diagnostics`` and, with ``publish_tf``, REP-105's two transforms on ``/tf``:
+``odom -> base_link`` (dead reckoning: continuous, never jumps) and ``map -> odom`` (what
+the fixes corrected), so ``map -> base_link`` is the fused estimate on ``odom``.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from asoc_ros.node_parameters import OdometryParameters
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
-    checked, inclination_from_msg, JointStateView, time_of, yaw_from_quaternion
+    checked, inclination_from_msg, JointStateView, time_of, transform_message,
+    yaw_from_quaternion
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.odometry import OdometryEstimator
@@ -29,6 +33,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
+from tf2_msgs.msg import TFMessage
 
 
 class OdometryNode(Node):
@@ -57,6 +62,7 @@ class OdometryNode(Node):
         sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_tf = self.create_publisher(TFMessage, '/tf', 100) if params.publish_tf else None
 
     def _on_terrain(self, msg) -> None:
         angles = checked(self, 'terrain_inclination', inclination_from_msg, msg,
@@ -114,7 +120,7 @@ class OdometryNode(Node):
         est = self.estimator
         msg = Odometry()
         msg.header.stamp = stamp
-        msg.header.frame_id = self.params.odom_frame
+        msg.header.frame_id = self.params.map_frame
         msg.child_frame_id = self.params.base_frame
         x, y, yaw = est.pose
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
@@ -131,6 +137,11 @@ class OdometryNode(Node):
         msg.twist.covariance = np.diag([slip ** 2, slip ** 2, 1e3, 1e3, 1e3,
                                         (slip / self.robot.body_radius) ** 2]).ravel().tolist()
         self.pub_odom.publish(msg)
+        if self.pub_tf is not None:
+            p = self.params
+            self.pub_tf.publish(TFMessage(transforms=[
+                _planar(p.map_frame, p.odom_frame, est.map_from_odom(), stamp),
+                _planar(p.odom_frame, p.base_frame, est.dead_reckoning, stamp)]))
 
     def _publish_diagnostics(self, stamp, slip: float) -> None:
         status = DiagnosticStatus()
@@ -147,6 +158,11 @@ class OdometryNode(Node):
         array.header.stamp = stamp
         array.status = [status]
         self.pub_diag.publish(array)
+
+
+def _planar(parent: str, child: str, pose, stamp):
+    x, y, yaw = (float(v) for v in pose)
+    return transform_message(parent, child, (x, y, 0.0), yaw_quaternion(yaw), stamp)
 
 
 def main(args=None) -> int:

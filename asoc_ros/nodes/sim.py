@@ -8,7 +8,7 @@ place without the controller noticing:
   wheel angular velocities in rad/s ordered by the ``wheel_joints`` parameter: the
   JointGroupVelocityController convention);
 * publishes ``/joint_states``, ``/asoc_<n>/axle_wrench`` (axle frame), ``/imu/data``,
-  ``/ground_truth/odom`` (odom -> base_link), ``/ground_truth/terrain_inclination``,
+  ``/ground_truth/odom`` (map -> base_link_ground_truth), ``/ground_truth/terrain_inclination``,
   ``/position_fix`` (at ``fix_rate``) and ``/clock``;
 * services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
 
@@ -27,7 +27,7 @@ from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg
+from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg, transform_message
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
@@ -41,6 +41,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
+from tf2_msgs.msg import TFMessage
 
 
 class SimNode(Node):
@@ -94,6 +95,7 @@ class SimNode(Node):
                                               '/ground_truth/terrain_inclination', reliable)
         self.pub_fix = self.create_publisher(PoseWithCovarianceStamped, '/position_fix', reliable)
         self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=1))
+        self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
 
@@ -257,15 +259,19 @@ class SimNode(Node):
         quiet = {'orientation': 1e-6, 'gyro': 1e-6, 'accel': 1e-6}
         std = self.noise.std if self.noise.enabled else quiet
         self.pub_imu.publish(msgs.imu(r, stamp, params.base_frame, std))
-        self.pub_odom.publish(msgs.ground_truth_odom(raw, stamp, params.odom_frame,
-                                                     params.base_frame))
+        self.pub_odom.publish(msgs.ground_truth_odom(raw, stamp, params.map_frame,
+                                                     params.ground_truth_frame))
+        if params.publish_ground_truth_tf:
+            self.pub_tf.publish(TFMessage(transforms=[transform_message(
+                params.map_frame, params.ground_truth_frame, raw.base_position,
+                raw.base_orientation, stamp)]))
         self.pub_incl.publish(inclination_to_msg(*world.terrain_inclination()))
         pos = raw.base_position
         sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]),
                                    yaw_of(raw.base_orientation))
         if sample is not None:
             self.pub_fix.publish(msgs.position_fix(sample, float(pos[2]), stamp,
-                                                   params.odom_frame))
+                                                   params.map_frame))
 
     # ------------------------------------------------------------------ teardown
 

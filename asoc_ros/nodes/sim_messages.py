@@ -65,10 +65,10 @@ def imu(r: Reading, stamp: Time, frame: str, std: dict) -> Imu:
     return msg
 
 
-def ground_truth_odom(raw: Reading, stamp: Time, odom_frame: str, base_frame: str) -> Odometry:
+def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str) -> Odometry:
     """Return the true pose and twist (twist in the body frame, as nav_msgs/Odometry has it)."""
     msg = Odometry()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, odom_frame, base_frame
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, frame, child_frame
     pos, quat = raw.base_position, raw.base_orientation
     pose = msg.pose.pose
     pose.position.x, pose.position.y, pose.position.z = pos.tolist()

@@ -18,7 +18,7 @@ from typing import Optional
 
 from asoc_ros.node_parameters import StatePublisherParameters
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import checked, time_of
+from asoc_ros.nodes.messages import checked, time_of, transform_message
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.tf_tree import fixed_transforms, moving_transforms, parse_joints
 from asoc_ros.urdf import build_urdf
@@ -32,16 +32,6 @@ from tf2_msgs.msg import TFMessage
 #: robot_state_publisher's and tf2_ros's QoS for the latched topics.
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def transform_message(parent: str, child: str, xyz, q, stamp) -> TransformStamped:
-    """Return one TransformStamped (``q`` w-x-y-z) from ``parent`` to ``child``."""
-    msg = TransformStamped()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
-    t, r = msg.transform.translation, msg.transform.rotation
-    t.x, t.y, t.z = (float(v) for v in xyz)
-    r.w, r.x, r.y, r.z = (float(v) for v in q)
-    return msg
 
 
 class StatePublisherNode(Node):
