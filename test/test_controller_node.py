@@ -217,7 +217,13 @@ def test_launch_file_starts_only_installed_executables():
     from conftest import REPO
     from test_colcon_build import console_scripts
     tree = ast.parse((REPO / 'launch' / 'asoc_sim.launch.py').read_text())
-    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                   for kw in node.keywords if kw.arg == 'executable'}
-    assert executables == {'sim', 'controller', 'odometry', 'terrain_estimator', 'path_follower'}
-    assert executables <= set(console_scripts())
+    started = {(kws['package'], kws['executable']) for kws in (
+        {kw.arg: kw.value.value for kw in node.keywords if isinstance(kw.value, ast.Constant)}
+        for node in ast.walk(tree) if isinstance(node, ast.Call)) if 'executable' in kws}
+    ours = {exe for package, exe in started if package == 'asoc_ros'}
+    assert ours == {'sim', 'controller', 'odometry', 'terrain_estimator', 'path_follower'}
+    assert ours <= set(console_scripts())
+    # The one other package: robot_state_publisher, in package.xml's exec_depends.
+    assert started - {('asoc_ros', exe) for exe in ours} == {
+        ('robot_state_publisher', 'robot_state_publisher')}
+    assert '<exec_depend>robot_state_publisher</exec_depend>' in (REPO / 'package.xml').read_text()
