@@ -118,6 +118,24 @@ class Terrain:
         n = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
+    def triangles(self) -> np.ndarray:
+        """
+        Return every triangle's corners in world coordinates, shape (T, 3, 3).
+
+        Split along the (i, j) - (i+1, j+1) diagonal as MuJoCo does, lower triangles first,
+        corners counter-clockwise seen from above (normals up), for drawing the ground.
+        """
+        rows, cols = self.heights.shape
+        x = self.x0 + self.spacing * np.arange(cols)
+        y = self.y0 + self.spacing * np.arange(rows)
+        gx, gy = np.meshgrid(x, y)
+        nodes = np.stack([gx, gy, self.heights], axis=-1)
+        p00, p10 = nodes[:-1, :-1], nodes[:-1, 1:]
+        p01, p11 = nodes[1:, :-1], nodes[1:, 1:]
+        lower = np.stack([p00, p10, p11], axis=-2).reshape(-1, 3, 3)
+        upper = np.stack([p00, p11, p01], axis=-2).reshape(-1, 3, 3)
+        return np.concatenate([lower, upper])
+
     def face_inclinations(self) -> np.ndarray:
         """Inclination (rad) of every triangle, shape (2 * (rows-1) * (cols-1),)."""
         h = self.heights

@@ -53,6 +53,24 @@ def sim(ros_context):
     spinner.stop()
 
 
+def test_terrain_marker_is_latched_and_draws_the_ground_the_wheels_touch(sim):
+    from asoc_ros.nodes.messages import LATCHED
+    from visualization_msgs.msg import Marker
+    node, probe = sim
+    got = []
+    probe.node.create_subscription(Marker, '/terrain_marker', got.append, LATCHED)  # late
+    assert wait_for(lambda: got, 10.0)
+    marker = got[-1]
+    assert (marker.type, marker.header.frame_id) == (Marker.TRIANGLE_LIST, 'map')
+    terrain = node.world.terrain
+    rows, cols = terrain.heights.shape
+    assert len(marker.points) == 3 * 2 * (rows - 1) * (cols - 1)
+    points = np.array([[p.x, p.y, p.z] for p in marker.points])
+    np.testing.assert_allclose(terrain.height(points[:, 0], points[:, 1]), points[:, 2],
+                               atol=1e-12)
+    assert np.ptp(points[:, 2]) > 0.03  # sigma 1.5 cm terrain, not a flat sheet
+
+
 def test_publishes_every_topic_a_real_robot_would(sim):
     node, probe = sim
     assert wait_for(lambda: all(probe.count[t] > 2 for t in probe.TOPICS), 20.0), probe.count

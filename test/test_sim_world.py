@@ -163,3 +163,18 @@ def test_ground_truth_terrain_angles():
     drop = np.array([w2[2] - w1[2] for w1, w2 in in_body])
     np.testing.assert_allclose(np.sin(beta) * rough.robot.l_split, drop, atol=1e-6)
     assert np.any(np.abs(beta) > np.radians(1))
+
+
+def test_terrain_triangles_are_the_surface_mujoco_collides_with():
+    terrain = Terrain(TerrainConfig(sigma=0.03, seed=4))
+    tri = terrain.triangles()
+    rows, cols = terrain.heights.shape
+    assert tri.shape == (2 * (rows - 1) * (cols - 1), 3, 3)
+    # The same diagonal split: each triangle's centroid lies on the terrain surface.
+    centroid = tri.mean(axis=1)
+    np.testing.assert_allclose(terrain.height(centroid[:, 0], centroid[:, 1]), centroid[:, 2],
+                               atol=1e-12)
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    assert np.all(normals[:, 2] > 0)  # counter-clockwise from above: the ground faces up
+    unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    np.testing.assert_allclose(unit, terrain.normal(centroid[:, 0], centroid[:, 1]), atol=1e-12)

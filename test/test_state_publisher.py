@@ -1,7 +1,7 @@
 """The state publisher on a private Context: /robot_description, /tf_static, /tf (tier 2)."""
 import threading
 
-from asoc_ros.nodes.state_publisher import LATCHED
+from asoc_ros.nodes.messages import LATCHED
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig

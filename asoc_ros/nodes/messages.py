@@ -15,6 +15,7 @@ from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 from geometry_msgs.msg import TransformStamped
 import numpy as np
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 # --------------------------------------------------------------------------- messages
@@ -126,6 +127,11 @@ class JointStateView:
 def wheel_joint_names(num_modules: int) -> list[str]:
     """Canonical wheel joint names, module by module, wheel 1 first."""
     return JointNames(num_modules).wheel
+
+
+#: robot_state_publisher's and tf2_ros's QoS for latched topics (a late joiner gets them).
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def checked(node: Node, what: str, fn: Callable, *args):

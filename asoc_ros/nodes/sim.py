@@ -9,7 +9,8 @@ place without the controller noticing:
   JointGroupVelocityController convention);
 * publishes ``/joint_states``, ``/asoc_<n>/axle_wrench`` (axle frame), ``/imu/data``,
   ``/ground_truth/odom`` (map -> base_link_ground_truth), ``/ground_truth/terrain_inclination``,
-  ``/position_fix`` (at ``fix_rate``) and ``/clock``;
+  ``/position_fix`` (at ``fix_rate``), ``/clock``, ``/tf`` (``map -> base_link_ground_truth``)
+  and ``/terrain_marker`` (the ground as a latched TRIANGLE_LIST marker);
 * services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
 
 Physics runs in its own thread, paced to ``real_time_factor`` (0 = as fast as possible);
@@ -27,7 +28,9 @@ from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import inclination_to_msg, stamp_to_msg, transform_message
+from asoc_ros.nodes.messages import (
+    inclination_to_msg, LATCHED, stamp_to_msg, transform_message
+)
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
@@ -42,6 +45,7 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import Marker
 
 
 class SimNode(Node):
@@ -96,9 +100,11 @@ class SimNode(Node):
         self.pub_fix = self.create_publisher(PoseWithCovarianceStamped, '/position_fix', reliable)
         self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=1))
         self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
+        self.pub_terrain = self.create_publisher(Marker, '/terrain_marker', LATCHED)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
 
+        self._publish_terrain()
         self._joint_msg = JointState()
         suspension = self.names.suspension if self.robot.suspension_travel > 0.0 else []
         self._joint_msg.name = (list(wheel_joints) + self.names.alpha + self.names.beta
@@ -175,12 +181,18 @@ class SimNode(Node):
                     self.get_logger().info('reset: the robot is back on the terrain')
                     self._paused = False  # it was paused by the fault, not by a user
                 self._off_terrain = None
+            self._publish_terrain()
             response.success = True
             response.message = f'reset on terrain sigma {sigma} m seed {seed}'
         except ValueError as exc:
             response.success = False
             response.message = str(exc)
         return response
+
+    def _publish_terrain(self) -> None:
+        # Latched: RViz or a recorder that joins later still draws the ground.
+        self.pub_terrain.publish(msgs.terrain_marker(
+            self.world.terrain, self.params.map_frame, stamp_to_msg(self.world.time)))
 
     def _on_pause(self, request, response):
         if not request.data and self._off_terrain:

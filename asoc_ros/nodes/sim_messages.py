@@ -1,7 +1,8 @@
 """
 The sim's readings as the messages a real robot's drivers publish.
 
-One function per message, from a :class:`asoc_ros.sim.world.Reading` (no node state).
+One function per message, from a :class:`asoc_ros.sim.world.Reading` or the terrain (no
+node state).
 """
 
 from __future__ import annotations
@@ -10,11 +11,13 @@ from typing import Sequence
 
 from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
 from asoc_ros.sim.world import Reading
+from asoc_ros.terrain import Terrain
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
+from geometry_msgs.msg import Point, PoseWithCovarianceStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from sensor_msgs.msg import Imu, JointState
+from visualization_msgs.msg import Marker
 
 
 def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray) -> JointState:
@@ -94,4 +97,18 @@ def position_fix(sample, z: float, stamp: Time, frame: str) -> PoseWithCovarianc
     o.w, o.x, o.y, o.z = yaw_quaternion(yaw)
     diagonal = [cov[0, 0], cov[1, 1], 1e2, 1e2, 1e2, cov[2, 2]]
     msg.pose.covariance = np.diag(diagonal).ravel().tolist()
+    return msg
+
+
+def terrain_marker(terrain: Terrain, frame: str, stamp: Time) -> Marker:
+    """Return the terrain as a TRIANGLE_LIST marker (RViz and Foxglove draw the ground)."""
+    msg = Marker()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    msg.ns, msg.id = 'terrain', 0
+    msg.type, msg.action = Marker.TRIANGLE_LIST, Marker.ADD
+    msg.pose.orientation.w = 1.0
+    msg.scale.x = msg.scale.y = msg.scale.z = 1.0
+    msg.color.r, msg.color.g, msg.color.b, msg.color.a = 0.55, 0.5, 0.4, 1.0
+    msg.points = [Point(x=float(x), y=float(y), z=float(z))
+                  for x, y, z in terrain.triangles().reshape(-1, 3)]
     return msg

@@ -18,20 +18,16 @@ from typing import Optional
 
 from asoc_ros.node_parameters import StatePublisherParameters
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import checked, time_of, transform_message
+from asoc_ros.nodes.messages import checked, LATCHED, time_of, transform_message
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.tf_tree import fixed_transforms, moving_transforms, parse_joints
 from asoc_ros.urdf import build_urdf
 from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
-
-#: robot_state_publisher's and tf2_ros's QoS for the latched topics.
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class StatePublisherNode(Node):
