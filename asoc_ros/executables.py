@@ -28,6 +28,7 @@ CONSOLE_SCRIPTS = {
     'record': 'asoc_ros.bag.record:main',
     'replay': 'asoc_ros.bag.replay:main',
     'regress': 'asoc_ros.bag.regress:main',
+    'render': 'asoc_ros.bag.render:main',
 }
 
 

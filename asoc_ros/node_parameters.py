@@ -170,6 +170,8 @@ class SimParameters:
                                     'never fight')
     publish_ground_truth_tf: bool = param(True, 'publish map -> ground_truth_frame on /tf '
                                           '(a ghost of the true pose in RViz)')
+    viewer: bool = param(False, "open MuJoCo's passive viewer (needs a display; without one "
+                         'the node says so once and runs headless)')
     start_paused: bool = param(False, 'start paused (~/pause false to run): lets a recorder '
                                'subscribe before the first step')
 

@@ -172,3 +172,34 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     # The estimate's own error (0.5 Hz fixes on sigma = 3 cm): a sanity bound that a frame
     # mix-up (map vs odom, a missing fix correction) exceeds by metres.
     assert np.median(errors) < 0.15, errors
+
+
+def test_render_turns_the_recorded_run_into_a_video_of_the_robot_moving(
+        colcon_ws, recorded_run, tmp_path):
+    import imageio.v2 as imageio
+    import numpy as np
+    bag, _ = recorded_run
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'render'
+    video = tmp_path / 'run.mp4'
+    result = subprocess.run([str(exe), str(bag), '-o', str(video), '--fps', '4',
+                             '--max-frames', '24', '--width', '320', '--height', '240',
+                             '--frames', str(tmp_path / 'frames')],
+                            env=sourced_env(colcon_ws), capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert re.search(r'24 frames in .* frames/s', result.stdout), result.stdout
+    frames = [np.asarray(f, dtype=float) for f in imageio.mimread(video)]
+    assert len(frames) == 24 and frames[0].shape == (240, 320, 3)
+    pngs = sorted((tmp_path / 'frames').glob('frame_*.png'))
+    assert len(pngs) == 24
+    # The camera follows the robot across the terrain: once the follower starts (its 1 s
+    # start delay after the first odom), each second looks different; no frame is blank.
+    assert all(f.std() > 10.0 for f in frames)
+    changes = [np.abs(a - b).mean() for a, b in zip(frames[8:-4:4], frames[12::4])]
+    assert len(changes) == 3 and min(changes) > 2.0, changes
+    not_a_run = tmp_path / 'empty'
+    not_a_run.mkdir()
+    bad = subprocess.run([str(exe), str(not_a_run), '-o', str(tmp_path / 'x.mp4')],
+                         env=sourced_env(colcon_ws), capture_output=True, text=True,
+                         timeout=120)
+    assert bad.returncode == 1 and 'render:' in bad.stderr and 'Traceback' not in bad.stderr

@@ -53,6 +53,19 @@ def sim(ros_context):
     spinner.stop()
 
 
+def test_viewer_without_a_display_says_so_and_runs_headless(ros_context, monkeypatch):
+    from asoc_ros.nodes.sim import SimNode
+    monkeypatch.delenv('DISPLAY', raising=False)
+    monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
+    node = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('viewer', value=True), Parameter('real_time_factor', value=0.0)])
+    try:
+        assert node._viewer is None
+        assert wait_for(lambda: node.world.time > 0.1, 10.0)  # the physics runs on
+    finally:
+        node.destroy_node()
+
+
 def test_terrain_marker_is_latched_and_draws_the_ground_the_wheels_touch(sim):
     from asoc_ros.nodes.messages import LATCHED
     from visualization_msgs.msg import Marker

@@ -159,7 +159,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
-           'real_time_factor': args.rtf, 'start_paused': args.record is not None}))
+           'real_time_factor': args.rtf, 'start_paused': args.record is not None,
+           'publish_ground_truth_tf': not args.no_tf}))
     graph = Graph(sim, [])
     sim_time = _params(use_sim_time=True)
     terrain = not args.no_terrain

@@ -2,7 +2,8 @@
 ``ros2 run asoc_ros path_follower``: the paper's square (or YAML waypoints) at speed.
 
 Feed-forward of the path velocity plus proportional feedback on ``odom``, published as an
-inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input).  At the
+inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input); the path
+goes out once on ``plan`` (nav_msgs/Path, latched, in the odom pose's frame).  At the
 end it stops, logs the RMS tracking error (against ``/ground_truth/odom`` when that topic
 exists, and against ``odom``) and optionally writes the trace to ``report_file`` (JSON).
 """
@@ -14,11 +15,11 @@ from typing import Optional
 
 from asoc_ros.node_parameters import PathFollowerParameters
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import yaw_from_quaternion
+from asoc_ros.nodes.messages import LATCHED, yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -42,6 +43,7 @@ class PathFollowerNode(Node):
         self._truth: Optional[np.ndarray] = None
         self._first_odom: Optional[float] = None
         self._t0: Optional[float] = None
+        self._frame = 'map'
         self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': []}
         self.finished = False
         self.result: Optional[dict] = None
@@ -50,6 +52,7 @@ class PathFollowerNode(Node):
         if gt_topic:
             self.create_subscription(Odometry, gt_topic, self._on_truth, any_qos)
         self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
+        self.pub_plan = self.create_publisher(Path, 'plan', LATCHED)
         self.create_timer(1.0 / rate, self._tick)
 
     def _now(self) -> float:
@@ -61,6 +64,7 @@ class PathFollowerNode(Node):
         return np.array([p.position.x, p.position.y, yaw_from_quaternion(p.orientation)])
 
     def _on_odom(self, msg: Odometry) -> None:
+        self._frame = msg.header.frame_id
         pose = self._pose_of(msg)
         if np.all(np.isfinite(pose)):
             self._pose = pose
@@ -79,8 +83,22 @@ class PathFollowerNode(Node):
             trajectory = square(self.side, self.speed, origin=(x0, y0))
         self.follower = PathFollower(trajectory, self.follower_config)
         self._t0 = now
+        self.pub_plan.publish(self._plan(trajectory))
         self.get_logger().info(f'following a {trajectory.length:.1f} m path at '
                                f'{self.speed} m/s ({trajectory.duration:.1f} s)')
+
+    def _plan(self, trajectory: Trajectory) -> Path:
+        # Nav2's plan message: the waypoints in the odom pose's frame (map, REP-105).
+        plan = Path()
+        plan.header.stamp = self.get_clock().now().to_msg()
+        plan.header.frame_id = self._frame
+        for x, y in trajectory.points:
+            pose = PoseStamped()
+            pose.header = plan.header
+            pose.pose.position.x, pose.pose.position.y = float(x), float(y)
+            pose.pose.orientation.w = 1.0
+            plan.poses.append(pose)
+        return plan
 
     def _tick(self) -> None:
         if self.finished or self._pose is None:

@@ -20,6 +20,7 @@ physics time, which ``/clock`` publishes.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from typing import Optional
@@ -105,6 +106,7 @@ class SimNode(Node):
         self.create_service(SetBool, '~/pause', self._on_pause)
 
         self._publish_terrain()
+        self._viewer = self._open_viewer() if params.viewer else None
         self._joint_msg = JointState()
         suspension = self.names.suspension if self.robot.suspension_travel > 0.0 else []
         self._joint_msg.name = (list(wheel_joints) + self.names.alpha + self.names.beta
@@ -182,12 +184,23 @@ class SimNode(Node):
                     self._paused = False  # it was paused by the fault, not by a user
                 self._off_terrain = None
             self._publish_terrain()
+            if self._viewer is not None:  # a reset builds a new model: show that one
+                self._viewer.close()
+                self._viewer = self._open_viewer()
             response.success = True
             response.message = f'reset on terrain sigma {sigma} m seed {seed}'
         except ValueError as exc:
             response.success = False
             response.message = str(exc)
         return response
+
+    def _open_viewer(self):
+        if not (os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY')):
+            self.get_logger().warning('viewer: no display here (DISPLAY unset), running '
+                                      'headless; record the run and use `render` instead')
+            return None
+        import mujoco.viewer
+        return mujoco.viewer.launch_passive(self.world.model, self.world.data)
 
     def _publish_terrain(self) -> None:
         # Latched: RViz or a recorder that joins later still draws the ground.
@@ -234,6 +247,8 @@ class SimNode(Node):
                     self._stop_off_terrain(off)
                     continue
                 if self._steps % self._publish_every == 0:
+                    if self._viewer is not None and self._viewer.is_running():
+                        self._viewer.sync()
                     try:
                         self._publish(world)
                     except Exception as exc:  # noqa: BLE001 - the loop must survive
@@ -296,6 +311,8 @@ class SimNode(Node):
         self._running = False
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
+        if self._viewer is not None:
+            self._viewer.close()
         super().destroy_node()
 
 
