@@ -65,7 +65,8 @@ def main() -> int:
         encode = FRAMES / (time.perf_counter() - t0)
     differ = float(np.abs(frames[0].astype(float) - frames[-1].astype(float)).mean())
     scene.close()
-    print(f'scene set-up (model, GL context): {setup:5.2f} s  (MUJOCO_GL={os.environ["MUJOCO_GL"]}, '
+    gl = os.environ['MUJOCO_GL']
+    print(f'scene set-up (model, GL context): {setup:5.2f} s  (MUJOCO_GL={gl}, '
           f'mujoco {mujoco.__version__})')
     print(f'render (pose + paths + draw):     {ours:6.1f} frames/s')
     print(f'baseline bare Renderer:           {bare:6.1f} frames/s  (ours at '
