@@ -24,7 +24,7 @@ import os
 from pathlib import Path
 import sys
 import time
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 from asoc_ros.control import AsocController, Command, ControllerConfig, Frame
 from asoc_ros.geometry import yaw_of
@@ -104,8 +104,14 @@ class TrialResult:
 
 def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
               trajectory: Optional[Trajectory] = None,
-              sim_config: SimConfig = SimConfig()) -> TrialResult:
-    """Run one closed-loop trial of the square (or ``trajectory``) and scores it."""
+              sim_config: SimConfig = SimConfig(),
+              on_step: Optional[Callable[[World, float], None]] = None) -> TrialResult:
+    """
+    Run one closed-loop trial of the square (or ``trajectory``) and score it.
+
+    ``on_step(world, t)`` is called after every control period (``render --trial`` takes
+    its frames there).
+    """
     robot = robot or load_robot_description()
     trajectory = trajectory or square()
     world = World(robot, sim_config, TerrainConfig(sigma=config.sigma_cm / 100.0,
@@ -146,6 +152,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         out = controller.command(Command(Frame.INERTIAL, np.array([*velocity, omega])),
                                  reading.alpha, dt, float(odometry.pose[2]), beta, gamma)
         world.step(out.wheel_speeds)
+        if on_step is not None:
+            on_step(world, t)
         times.append(t)
         true_xy.append(pose[:2].copy())
         est_xy.append(odometry.pose[:2].copy())

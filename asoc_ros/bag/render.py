@@ -7,7 +7,8 @@ desired path from the follower's ``plan``.  Each frame poses the MuJoCo model (n
 physics) and draws it offscreen (:mod:`asoc_ros.sim.scene`, EGL unless ``MUJOCO_GL``
 says otherwise), the desired path in blue and the path driven so far in red.  Writes an
 MP4 (imageio-ffmpeg) and, with ``--frames DIR``, every frame as a PNG; ``--still PNG``
-writes one frame (``--at`` seconds into the run) instead.
+writes one frame (``--at`` seconds into the run) instead.  ``render --trial --sigma-cm
+4.5 --seed 1 -o trial.mp4`` draws a headless closed-loop trial (no DDS, no bag) instead.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from typing import Optional, Sequence
 from asoc_ros.bag.format import BagError, import_message
 from asoc_ros.bag.reader import read_messages
 from asoc_ros.robot_description import load_robot_description
-from asoc_ros.sim.scene import Scene, terrain_from_triangles
+from asoc_ros.sim.scene import Scene, terrain_from_triangles, use_offscreen_gl
 import numpy as np
 from rclpy.serialization import deserialize_message
 
@@ -86,25 +87,53 @@ def read_run(bag: Path) -> Run:
                [joint_times[i] for i in jorder], [joints[i] for i in jorder], plan)
 
 
-def frames(run: Run, scene: Scene, terrain, fps: float, max_frames: Optional[int] = None):
-    """Yield ``(t, frame)`` through the run at ``fps`` frames per second of its time."""
-    start, end = run.pose_times[0], run.pose_times[-1]
-    times = np.arange(start, end + 1e-9, 1.0 / fps)
-    if max_frames is not None:
-        times = times[:max_frames]
+def bag_frames(run: Run, scene: Scene, terrain, times: np.ndarray):
+    """Yield a frame of the recorded run at each of ``times`` (stamps, s)."""
     desired = None if run.plan is None else np.vstack([run.plan, run.plan[:1]])
     trail = np.array([p[0][:2] for p in run.poses])
     for t in times:
         position, quaternion, joints = run.at(float(t))
         scene.pose(position, quaternion, joints)
         driven = trail[:bisect.bisect_right(run.pose_times, float(t))]
-        yield float(t), scene.render(terrain, desired, driven)
+        yield scene.render(terrain, desired, driven)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Entry point of ``ros2 run asoc_ros render``."""
+def trial_frames(config, robot, fps: float, width: int, height: int):
+    """
+    Run a headless trial (:func:`asoc_ros.experiments.run_trial`); return its frames.
+
+    :return: ``(scene, frame times, frame iterator)``; the trial has run by then.
+    """
+    from asoc_ros.experiments import run_trial
+    states: list[tuple[float, np.ndarray]] = []
+    terrain = []
+
+    def grab(world, t):
+        if not terrain:
+            terrain.append(world.terrain)
+        if not states or t - states[-1][0] >= 1.0 / fps - 1e-9:
+            states.append((t, world.data.qpos.copy()))
+    result = run_trial(config, robot, on_step=grab)
+    scene = Scene(robot, terrain[0], width, height)
+    desired = np.vstack([result.desired_xy[::10], result.desired_xy[-1:]])
+
+    def frames(times):
+        for t, qpos in states:
+            if t < times[0] - 1e-9 or t > times[-1] + 1e-9:
+                continue
+            scene.set_qpos(qpos)
+            driven = result.true_xy[:bisect.bisect_right(result.times, t)]
+            yield scene.render(terrain[0], desired, driven)
+    return scene, np.array([t for t, _ in states]), frames
+
+
+def _parse(argv):
     parser = argparse.ArgumentParser(prog='render', description=__doc__.strip().split('\n')[0])
-    parser.add_argument('bag', type=Path)
+    parser.add_argument('bag', type=Path, nargs='?', help='a recorded run (bringup --record)')
+    parser.add_argument('--trial', action='store_true',
+                        help='render a headless trial of the square instead of a bag')
+    parser.add_argument('--sigma-cm', type=float, default=3.0, help='--trial terrain, cm')
+    parser.add_argument('--seed', type=int, default=1, help='--trial terrain seed')
     parser.add_argument('-o', '--output', type=Path, help='MP4 to write')
     parser.add_argument('--frames', type=Path, help='also write every frame as PNG here')
     parser.add_argument('--still', type=Path, help='write one frame as PNG instead')
@@ -117,47 +146,68 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     if not (args.output or args.still or args.frames):
         parser.error('say where to write: -o run.mp4, --frames DIR or --still PNG')
+    if (args.bag is None) == (not args.trial):
+        parser.error('give a bag or --trial (one of them)')
     if args.fps <= 0 or args.width < 16 or args.height < 16:
         parser.error('--fps must be > 0 and the image at least 16 x 16')
+    return args
+
+
+def _write(args, times: np.ndarray, make_frames) -> int:
+    import imageio.v2 as imageio
+    if args.still:
+        args.still.parent.mkdir(parents=True, exist_ok=True)
+        at = times[min(len(times) - 1, int(np.searchsorted(times, times[0] + args.at)))]
+        imageio.imwrite(args.still, next(iter(make_frames(np.array([at])))))
+        return 0
+    if args.max_frames is not None:
+        times = times[:args.max_frames]
+    writer = None
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        writer = imageio.get_writer(args.output, fps=args.fps, codec='libx264',
+                                    macro_block_size=8, quality=7)
+    if args.frames:
+        args.frames.mkdir(parents=True, exist_ok=True)
+    count, t0 = 0, time.perf_counter()
+    for frame in make_frames(times):
+        if writer is not None:
+            writer.append_data(frame)
+        if args.frames:
+            imageio.imwrite(args.frames / f'frame_{count:05d}.png', frame)
+        count += 1
+    if writer is not None:
+        writer.close()
+    elapsed = time.perf_counter() - t0
+    print(f'render: {count} frames in {elapsed:.1f} s ({count / elapsed:.1f} frames/s)'
+          f'{f" -> {args.output}" if args.output else ""}')
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros render``."""
+    args = _parse(argv)
+    use_offscreen_gl()  # before anything imports mujoco: the backend is chosen at import
     try:
-        run = read_run(args.bag)
-        terrain = terrain_from_triangles(run.terrain_points)
-        scene = Scene(load_robot_description(args.robot), terrain, args.width, args.height)
+        robot = load_robot_description(args.robot)
+        if args.trial:
+            from asoc_ros.experiments import TrialConfig
+            scene, times, make_frames = trial_frames(
+                TrialConfig(sigma_cm=args.sigma_cm, seed=args.seed), robot, args.fps,
+                args.width, args.height)
+        else:
+            run = read_run(args.bag)
+            terrain = terrain_from_triangles(run.terrain_points)
+            scene = Scene(robot, terrain, args.width, args.height)
+            times = np.arange(run.pose_times[0], run.pose_times[-1] + 1e-9, 1.0 / args.fps)
+
+            def make_frames(at):
+                return bag_frames(run, scene, terrain, at)
     except (BagError, OSError, ValueError) as exc:
         print(f'render: {exc}', file=sys.stderr)
         return 1
-    import imageio.v2 as imageio
     try:
-        if args.still:
-            start = run.pose_times[0] + args.at
-            position, quaternion, joints = run.at(start)
-            scene.pose(position, quaternion, joints)
-            trail = np.array([p[0][:2] for p in run.poses])
-            driven = trail[:bisect.bisect_right(run.pose_times, start)]
-            desired = None if run.plan is None else np.vstack([run.plan, run.plan[:1]])
-            args.still.parent.mkdir(parents=True, exist_ok=True)
-            imageio.imwrite(args.still, scene.render(terrain, desired, driven))
-            return 0
-        writer = None
-        if args.output:
-            args.output.parent.mkdir(parents=True, exist_ok=True)
-            writer = imageio.get_writer(args.output, fps=args.fps, codec='libx264',
-                                        macro_block_size=8, quality=7)
-        if args.frames:
-            args.frames.mkdir(parents=True, exist_ok=True)
-        count, t0 = 0, time.perf_counter()
-        for k, (_, frame) in enumerate(frames(run, scene, terrain, args.fps, args.max_frames)):
-            if writer is not None:
-                writer.append_data(frame)
-            if args.frames:
-                imageio.imwrite(args.frames / f'frame_{k:05d}.png', frame)
-            count += 1
-        if writer is not None:
-            writer.close()
-        elapsed = time.perf_counter() - t0
-        print(f'render: {count} frames in {elapsed:.1f} s ({count / elapsed:.1f} frames/s)'
-              f'{f" -> {args.output}" if args.output else ""}')
-        return 0
+        return _write(args, times, make_frames)
     finally:
         scene.close()
 

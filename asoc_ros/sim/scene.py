@@ -88,6 +88,11 @@ class Scene:
                 continue  # a joint this model lacks (a rigid robot's suspension)
         self._mj.mj_forward(self.model, self.data)
 
+    def set_qpos(self, qpos: np.ndarray) -> None:
+        """Pose the robot from a ``qpos`` of the same model (a headless trial's world)."""
+        self.data.qpos[:] = qpos
+        self._mj.mj_forward(self.model, self.data)
+
     def _polyline(self, xy: np.ndarray, rgba: Sequence[float], width: float,
                   terrain: Terrain) -> None:
         scene = self.renderer.scene
