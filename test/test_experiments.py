@@ -33,4 +33,3 @@ def test_table_json_interface(capsys):
 def test_bad_trial_config_is_rejected():
     with pytest.raises(ValueError, match='terrain_source'):
         TrialConfig(terrain_source='lidar')
-
