@@ -214,6 +214,36 @@ def test_player_publishes_everything_in_order_with_remap(ros_context, tmp_path):
         spinner.stop()
 
 
+def test_replay_relatches_transient_local_topics_for_late_subscribers(ros_context, tmp_path):
+    from asoc_ros.bag.player import PlayerNode
+    from asoc_ros.nodes.messages import LATCHED
+    from geometry_msgs.msg import TransformStamped
+    import rclpy
+    from tf2_msgs.msg import TFMessage
+    writer = BagWriter(tmp_path / 'latched')
+    writer.add_topic('/tf_static', 'tf2_msgs/msg/TFMessage',
+                     QosProfile(durability='transient_local', depth=1))
+    static = TFMessage(transforms=[TransformStamped(child_frame_id='asoc_1_carriage')])
+    static.transforms[0].header.frame_id = 'base_link'
+    writer.write('/tf_static', serialize_message(static), 1_700_000_000_000_000_000,
+                 1_700_000_000_000_000_000)
+    writer.close()
+    player = PlayerNode(list(read_messages(tmp_path / 'latched')), context=ros_context)
+    listener = rclpy.create_node('late_listener', context=ros_context)
+    spinner = Spinner(ros_context, player, listener)
+    got = []
+    try:
+        assert wait_for(player.done.is_set, 20.0)
+        # Subscribed after the bag finished playing: only a re-latched topic reaches it.
+        listener.create_subscription(TFMessage, '/tf_static', got.append, LATCHED)
+        assert wait_for(lambda: got, 10.0)
+        assert got[0].transforms[0].child_frame_id == 'asoc_1_carriage'
+    finally:
+        spinner.stop()
+        player.destroy_node()
+        listener.destroy_node()
+
+
 def test_a_full_disk_is_a_clear_error_and_the_recorder_stops_cleanly(tmp_path, monkeypatch):
     import builtins
 

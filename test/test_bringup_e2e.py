@@ -136,6 +136,8 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     bag, _ = recorded_run
     tf, odom, truth, latched = TfBuffer(), [], [], {}
     for m in read_messages(bag):
+        if m.topic == '/terrain_marker':
+            latched[m.topic] = m.qos.durability
         if m.topic not in ('/tf', '/tf_static', '/odom', '/ground_truth/odom',
                            '/robot_description'):
             continue
@@ -147,7 +149,8 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
         elif m.topic in ('/odom', '/ground_truth/odom'):
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             (odom if m.topic == '/odom' else truth).append((stamp, pose_matrix(msg.pose.pose)))
-    assert latched == {'/tf_static': 'transient_local', '/robot_description': 'transient_local'}
+    assert latched == {'/tf_static': 'transient_local', '/robot_description': 'transient_local',
+                       '/terrain_marker': 'transient_local'}
     assert len(odom) > 1000 and len(truth) > 1000
     start, end = odom[0][0], odom[-1][0]
     true_pose = dict(truth)
