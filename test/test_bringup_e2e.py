@@ -158,6 +158,7 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     for stamp, map_base in odom[::25]:  # every 0.25 s of the run
         assert start <= stamp <= end
         wheel = tf.lookup('map', 'asoc_1_wheel_1', stamp)  # raises if any link is missing
+        tf.lookup('base_link', 'asoc_4_axle', stamp)  # the axle wrenches' frame is on /tf
         # The plumbing is exact: the /tf chain is the fused odom pose, then the URDF.
         np.testing.assert_allclose(tf.lookup('map', 'base_link', stamp), map_base, atol=1e-9)
         np.testing.assert_allclose(
