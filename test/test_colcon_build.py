@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 import subprocess
+import sys
 
 import pytest
 
@@ -44,6 +45,17 @@ def test_every_console_script_is_installed_where_ros2_run_looks(workspace):
     assert (share / 'asoc_ros' / 'package.xml').is_file()
     assert (share / 'asoc_ros' / 'config' / 'robot.yaml').is_file()
     assert (share / 'ament_index' / 'resource_index' / 'packages' / 'asoc_ros').is_file()
+    assert (share / 'asoc_ros' / 'urdf' / 'asoc_robot.urdf').read_text() == \
+        (REPO / 'urdf' / 'asoc_robot.urdf').read_text()
+    # The workspace builds asoc_ros alone: interfaces/tf2_msgs is never built or shadowed.
+    assert not (workspace / 'install' / 'tf2_msgs').exists()
+
+
+def test_colcon_sees_only_asoc_ros_in_the_repository():
+    result = subprocess.run([sys.executable, '-m', 'colcon', 'list', '--names-only'],
+                            cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ['asoc_ros']
 
 
 def test_installed_isotropy_runs(workspace, tmp_path):
