@@ -33,6 +33,7 @@ from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import (
     FollowerConfig, PathFollower, square, tracking_errors, TrackingErrors, Trajectory
 )
+from asoc_ros.planning import PlannedFollower, PlannerConfig
 from asoc_ros.plots import plot_paths
 from asoc_ros.robot_description import load_robot_description, RobotDescription
 from asoc_ros.sim.model import SimConfig
@@ -67,6 +68,8 @@ class TrialConfig:
     :ivar fix_rate: Absolute position rate, Hz.
     :ivar imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
         paper's "simple dead reckoning" from the wheels alone.
+    :ivar planner_acceleration: > 0: the planned follower (:mod:`asoc_ros.planning`) with
+        this per-axis limit, m/s^2; 0: the paper's reference and follower.
     """
 
     sigma_cm: float = 0.0
@@ -77,6 +80,7 @@ class TrialConfig:
     noise: bool = True
     fix_rate: float = FixConfig.rate
     imu_yaw: bool = True
+    planner_acceleration: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.terrain_source, TerrainSource):
@@ -126,7 +130,11 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                                                        use_gyro=config.imu_yaw), pose=start)
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
-    follower = PathFollower(trajectory, FollowerConfig())
+    if config.planner_acceleration > 0.0:
+        follower = PlannedFollower(trajectory, PlannerConfig(
+            acceleration=config.planner_acceleration), FollowerConfig().yaw_gain)
+    else:
+        follower = PathFollower(trajectory, FollowerConfig())
     dt = sim_config.control_period
     steps = int(round((trajectory.duration + TAIL_S) / dt))
     times, true_xy, est_xy, gamma_err = [], [], [], []
@@ -191,9 +199,11 @@ def run_many(configs: Sequence[TrialConfig], workers: int = 0,
     return results  # type: ignore[return-value]
 
 
-def table_three(seeds: int, workers: int = 0, progress: bool = True):
+def table_three(seeds: int, workers: int = 0, progress: bool = True,
+                planner_acceleration: float = 0.0):
     """Table III: RMS error per sigma (absolute position on, perfect terrain knowledge)."""
-    configs = [TrialConfig(sigma_cm=s, seed=k) for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
+    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=planner_acceleration)
+               for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
     for s in TABLE_III_SIGMAS_CM:
@@ -295,6 +305,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--out-dir', type=Path, default=Path('out/experiments'),
                         help='where the Fig. 10 / 11 PNGs go')
     parser.add_argument('--no-plots', action='store_true')
+    parser.add_argument('--planner', type=float, default=0.0, metavar='A',
+                        help='Table III with the planned follower, per-axis limit A m/s^2 '
+                             '(0: the paper reference and follower)')
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error('--seeds must be >= 1')
@@ -302,7 +315,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     output = {}
     progress = not args.json or sys.stderr.isatty()
     if args.table in ('3', 'all'):
-        rows, results = table_three(args.seeds, args.workers, progress)
+        rows, results = table_three(args.seeds, args.workers, progress, args.planner)
         output['table_3'] = rows
         if not args.no_plots:
             firsts = [next(r for r in results if r.config.sigma_cm == s)
@@ -335,6 +348,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0
     if 'table_3' in output:
         _print_table_three(output['table_3'])
+        if args.planner > 0.0:
+            print(f'(planned follower: reference planned with |a| <= {args.planner} m/s^2 '
+                  'per axis)')
         print()
     if 'table_4' in output:
         _print_table_four(output['table_4'])

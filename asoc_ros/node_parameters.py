@@ -21,6 +21,7 @@ from asoc_ros.control import ControllerConfig
 from asoc_ros.odometry import OdometryConfig
 from asoc_ros.params import nested, param, table
 from asoc_ros.path import FollowerConfig
+from asoc_ros.planning import PlannerConfig
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, SensorNoiseConfig
@@ -124,6 +125,7 @@ class PathFollowerParameters:
     start_delay: float = param(1.0, 'wait after the first odom, s', 0.0, 600.0)
     rate: float = param(100.0, 'command rate, Hz', 1.0, 1000.0)
     follower: FollowerConfig = nested(FollowerConfig)
+    planner: PlannerConfig = nested(PlannerConfig, 'planner.')
     report_file: str = param('', 'write the trace here as JSON at the end')
     ground_truth_topic: str = param('/ground_truth/odom', 'score against this Odometry topic '
                                     'too ("" = off)')

@@ -119,6 +119,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='controller and odometry assume flat terrain')
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
+    parser.add_argument('--planner', type=float, default=0.0, metavar='A',
+                        help='plan the reference with |a| <= A m/s^2 per axis (0: the paper '
+                             'reference)')
     parser.add_argument('--no-tf', action='store_true',
                         help='no /tf, /tf_static or /robot_description (state publisher off)')
     parser.add_argument('--out-dir', type=Path, default=Path('out/bringup'))
@@ -129,8 +132,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
-    if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0:
-        parser.error('--sigma-cm must be in [0, 50] and --rtf >= 0')
+    if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0:
+        parser.error('--sigma-cm must be in [0, 50], --rtf >= 0 and --planner in [0, 20]')
     return args, ros_args
 
 
@@ -182,7 +185,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
             graph.teleop = TeleopNode()
         else:
             graph.follower = PathFollowerNode(parameter_overrides=sim_time + _params(
-                report_file=str(args.out_dir / 'report.json')))
+                report_file=str(args.out_dir / 'report.json'),
+                **{'planner.acceleration': args.planner}))
     except Exception:
         for node in reversed(graph.nodes):  # the sim's physics thread stops with it
             node.destroy_node()

@@ -18,6 +18,7 @@ from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import LATCHED, yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
+from asoc_ros.planning import plan_reference, PlannedFollower
 from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -53,6 +54,10 @@ class PathFollowerNode(Node):
             self.create_subscription(Odometry, gt_topic, self._on_truth, any_qos)
         self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
         self.pub_plan = self.create_publisher(Path, 'plan', LATCHED)
+        self._shape_plan = None  # the plan depends only on the path's shape: solve it now
+        if params.planner.acceleration > 0.0:
+            self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
+                                              params.planner.acceleration, params.planner.dt)
         self.create_timer(1.0 / rate, self._tick)
 
     def _now(self) -> float:
@@ -74,18 +79,29 @@ class PathFollowerNode(Node):
     def _on_truth(self, msg: Odometry) -> None:
         self._truth = self._pose_of(msg)
 
-    def _start(self, now: float) -> None:
-        x0, y0, _ = self._pose
+    def _trajectory(self, x0: float, y0: float) -> Trajectory:
         if len(self.waypoints) > 1:
             pts = np.asarray(self.waypoints, dtype=float).reshape(-1, 2) + [x0, y0]
-            trajectory = Trajectory(pts, self.speed)
+            return Trajectory(pts, self.speed)
+        return square(self.side, self.speed, origin=(x0, y0))
+
+    def _start(self, now: float) -> None:
+        x0, y0, _ = self._pose
+        trajectory = self._trajectory(x0, y0)
+        planner = self.params.planner
+        if planner.acceleration > 0.0:
+            # Solved in __init__ and moved here: a callback that blocked for the solve would
+            # see a stale sim clock when it returned (the executor updates it).
+            self.follower = PlannedFollower(trajectory, planner, self.follower_config.yaw_gain,
+                                            self._shape_plan.shifted((x0, y0)))
         else:
-            trajectory = square(self.side, self.speed, origin=(x0, y0))
-        self.follower = PathFollower(trajectory, self.follower_config)
+            self.follower = PathFollower(trajectory, self.follower_config)
         self._t0 = now
         self.pub_plan.publish(self._plan(trajectory))
         self.get_logger().info(f'following a {trajectory.length:.1f} m path at '
-                               f'{self.speed} m/s ({trajectory.duration:.1f} s)')
+                               f'{self.speed} m/s ({trajectory.duration:.1f} s), reference '
+                               + (f'planned with |a| <= {planner.acceleration} m/s^2'
+                                  if planner.acceleration > 0.0 else 'as the paper'))
 
     def _plan(self, trajectory: Trajectory) -> Path:
         # Nav2's plan message: the waypoints in the odom pose's frame (map, REP-105).

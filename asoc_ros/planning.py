@@ -1,0 +1,160 @@
+"""
+A reference that plans with the robot's limits: the layer above Fig. 8 (no rclpy).
+
+The paper's desired point turns each 90 degree corner instantly and starts at full speed
+from rest, which no robot can follow.  :func:`plan_reference` finds, per axis, the
+double-integrator trajectory closest to that desired point (least squares over the whole
+path, the error the paper scores) whose acceleration never exceeds ``acceleration``:
+
+    minimise  sum_k |p_k - r(t_k)|^2 + lambda sum_k a_k^2 dt   over  |a_k| <= A,
+    p_{k+1} = p_k + v_k dt + a_k dt^2 / 2,  v_{k+1} = v_k + a_k dt,  p_0 = r(0), v_0 = 0.
+
+Why A = 5 m/s^2 per axis: with Coulomb mu = 1 the wheels give at most g = 9.81 m/s^2 in
+total, so per-axis limits must keep the vector sum sqrt(2) A below that (A <= 6.9); the
+drive torque limit (10 N m / R = 100 N per wheel, 800 N on 22 kg: 36 m/s^2) does not bind.
+It is also the controller's own ``linear.*.max_acceleration``.  The planned follower then
+feeds the planned velocity forward (``lead_time`` ahead, for the inner loop's lag) and
+feeds back the planned position on the estimate, so Fig. 8 is the inner loop unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Optional
+
+from asoc_ros.geometry import wrap_angle
+from asoc_ros.params import param
+from asoc_ros.path import Trajectory
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """
+    The planned follower (``acceleration`` 0: off, the paper's follower instead).
+
+    :ivar acceleration: Per-axis acceleration limit of the plan, m/s^2 (module docstring).
+    :ivar lead_time: The planned velocity is fed forward this far ahead, s.
+    :ivar position_gain: Feedback gain on the planned position, 1/s.
+    :ivar dt: Planning step, s.
+    """
+
+    acceleration: float = param(0.0, 'plan the reference with this per-axis acceleration '
+                                'limit, m/s^2 (0: the paper reference, corners turned at once)',
+                                0.0, 20.0)
+    lead_time: float = param(0.1, 'planned velocity feed-forward lead, s', 0.0, 2.0)
+    position_gain: float = param(6.0, 'feedback gain on the planned position, 1/s', 0.0,
+                                 100.0)
+    dt: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not (self.acceleration >= 0.0 and self.lead_time >= 0.0
+                and self.position_gain >= 0.0 and self.dt > 0.0):
+            raise ValueError('planner acceleration, lead_time and gain must be >= 0')
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannedReference:
+    """Planned positions and velocities at ``times`` (then held at the last point)."""
+
+    times: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+
+    def shifted(self, offset) -> 'PlannedReference':
+        """Return the same plan moved by ``offset`` (x, y): it depends only on the shape."""
+        return PlannedReference(self.times, self.position + np.asarray(offset, float),
+                                self.velocity)
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Return the planned position (2,) and velocity (2,) at ``t`` (linear in between)."""
+        p = np.array([np.interp(t, self.times, self.position[:, i]) for i in (0, 1)])
+        v = np.array([np.interp(t, self.times, self.velocity[:, i]) for i in (0, 1)])
+        if t >= self.times[-1]:
+            v[:] = 0.0
+        return p, v
+
+
+def effect_matrix(steps: int, dt: float) -> np.ndarray:
+    """Return E with ``p_k - p_0 = (E a)_k``: sum over j < k of a_j dt^2 (k - j - 1/2)."""
+    k = np.arange(1, steps + 1)[:, None]
+    j = np.arange(steps)[None, :]
+    return np.where(j < k, dt * dt * (k - j - 0.5), 0.0)
+
+
+@functools.lru_cache(maxsize=16)
+def _plan_axis(reference: tuple, dt: float, acceleration: float,
+               smoothing: float) -> np.ndarray:
+    from scipy.optimize import lsq_linear
+    ref = np.asarray(reference)
+    steps = len(ref) - 1
+    # The squared error plus smoothing * sum a^2 dt, as one bounded least-squares problem.
+    matrix = np.vstack([effect_matrix(steps, dt), math.sqrt(smoothing * dt) * np.eye(steps)])
+    target = np.concatenate([ref[1:] - ref[0], np.zeros(steps)])
+    return lsq_linear(matrix, target, bounds=(-acceleration, acceleration),
+                      method='bvls').x  # an active-set method: exact (trf stops short)
+
+
+def plan_reference(trajectory: Trajectory, acceleration: float, dt: float = 0.05,
+                   tail: float = 1.0, smoothing: float = 1e-3) -> PlannedReference:
+    """
+    Plan the reference closest to ``trajectory`` with ``|a| <= acceleration`` per axis.
+
+    Solved for the path relative to its first point (cached), so the same shape planned
+    again elsewhere costs nothing.  ``smoothing`` weighs ``sum a^2 dt`` against the squared
+    error: without it the optimum chatters between +A and -A along the straight sides (as
+    good, in position, as rest); 1e-3 gives a clean profile for 0.04 % of the body of floor.
+    About 0.4 s for the paper's square at dt = 50 ms (the floor differs from 10 ms steps by
+    0.02 % of the body).
+
+    :raises ValueError: for a non-positive acceleration or step.
+    """
+    if not (acceleration > 0.0 and math.isfinite(acceleration) and dt > 0.0):
+        raise ValueError(f'acceleration and dt must be > 0, got {acceleration}, {dt}')
+    steps = int(round((trajectory.duration + tail) / dt))
+    times = np.arange(steps + 1) * dt
+    ref, _ = trajectory.sample(times)
+    origin = ref[0]
+    rel = ref - origin
+    acc = np.column_stack([_plan_axis(tuple(np.round(rel[:, i], 12)), dt, acceleration,
+                                      smoothing) for i in (0, 1)])
+    velocity = np.vstack([np.zeros(2), np.cumsum(acc, axis=0) * dt])
+    # The same recursion forwards: exact positions of the planned accelerations.
+    position = np.zeros((steps + 1, 2))
+    for step in range(steps):
+        position[step + 1] = position[step] + velocity[step] * dt + 0.5 * acc[step] * dt * dt
+    return PlannedReference(times, position + origin, velocity)
+
+
+class PlannedFollower:
+    """
+    Feed-forward of the planned velocity plus feedback on the planned position.
+
+    The same interface as :class:`asoc_ros.path.PathFollower`.
+
+    :param trajectory: The desired path (scored against, as the paper does).
+    :param config: The planner's settings (``acceleration`` > 0).
+    :param yaw_gain: Heading feedback gain, 1/s.
+    :param reference: Its plan, if already solved (else planned here).
+    """
+
+    def __init__(self, trajectory: Trajectory, config: PlannerConfig, yaw_gain: float = 2.0,
+                 reference: Optional[PlannedReference] = None):
+        self.trajectory = trajectory
+        self.config = config
+        self.yaw_gain = yaw_gain
+        self.reference = reference if reference is not None else plan_reference(
+            trajectory, config.acceleration, config.dt)
+
+    def command(self, t: float, pose: np.ndarray):
+        """Inertial-frame velocity (2,) and yaw rate for estimated pose (x, y, yaw) at t."""
+        p, _ = self.reference.sample(t)
+        _, v = self.reference.sample(t + self.config.lead_time)
+        pose = np.asarray(pose, dtype=float)
+        v = v + self.config.position_gain * (p - pose[:2])
+        return v, self.yaw_gain * wrap_angle(self.trajectory.yaw - pose[2])
+
+    def done(self, t: float) -> bool:
+        return t >= self.trajectory.duration

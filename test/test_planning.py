@@ -1,0 +1,87 @@
+"""The planned reference: limits held, optimal, and what it buys (tier 1: no rclpy)."""
+from asoc_ros.path import square, tracking_errors
+from asoc_ros.planning import (
+    _plan_axis, plan_reference, PlannedFollower, PlannerConfig
+)
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.unit
+
+
+@pytest.fixture(scope='module')
+def planned():
+    return square(), plan_reference(square(), 5.0)
+
+
+def test_plan_respects_the_limit_starts_at_rest_and_integrates_exactly(planned):
+    trajectory, plan = planned
+    dt = plan.times[1] - plan.times[0]
+    acc = np.diff(plan.velocity, axis=0) / dt
+    assert np.abs(acc).max() <= 5.0 + 1e-6
+    assert np.abs(acc).max() > 4.9  # the limit is what shapes the corners
+    np.testing.assert_allclose(plan.velocity[0], 0.0)
+    np.testing.assert_allclose(plan.position[0], trajectory.points[0])
+    again = plan.position[:-1] + plan.velocity[:-1] * dt + 0.5 * acc * dt * dt
+    np.testing.assert_allclose(plan.position[1:], again, atol=1e-9)
+
+
+def test_plan_is_the_least_squares_optimum_under_the_box(planned):
+    """KKT: zero gradient where the limit is slack, pushing outward where it binds."""
+    trajectory, plan = planned
+    dt = plan.times[1] - plan.times[0]
+    ref, _ = trajectory.sample(plan.times)
+    # Built here independently of the planner's effect_matrix: p by the recursion itself.
+    steps = len(ref) - 1
+    effect = np.zeros((steps, steps))
+    for j in range(steps):
+        a = np.zeros(steps)
+        a[j] = 1.0
+        v = p = 0.0
+        for k in range(steps):
+            p, v = p + v * dt + 0.5 * a[k] * dt * dt, v + a[k] * dt
+            effect[k, j] = p
+    for axis in (0, 1):
+        a = _plan_axis(tuple(np.round(ref[:, axis] - ref[0, axis], 12)), dt, 5.0, 1e-3)
+        gradient = effect.T @ (effect @ a - (ref[1:, axis] - ref[0, axis])) + 1e-3 * dt * a
+        scale = np.abs(gradient).max()
+        slack = np.abs(a) < 5.0 - 1e-3
+        assert np.abs(gradient[slack]).max() < 1e-3 * scale
+        bound = ~slack
+        assert np.all(gradient[bound] * np.sign(a[bound]) <= 1e-3 * scale)
+
+
+def test_a_higher_limit_lowers_the_floor_and_the_plan_moves_with_the_path():
+    trajectory = square()
+    floors = []
+    for limit in (3.0, 5.0, 10.0):
+        plan = plan_reference(trajectory, limit)
+        scored = plan.times <= trajectory.duration
+        floors.append(tracking_errors(plan.times[scored], plan.position[scored], trajectory,
+                                      1.0).rms_pct_body)
+    assert floors[0] > floors[1] > floors[2] > 0.5
+    assert 3.0 < floors[1] < 5.0  # the physical floor at 5 m/s^2: about 3.8 % of the body
+    plan = plan_reference(trajectory, 5.0)
+    jumps = np.abs(np.diff(np.diff(plan.velocity, axis=0), axis=0)) / plan.times[1]
+    assert (jumps > 5.0).sum() <= 2  # smoothing: no +A / -A chatter along the sides
+    moved = plan_reference(square(origin=(10.0, -5.0)), 5.0)
+    np.testing.assert_allclose(moved.position, plan_reference(trajectory, 5.0).position
+                               + [10.0, -5.0], atol=1e-9)
+    np.testing.assert_allclose(plan.shifted((10.0, -5.0)).position, moved.position, atol=1e-9)
+    with pytest.raises(ValueError):
+        plan_reference(trajectory, 0.0)
+
+
+def test_planned_follower_feeds_the_plan_forward_and_back(planned):
+    trajectory, plan = planned
+    config = PlannerConfig(acceleration=5.0, lead_time=0.1, position_gain=6.0)
+    follower = PlannedFollower(trajectory, config)
+    p, _ = plan.sample(2.0)
+    _, v_ahead = plan.sample(2.1)
+    v, omega = follower.command(2.0, np.array([p[0], p[1], 0.0]))
+    np.testing.assert_allclose(v, v_ahead, atol=1e-12)  # on the plan: pure feed-forward
+    v_off, _ = follower.command(2.0, np.array([p[0] - 0.1, p[1], 0.0]))
+    np.testing.assert_allclose(v_off - v, [0.6, 0.0], atol=1e-12)
+    assert omega == 0.0
+    _, v_end = plan.sample(plan.times[-1] + 1.0)
+    assert np.all(v_end == 0.0)
