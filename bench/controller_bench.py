@@ -38,9 +38,10 @@ def core_times(calls: int = 20000):
     gamma = rng.uniform(-0.3, 0.3, (4, 2))
     twist = np.array([0.5, 0.2, 0.1])
     out = {}
-    calls = (('controller.update', lambda: ctrl.update(twist, alpha, 0.01, beta, gamma)),
-             ('kinematics.wheel_speeds', lambda: kin.wheel_speeds(twist, alpha, beta, gamma)))
-    for name, fn in calls:
+    functions = (('controller.update', lambda: ctrl.update(twist, alpha, 0.01, beta, gamma)),
+                 ('kinematics.wheel_speeds',
+                  lambda: kin.wheel_speeds(twist, alpha, beta, gamma)))
+    for name, fn in functions:
         for _ in range(500):
             fn()
         samples = np.empty(calls)

@@ -2,10 +2,9 @@
 """
 Benchmark: what /tf costs the main job, with and without it in the same run.
 
-Runs ``bringup`` (the square on sigma = 3 cm terrain, real time) twice, each in its own
-process: with the state publisher and the odometry's transforms (the default) and with
-``--no-tf`` as the baseline, and prints each run's CPU time (user + system of the
-process) beside the other, with its /tf message rate.
+Runs ``bringup`` (the square on sigma = 3 cm terrain, real time) in its own process, with
+the state publisher and the transforms (the default) and with ``--no-tf`` as the baseline,
+alternated twice each, and prints the CPU time (user + system of the process) of each.
 Run: ``./run.sh bench tf``.
 """
 import json
@@ -15,6 +14,8 @@ import subprocess
 import sys
 import tempfile
 import time
+
+REPEATS = 2
 
 
 def run(extra, out_dir):
@@ -35,17 +36,23 @@ def run(extra, out_dir):
 def main() -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    runs = {'without /tf (baseline)': [], 'with /tf': []}
     with tempfile.TemporaryDirectory() as tmp:
-        base_cpu, base_wall, base_rms = run(['--no-tf'], os.path.join(tmp, 'a'))
-        tf_cpu, tf_wall, tf_rms = run([], os.path.join(tmp, 'b'))
-    print(f'main job without /tf (baseline): {base_cpu:6.2f} s CPU in {base_wall:5.1f} s '
-          f'({100 * base_cpu / base_wall:5.1f} % of a core), RMS {base_rms:.2f} %')
-    print(f'main job with /tf:               {tf_cpu:6.2f} s CPU in {tf_wall:5.1f} s '
-          f'({100 * tf_cpu / tf_wall:5.1f} % of a core), RMS {tf_rms:.2f} %')
-    print(f'/tf costs {tf_cpu - base_cpu:+.2f} s CPU ({100 * (tf_cpu / base_cpu - 1):+.1f} %) '
-          'for the state publisher (20 Hz), the odometry transforms and the sim '
-          'ground truth (100 Hz each)')
-    return 0 if base_cpu > 0 and tf_cpu > 0 else 1
+        for k in range(REPEATS):  # alternated, so a slow spell of the VM hits both
+            runs['without /tf (baseline)'].append(run(['--no-tf'], os.path.join(tmp, f'a{k}')))
+            runs['with /tf'].append(run([], os.path.join(tmp, f'b{k}')))
+    cpu = {}
+    for label, results in runs.items():
+        cpus = [r[0] for r in results]
+        cpu[label] = sum(cpus) / len(cpus)
+        shares = ', '.join(f'{100 * c / w:.0f} %' for c, w, _ in results)
+        rms = ', '.join(f'{r[2]:.2f}' for r in results)
+        print(f'main job {label:23}: {cpu[label]:6.2f} s CPU mean of {len(cpus)} '
+              f'({", ".join(f"{c:.2f}" for c in cpus)}; of a core: {shares}); RMS {rms} %')
+    base, tf = cpu['without /tf (baseline)'], cpu['with /tf']
+    print(f'/tf costs {tf - base:+.2f} s CPU ({100 * (tf / base - 1):+.1f} %) for the state '
+          'publisher (20 Hz), the odometry transforms and the sim ground truth (100 Hz each)')
+    return 0 if base > 0 and tf > 0 else 1
 
 
 if __name__ == '__main__':
