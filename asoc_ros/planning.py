@@ -33,7 +33,7 @@ import numpy as np
 @dataclasses.dataclass(frozen=True)
 class PlannerConfig:
     """
-    The planned follower (``acceleration`` 0: off, the paper's follower instead).
+    The planned follower, the ROS graph's default (``acceleration`` 0: the paper's).
 
     :ivar acceleration: Per-axis acceleration limit of the plan, m/s^2 (module docstring).
     :ivar lead_time: The planned velocity is fed forward this far ahead, s.
@@ -41,7 +41,7 @@ class PlannerConfig:
     :ivar dt: Planning step, s.
     """
 
-    acceleration: float = param(0.0, 'plan the reference with this per-axis acceleration '
+    acceleration: float = param(5.0, 'plan the reference with this per-axis acceleration '
                                 'limit, m/s^2 (0: the paper reference, corners turned at once)',
                                 0.0, 20.0)
     lead_time: float = param(0.1, 'planned velocity feed-forward lead, s', 0.0, 2.0)

@@ -23,6 +23,7 @@ from typing import Optional, Sequence
 
 from asoc_ros.cli import split_ros_args
 from asoc_ros.node_parameters import TerrainSource, Trigger
+from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -119,9 +120,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='controller and odometry assume flat terrain')
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
-    parser.add_argument('--planner', type=float, default=0.0, metavar='A',
-                        help='plan the reference with |a| <= A m/s^2 per axis (0: the paper '
-                             'reference)')
+    parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
+                        metavar='A', help='plan the reference with |a| <= A m/s^2 per axis '
+                        '(default %(default)s; 0: the paper reference and follower)')
     parser.add_argument('--no-tf', action='store_true',
                         help='no /tf, /tf_static or /robot_description (state publisher off)')
     parser.add_argument('--out-dir', type=Path, default=Path('out/bringup'))
