@@ -197,4 +197,6 @@ class AsocController:
         # Scaling every wheel by the same factor scales the twist: direction kept (eqs linear).
         commanded = limited * scale
         self._last = commanded
-        return ControlOutput(wheels * scale, commanded, scale)
+        # + 0.0 turns -0.0 into 0.0: a zero twist through eq 9 gives zeros of either sign,
+        # and equal setpoints must be equal bytes (replay as regression compares bytes).
+        return ControlOutput(wheels * scale + 0.0, commanded, scale)

@@ -213,3 +213,13 @@ def test_fig8_commands_in_either_frame_go_through_one_function():
     np.testing.assert_allclose(inertial.wheel_speeds, body.wheel_speeds, atol=1e-12)
     with pytest.raises(ValueError, match='yaw'):
         AsocController(robot).command(Command(Frame.INERTIAL, np.zeros(3)), alpha, 0.01)
+
+
+def test_a_zero_twist_gives_positive_zeros_so_equal_commands_are_equal_bytes():
+    alpha = np.array([0.82, -1.38, -2.75, -2.9])
+    beta = np.array([0.1, -0.2, 0.05, -0.1])
+    gamma = np.array([[0.1, -0.2], [0.2, 0.1], [-0.1, -0.05], [0.15, -0.1]])
+    raw = AsocKinematics(ROBOT).wheel_speeds(np.zeros(3), alpha, beta, gamma).reshape(-1)
+    assert np.signbit(raw).any()  # eq 9 on a slope gives -0.0 for some wheels
+    out = AsocController(ROBOT).update(np.zeros(3), alpha, 0.01, beta, gamma)
+    assert np.all(out.wheel_speeds == 0.0) and not np.signbit(out.wheel_speeds).any()
