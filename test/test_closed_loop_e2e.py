@@ -171,3 +171,31 @@ def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
     assert 'Traceback' not in out, out
+
+
+def test_sim_stopped_the_moment_it_publishes_exits_cleanly(colcon_ws, ros_context):
+    """A SIGINT sent on the first message (the sim publishes while still starting up)."""
+    import signal
+
+    from conftest import TopicWatcher
+    from sensor_msgs.msg import JointState
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'sim'
+    for attempt in range(4):
+        # Each attempt's joint states on a topic of its own, so the first message counted
+        # is surely this process's (not one still in flight from the one before).
+        topic = f'/attempt_{attempt}/joint_states'
+        watcher = TopicWatcher(ros_context, {topic: JointState}, name=f'watcher_{attempt}')
+        spinner = Spinner(ros_context, watcher.node)
+        proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=0.0',
+                                 '-r', f'/joint_states:={topic}'],
+                                env=sourced_env(colcon_ws), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True)
+        try:
+            assert wait_for(lambda: watcher.count[topic] > 0, 30.0)
+        finally:
+            proc.send_signal(signal.SIGINT)
+            out, _ = proc.communicate(timeout=20)
+            spinner.stop()
+            watcher.node.destroy_node()
+        assert proc.returncode == 0, (attempt, out)
+        assert 'Traceback' not in out, (attempt, out)

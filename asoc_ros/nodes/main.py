@@ -2,38 +2,48 @@
 
 from __future__ import annotations
 
+import signal
+import threading
 from typing import Callable, Optional, Sequence
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 
 def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = None) -> int:
     """
-    Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C or external shutdown.
+    Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C, SIGTERM or external shutdown.
 
     A node that fails to start (an invalid parameter, say) logs one clear error and the
-    process exits with status 1 instead of a traceback.  A callback that races the
-    SIGINT/SIGTERM shutdown (publishing on the context being torn down) ends the spin
-    quietly; any other exception is a bug and is raised.
+    process exits with status 1 instead of a traceback.  SIGINT and SIGTERM set a stop flag
+    instead of rclpy's handler shutting the context down at once: the node is destroyed
+    first (the sim joins its physics thread), then the context, so no thread of the node
+    publishes on a context being torn down (that raced to a segfault).  Any other exception
+    is a bug and is raised.
     """
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:  # an unreadable --params-file, a bad --ros-args
         rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {_rcl_reason(exc)}')
         return 1
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
-    status = 0
     try:
+        executor = SingleThreadedExecutor()
         try:
             node = node_factory()
         except (ValueError, rclpy.exceptions.ParameterException) as exc:
             rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {exc}')
             return 1
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)  # wakes to see the stop flag
+    except ExternalShutdownException:
         pass
     except Exception:
         if rclpy.ok():
@@ -42,7 +52,7 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    return status
+    return 0
 
 
 def _rcl_reason(exc: Exception) -> str:
