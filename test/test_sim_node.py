@@ -259,11 +259,15 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         assert wait_for(lambda: cmd.get_subscription_count() > 0, 10.0)
         twist = Twist()
         twist.linear.x = 0.3
-        wall_end = time.monotonic() + 4.0
-        while time.monotonic() < wall_end:
+        # Until 8 s of sim time, however fast this machine runs it (on a loaded VM the sim
+        # reaches 2x real time, idle 4x): the check is that no brake fired meanwhile.
+        wall_start, sim_start = time.monotonic(), sim.world.time
+        while sim.world.time < sim_start + 8.0 and time.monotonic() < wall_start + 60.0:
             cmd.publish(twist)
             wait_for(lambda: False, 0.05)
-        assert sim.world.time > 8.0  # it did run faster than real time
+        elapsed = time.monotonic() - wall_start
+        assert sim.world.time >= sim_start + 8.0, 'the sim did not reach 8 s in 60 s'
+        assert sim.world.time - sim_start > elapsed  # free-running: ahead of real time
         assert sim.command_timeouts == 0
     finally:
         spinner.stop()
