@@ -14,7 +14,9 @@ import math
 from typing import Mapping, Sequence
 import xml.etree.ElementTree as ET
 
-from asoc_ros.geometry import axis_angle_quaternion, quaternion_multiply, rpy_quaternion
+from asoc_ros.geometry import (
+    axis_angle_quaternion, quat_to_matrix, quaternion_multiply, rpy_quaternion
+)
 import numpy as np
 
 MOVING = ('continuous', 'revolute', 'prismatic')
@@ -50,15 +52,8 @@ class UrdfJoint:
             q = quaternion_multiply(q, axis_angle_quaternion(self.axis, position))
         elif self.kind == 'prismatic':
             # the axis is in the joint frame: rotate it into the parent frame
-            xyz = xyz + _rotate(q, np.array(self.axis) * position)
+            xyz = xyz + quat_to_matrix(q) @ (np.array(self.axis) * position)
         return xyz, q
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Return ``v`` rotated by the unit quaternion ``q`` (w-x-y-z)."""
-    w, x, y, z = q
-    u = np.array([x, y, z])
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def _floats(text: str, default: str) -> tuple[float, ...]:

@@ -5,6 +5,7 @@ from asoc_ros.nodes.messages import LATCHED
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
+from asoc_ros.tf_buffer import matrix_of
 from asoc_ros.urdf import build_urdf
 from builtin_interfaces.msg import Time
 from conftest import Spinner, wait_for
@@ -49,14 +50,8 @@ class Listener:
 
 
 def matrix(t: TransformStamped) -> np.ndarray:
-    w, x, y, z = (t.transform.rotation.w, t.transform.rotation.x, t.transform.rotation.y,
-                  t.transform.rotation.z)
-    m = np.eye(4)
-    m[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                 [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                 [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
-    m[:3, 3] = t.transform.translation.x, t.transform.translation.y, t.transform.translation.z
-    return m
+    r, p = t.transform.rotation, t.transform.translation
+    return matrix_of((p.x, p.y, p.z), (r.w, r.x, r.y, r.z))
 
 
 def compose(transforms, frame, root='base_link'):
