@@ -35,6 +35,8 @@ setup(
     description='ASOC omnidirectional robot kinematics, control and MuJoCo emulation',
     license='Apache-2.0',
     tests_require=['pytest'],
+    # `design --backend ray` distributes a study over a Ray cluster.
+    extras_require={'ray': ['ray>=2.40,<3']},
     entry_points={
         'console_scripts': [f'{name} = {target}' for name, target in CONSOLE_SCRIPTS.items()],
     },

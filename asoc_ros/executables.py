@@ -25,6 +25,7 @@ CONSOLE_SCRIPTS = {
     'state_publisher': 'asoc_ros.nodes.state_publisher:main',
     'bringup': 'asoc_ros.nodes.bringup:main',
     'experiments': 'asoc_ros.experiments:main',
+    'design': 'asoc_ros.design.cli:main',
     'record': 'asoc_ros.bag.record:main',
     'replay': 'asoc_ros.bag.replay:main',
     'regress': 'asoc_ros.bag.regress:main',

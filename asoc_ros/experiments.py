@@ -70,6 +70,7 @@ class TrialConfig:
         paper's "simple dead reckoning" from the wheels alone.
     :ivar planner_acceleration: > 0: the planned follower (:mod:`asoc_ros.planning`) with
         this per-axis limit, m/s^2; 0: the paper's reference and follower.
+    :ivar planner_gain: The planned follower's position gain, 1/s (None: its default).
     """
 
     sigma_cm: float = 0.0
@@ -81,6 +82,7 @@ class TrialConfig:
     fix_rate: float = FixConfig.rate
     imu_yaw: bool = True
     planner_acceleration: float = 0.0
+    planner_gain: Optional[float] = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.terrain_source, TerrainSource):
@@ -131,8 +133,10 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
     if config.planner_acceleration > 0.0:
-        follower = PlannedFollower(trajectory, PlannerConfig(
-            acceleration=config.planner_acceleration), FollowerConfig().yaw_gain)
+        planner = PlannerConfig(acceleration=config.planner_acceleration)
+        if config.planner_gain is not None:
+            planner = dataclasses.replace(planner, position_gain=config.planner_gain)
+        follower = PlannedFollower(trajectory, planner, FollowerConfig().yaw_gain)
     else:
         follower = PathFollower(trajectory, FollowerConfig())
     dt = sim_config.control_period

@@ -1,0 +1,101 @@
+"""
+A study's plots (matplotlib, Agg; no rclpy).
+
+- ``ratio.png``: closed-loop RMS against ``l_split / l_offset`` per (N, sigma), beside the
+  isotropy against the ratio for the same terrain;
+- ``modules.png``: RMS against the number of modules, one line per ratio, per sigma;
+- ``pareto.png``: RMS against peak wheel torque of every cell, its Pareto front drawn.
+
+Each point of a curve is a cell's mean over seeds, the bar its standard deviation.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from asoc_ros.design.study import RATIO
+from asoc_ros.design.summary import cells
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _series(table, x, group):
+    out = {}
+    for cell in table:
+        out.setdefault(tuple(cell[g] for g in group), []).append(cell)
+    return {k: sorted(v, key=lambda c: c[x]) for k, v in sorted(out.items())}
+
+
+def pareto_front(points: np.ndarray) -> np.ndarray:
+    """Return the indices of the non-dominated rows of (cost_a, cost_b), by cost_a."""
+    order = np.lexsort((points[:, 1], points[:, 0]))
+    front, best = [], np.inf
+    for i in order:
+        if points[i, 1] < best:
+            front.append(i)
+            best = points[i, 1]
+    return np.array(front, dtype=int)
+
+
+def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
+    """Write the plots that the study's axes allow; return their paths."""
+    plt = _pyplot()
+    table = cells(rows)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    if len({c[RATIO] for c in table}) > 1:
+        fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
+        for (n, sigma), series in _series(table, RATIO, ('num_modules', 'sigma_cm')).items():
+            x = [c[RATIO] for c in series]
+            label = f'N={n}, sigma {sigma:g} cm'
+            left.errorbar(x, [c['rms_pct_body'] for c in series],
+                          [c['rms_pct_body_std'] for c in series], marker='o', capsize=3,
+                          label=label)
+            right.plot(x, [c['isotropy'] for c in series], marker='o', label=label)
+        left.set_ylabel('closed-loop RMS tracking error (% body)')
+        right.set_ylabel('robot isotropy (mean over alpha, this terrain)')
+        for ax in (left, right):
+            ax.set_xlabel('l_split / l_offset'), ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.suptitle('Square path: tracking error and isotropy against the split/offset ratio')
+        written.append(_save(plt, fig, folder / 'ratio.png'))
+    if len({c['num_modules'] for c in table}) > 1:
+        sigmas = sorted({c['sigma_cm'] for c in table})
+        fig, axes = plt.subplots(1, len(sigmas), figsize=(5 * len(sigmas), 4.2), squeeze=False)
+        for ax, sigma in zip(axes[0], sigmas):
+            here = [c for c in table if c['sigma_cm'] == sigma]
+            for (ratio,), series in _series(here, 'num_modules', (RATIO,)).items():
+                ax.errorbar([c['num_modules'] for c in series],
+                            [c['rms_pct_body'] for c in series],
+                            [c['rms_pct_body_std'] for c in series], marker='o', capsize=3,
+                            label=f'ratio {ratio:g}')
+            ax.set_title(f'sigma {sigma:g} cm', fontsize=10), ax.grid(alpha=0.3)
+            ax.set_xlabel('number of modules N'), ax.legend(fontsize=7)
+        axes[0][0].set_ylabel('RMS tracking error (% body)')
+        written.append(_save(plt, fig, folder / 'modules.png'))
+    if len(table) > 1:
+        costs = np.array([[c['rms_pct_body'], c['peak_wheel_torque']] for c in table])
+        front = pareto_front(costs)
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        scatter = ax.scatter(costs[:, 1], costs[:, 0], c=[c[RATIO] for c in table],
+                             s=[12 * c['num_modules'] for c in table], cmap='viridis')
+        ax.plot(costs[front, 1], costs[front, 0], 'k--', lw=1, label='Pareto front')
+        fig.colorbar(scatter, label='l_split / l_offset (marker size: N)')
+        ax.set_xlabel('peak wheel torque (N m)'), ax.set_ylabel('RMS tracking error (% body)')
+        ax.grid(alpha=0.3), ax.legend(fontsize=8)
+        written.append(_save(plt, fig, folder / 'pareto.png'))
+    return written
+
+
+def _save(plt, fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

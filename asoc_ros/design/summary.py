@@ -1,0 +1,72 @@
+"""
+A study's JSON summary: what ran, and the best settings by mean over seeds (no rclpy).
+
+Points that differ only in ``seed`` form a cell; a cell's figures are means over its
+seeds.  ``best`` answers the design question per (``num_modules``, ``sigma_cm``): the
+``l_split_over_l_offset`` of the lowest mean closed-loop RMS, and the one of the highest
+mean isotropy, among the ratios the study ran.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+import math
+from typing import Sequence
+
+from asoc_ros.code_version import code_version
+from asoc_ros.design.study import RATIO, Study
+from asoc_ros.design.trial import METRIC_COLUMNS, PARAMETER_COLUMNS
+import numpy as np
+
+#: What a cell is grouped by: every parameter but the seed.
+CELL_COLUMNS = tuple(c for c in PARAMETER_COLUMNS if c != 'seed')
+
+
+def cells(rows: Sequence[dict]) -> list[dict]:
+    """Return one row per cell: its parameters, ``seeds`` and the metric means and stds."""
+    groups = defaultdict(list)
+    for row in rows:
+        if row['status'] == 'ok':
+            groups[tuple(row[c] for c in CELL_COLUMNS)].append(row)
+    out = []
+    for key, members in groups.items():
+        cell = dict(zip(CELL_COLUMNS, key))
+        cell['seeds'] = len(members)
+        for metric in METRIC_COLUMNS:
+            values = np.array([m[metric] for m in members], dtype=float)
+            values = values[np.isfinite(values)]
+            cell[metric] = float(values.mean()) if values.size else math.nan
+            cell[f'{metric}_std'] = float(values.std()) if values.size else math.nan
+        out.append(cell)
+    return sorted(out, key=lambda c: tuple(c[k] for k in CELL_COLUMNS))
+
+
+def best_ratios(table: Sequence[dict]) -> list[dict]:
+    """Return per (num_modules, sigma_cm) the ratio of least RMS and of most isotropy."""
+    groups = defaultdict(list)
+    for cell in table:
+        groups[(cell['num_modules'], cell['sigma_cm'])].append(cell)
+    out = []
+    for (modules, sigma), members in sorted(groups.items()):
+        if len({m[RATIO] for m in members}) < 2:
+            continue
+        rms = min(members, key=lambda m: m['rms_pct_body'])
+        iso = max(members, key=lambda m: m['isotropy'])
+        out.append({'num_modules': modules, 'sigma_cm': sigma,
+                    'ratio_min_rms': rms[RATIO], 'min_rms_pct_body': round(rms['rms_pct_body'], 3),
+                    'ratio_max_isotropy': iso[RATIO], 'max_isotropy': round(iso['isotropy'], 4),
+                    'seeds': min(m['seeds'] for m in members)})
+    return out
+
+
+def summarise(study: Study, rows: Sequence[dict], counts: dict, backend: str,
+              elapsed_s: float) -> dict:
+    """Return the JSON summary of a finished study."""
+    table = cells(rows)
+    failed = [r for r in rows if r['status'] != 'ok']
+    return {'study': study.name, 'code_version': code_version(), 'backend': backend,
+            'elapsed_s': round(elapsed_s, 2), **{k: v for k, v in counts.items()
+                                                 if k != 'interrupted'},
+            'ok': len(rows) - len(failed), 'failed_points': [
+                {'key': r['key'], 'error': r['error']} for r in failed],
+            'best': best_ratios(table), 'cells': table}
