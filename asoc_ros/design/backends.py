@@ -23,6 +23,7 @@ import multiprocessing
 import os
 from pathlib import Path
 import signal
+import threading
 import time
 from typing import Iterator, Optional, Sequence
 
@@ -32,6 +33,8 @@ LOG = logging.getLogger('asoc_ros.design')
 #: Trials in flight per worker: enough to keep workers busy between polls, few enough
 #: that a stop waits for little.
 IN_FLIGHT_PER_WORKER = 2
+#: How often a local worker checks that the study's process is alive, s.
+PARENT_POLL_S = 0.5
 
 
 def _failed(payload: dict, error: str) -> dict:
@@ -78,10 +81,17 @@ class InlineBackend(Backend):
             yield run_point(payload)
 
 
-def _ignore_sigint() -> None:
+def _worker_init(parent: int) -> None:
     # The study's process handles Ctrl-C (and lets running trials finish); a worker that
     # got the terminal's SIGINT too would die mid-trial with a traceback.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A worker outlives a killed parent (SIGKILL, the OOM killer), blocked on its queue
+    # and holding the parent's stdout open; it leaves within a second of the parent.
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+    threading.Thread(target=watch, name='parent-watch', daemon=True).start()
 
 
 class _Scheduler(Backend):
@@ -136,7 +146,7 @@ class LocalBackend(_Scheduler):
 
     def _new_pool(self) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(self.workers, multiprocessing.get_context('spawn'),
-                                   initializer=_ignore_sigint)
+                                   initializer=_worker_init, initargs=(os.getpid(),))
 
     def _submit(self, payload):
         try:

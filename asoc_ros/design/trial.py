@@ -33,6 +33,7 @@ from asoc_ros.path import square
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.sim.world import World
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 #: A wheel with more normal force than this touches the ground, N.
 CONTACT_N = 1.0
@@ -124,7 +125,11 @@ def run_point(payload: dict) -> dict:
     """
     Run one point given as :meth:`DesignPoint.payload`; return its result row.
 
-    Never raises: a failure is a row with ``status`` ``failed`` and the error.
+    Never raises: a failure is a row with ``status`` ``failed`` and the error.  It runs
+    with one BLAS thread: OpenBLAS's result bits depend on its thread count, and Ray
+    gives a one-CPU task one thread (``OMP_NUM_THREADS=1``), so without the limit the
+    same point differed in the 9th digit between backends (and grew to percent in
+    chaotic trials).  One thread per trial is also what a pool of busy workers wants.
     """
     start = time.monotonic()
     row = {'key': payload.get('key', ''), 'version': payload.get('version', ''),
@@ -133,7 +138,8 @@ def run_point(payload: dict) -> dict:
         robot = RobotDescription.from_mapping(payload['robot'])
         trial = TrialSettings(**payload['trial'])
         row.update(parameters(robot, trial))
-        row.update(score(robot, trial))
+        with threadpool_limits(limits=1, user_api='blas'):
+            row.update(score(robot, trial))
     except Exception as exc:  # noqa: B902 - a failed trial is a result, not a crash
         row['status'] = 'failed'
         frame = traceback.extract_tb(exc.__traceback__)[-1]

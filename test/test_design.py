@@ -1,0 +1,222 @@
+"""Design studies without worker processes: points, keys, the store, faults, summary, plots."""
+import csv
+import dataclasses
+import errno
+import json
+import logging
+
+from asoc_ros import code_version as versions
+from asoc_ros.design import cli, store as store_module, trial as trial_module
+from asoc_ros.design.plots import pareto_front, write_plots
+from asoc_ros.design.store import ResultStore, StoreError
+from asoc_ros.design.study import flag_study, load_study, RATIO, Study, TrialSettings
+from asoc_ros.design.summary import best_ratios, cells
+from asoc_ros.design.trial import COLUMNS, run_point
+from asoc_ros.robot_description import load_robot_description
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.unit
+
+
+def fake_score(calls):
+    """Return a stand-in for trial.score: instant, deterministic, counts its calls."""
+    def score(robot, trial):
+        calls.append((robot.split_offset_ratio, trial.sigma_cm, trial.seed))
+        if trial.sigma_cm == 3.0 and trial.seed == 1:
+            raise RuntimeError('robot left the height field')
+        rms = 5.0 + abs(robot.split_offset_ratio - 2.2) + trial.sigma_cm + 0.1 * trial.seed
+        return {m: 1.0 for m in trial_module.METRIC_COLUMNS} | {
+            'rms_pct_body': rms, 'isotropy': 1.0 - abs(robot.split_offset_ratio - 2.0) / 4,
+            'peak_wheel_torque': 2.0 + robot.split_offset_ratio}
+    return score
+
+
+def test_grid_crosses_axes_and_the_ratio_sets_l_split():
+    study = flag_study('g', ratios=(1.5, 2.5), modules=(3, 4), seeds=2)
+    points = study.points()
+    assert len(points) == 8
+    base = load_robot_description()
+    for p in points:
+        assert p.robot.l_offset == base.l_offset
+        assert p.robot.l_split == pytest.approx(dict(p.axes)[RATIO] * base.l_offset)
+        assert p.robot.num_modules == dict(p.axes)['num_modules']
+    assert len({p.key for p in points}) == 8
+    assert [dict(p.axes)['seed'] for p in points[:2]] == [0, 1]
+
+
+def test_every_robot_is_validated_before_any_trial(tmp_path, monkeypatch, caplog):
+    with pytest.raises(ValueError, match=r'point 3 .*num_modules=1.*num_modules must be >= 2'):
+        flag_study('bad', ratios=(2.0,), modules=(3, 4, 1)).points()
+    with pytest.raises(ValueError, match='unknown axis wheel_count'):
+        Study('bad', grid=(('wheel_count', (3,)),))
+    with pytest.raises(ValueError, match='not both'):
+        Study('bad', grid=((RATIO, (2.0,)), ('l_split', (0.2,))))
+    with pytest.raises(ValueError, match='side_m and speed > 0'):
+        TrialSettings(speed=0.0)
+    calls = []
+    monkeypatch.setattr(trial_module, 'score', fake_score(calls))
+    store = tmp_path / 'bad.csv'
+    assert cli.main(['--modules', '4,1', '--backend', 'inline', '--store', str(store)]) == 2
+    assert calls == [] and not store.exists()
+    assert 'invalid study' in caplog.text and 'num_modules must be >= 2' in caplog.text
+
+
+def test_study_yaml_with_a_random_sample(tmp_path):
+    path = tmp_path / 'study.yaml'
+    path.write_text('name: sampled\nrobot: {wheel_radius: 0.12}\ntrial: {side_m: 2.0}\n'
+                    'grid: {sigma_cm: [0, 4.5]}\nseeds: 2\nrandom:\n  count: 5\n  seed: 3\n'
+                    '  ranges: {l_split_over_l_offset: [1.0, 4.0], num_modules: [3, 6]}\n')
+    study = load_study(path)
+    points = study.points()
+    assert study.name == 'sampled' and len(points) == 5 * 2 * 2
+    assert all(p.robot.wheel_radius == 0.12 and p.trial.side_m == 2.0 for p in points)
+    ratios = [p.robot.split_offset_ratio for p in points]
+    assert 1.0 <= min(ratios) and max(ratios) <= 4.0 and len(set(np.round(ratios, 9))) == 5
+    assert {p.robot.num_modules for p in points} <= {3, 4, 5, 6}
+    assert [p.key for p in load_study(path).points()] == [p.key for p in points]
+    path.write_text('name: x\ngrid: {sigma_cm: [0]}\nsamples: 3\n')
+    with pytest.raises(ValueError, match='unknown key.*samples'):
+        load_study(path)
+
+
+def test_key_covers_every_parameter_and_the_code_version():
+    point = flag_study('k', ratios=(2.0,)).points()[0]
+    same = flag_study('other name', ratios=(2.0,)).points()[0]
+    assert point.key == same.key  # the study's name is not a parameter
+    moved = dataclasses.replace(point, robot=dataclasses.replace(point.robot, mass=22.5))
+    newer = dataclasses.replace(point, version='0' * 12)
+    slower = dataclasses.replace(point, trial=dataclasses.replace(point.trial, speed=1.0))
+    assert len({point.key, moved.key, newer.key, slower.key}) == 4
+
+
+def test_code_version_follows_the_trial_imports(tmp_path):
+    names = {p.relative_to(versions.PACKAGE_DIR).as_posix() for p in versions.source_files()}
+    assert {'experiments.py', 'sim/world.py', 'kinematics.py', 'design/trial.py'} <= names
+    assert not any(n.startswith(('nodes/', 'bag/')) for n in names)
+    root = tmp_path / 'pkg'
+    root.mkdir()
+    (root / '__init__.py').write_text('')
+    (root / 'a.py').write_text('from pkg.b import f\n')
+    (root / 'b.py').write_text('def f():\n    return 1\n')
+    (root / 'c.py').write_text('x = 1\n')
+    files = versions.source_files('pkg.a', root)
+    assert [f.name for f in files] == ['a.py', 'b.py']
+    before = versions.hash_files(files, root)
+    (root / 'c.py').write_text('x = 2\n')
+    assert versions.hash_files(versions.source_files('pkg.a', root), root) == before
+    (root / 'b.py').write_text('def f():\n    return 2\n')
+    assert versions.hash_files(versions.source_files('pkg.a', root), root) != before
+
+
+def _row(key, **values):
+    row = {c: '' for c in COLUMNS}
+    row.update(key=key, version='v', status='ok', num_modules=4, seed=0, rms_pct_body=5.0)
+    row.update(values)
+    return row
+
+
+def test_store_keeps_rows_and_drops_a_row_cut_by_a_kill(tmp_path, caplog):
+    path = tmp_path / 'results.csv'
+    store = ResultStore(path)
+    store.append(_row('a'))
+    store.append(_row('b', status='failed', error='boom'))
+    with open(path, 'a') as stream:
+        stream.write('c,v,ok,,1.5,4')  # a kill in the middle of a write
+    caplog.set_level(logging.WARNING)
+    again = ResultStore(path)
+    assert 'dropped a partial last row' in caplog.text
+    assert set(again.done()) == {'a', 'b'} and set(again.done(retry_failed=True)) == {'a'}
+    assert again.rows[0]['num_modules'] == 4 and again.rows[0]['rms_pct_body'] == 5.0
+    again.append(_row('c'))
+    rows = list(csv.DictReader(open(path)))
+    assert [r['key'] for r in rows] == ['a', 'b', 'c']
+    path.write_text('key,status\nx,ok\n')
+    with pytest.raises(StoreError, match='other columns'):
+        ResultStore(path)
+
+
+def test_a_failed_trial_is_recorded_and_the_study_goes_on_and_resumes(tmp_path, monkeypatch,
+                                                                     capsys):
+    calls = []
+    monkeypatch.setattr(trial_module, 'score', fake_score(calls))
+    store = tmp_path / 's.csv'
+    args = ['--ratios', '1.5,2.0,2.5', '--sigmas-cm', '0,3', '--seeds', '2', '--backend',
+            'inline', '--store', str(store), '--json', '--no-plots']
+    assert cli.main(args) == 3  # some trials failed
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 12 and len(calls) == 12
+    failed = [r for r in rows if r['status'] == 'failed']
+    assert len(failed) == 3 and all('robot left the height field' in r['error'] for r in failed)
+    assert {r['sigma_cm'] for r in failed} == {3.0} and rows[0]['rms_pct_body'] == 5.7
+    summary = json.loads(store.with_suffix('.summary.json').read_text())
+    assert summary['ok'] == 9 and len(summary['failed_points']) == 3
+    # Again: nothing is repeated; with --retry-failed only the failed points run.
+    assert cli.main(args) == 3 and len(calls) == 12
+    assert cli.main(args + ['--retry-failed']) == 3 and len(calls) == 15
+    assert len(list(csv.DictReader(open(store)))) == 15
+
+
+def test_a_full_disk_is_one_error_and_keeps_the_rows_written(tmp_path, monkeypatch, caplog):
+    calls = []
+    monkeypatch.setattr(trial_module, 'score', fake_score(calls))
+    real_fsync = store_module.os.fsync
+
+    def fsync(fd):
+        if len(calls) > 2:
+            raise OSError(errno.ENOSPC, 'No space left on device')
+        real_fsync(fd)
+    monkeypatch.setattr(store_module.os, 'fsync', fsync)
+    store = tmp_path / 'full.csv'
+    assert cli.main(['--ratios', '1.5,2.0,2.5,3.0', '--backend', 'inline', '--store',
+                     str(store), '--no-plots']) == 1
+    errors = [r for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and 'No space left on device' in errors[0].getMessage()
+    monkeypatch.setattr(store_module.os, 'fsync', real_fsync)
+    assert len(ResultStore(store).done()) >= 2
+
+
+def test_a_real_point_is_scored_from_the_ground_truth():
+    base = dict(side_m=0.5, speed=1.0)
+    iso, off = (flag_study('r', ratios=(r,), trial=TrialSettings(**base)).points()[0]
+                for r in (2.0, 1.0))
+    row = run_point(iso.payload())
+    assert row['status'] == 'ok', row['error']
+    assert row['key'] == iso.key and row[RATIO] == 2.0 and row['num_modules'] == 4
+    assert row['isotropy'] > 0.99 and row['contact_fraction'] > 0.9
+    assert 0.0 < row['rms_pct_body'] < 30.0 and 0.0 < row['slip_rms'] < 0.05
+    assert 0.0 < row['rms_wheel_torque'] <= row['peak_wheel_torque'] <= 10.0 + 1e-9
+    assert row['peak_wheel_speed'] > 1.0 / 0.1 * 0.5  # at least half the path speed
+    other = run_point(off.payload())
+    assert other['isotropy'] < row['isotropy'] - 0.1  # ratio 1 is far from isotropic
+    assert run_point(iso.payload()) | {'wall_s': 0} == row | {'wall_s': 0}  # deterministic
+    broken = run_point({**iso.payload(), 'trial': {'speed': -1.0}})
+    assert broken['status'] == 'failed' and 'speed' in broken['error']
+
+
+def test_summary_finds_the_best_ratio_per_cell_and_plots():
+    rows = []
+    for ratio in (1.5, 2.0, 2.5):
+        for seed in (0, 1):
+            rows.append({'status': 'ok', RATIO: ratio, 'num_modules': 4, 'sigma_cm': 4.5,
+                         'seed': seed, **{k: 0.0 for k in trial_module.PARAMETER_COLUMNS
+                                          if k not in (RATIO, 'num_modules', 'sigma_cm',
+                                                       'seed')},
+                         **{m: 1.0 for m in trial_module.METRIC_COLUMNS},
+                         'rms_pct_body': (ratio - 2.5) ** 2 + seed,
+                         'isotropy': 1.0 - (ratio - 2.0) ** 2})
+    table = cells(rows)
+    assert len(table) == 3 and table[0]['seeds'] == 2 and table[2]['rms_pct_body'] == 0.5
+    best, = best_ratios(table)
+    assert best['ratio_min_rms'] == 2.5 and best['ratio_max_isotropy'] == 2.0
+    front = pareto_front(np.array([[1.0, 5.0], [2.0, 1.0], [3.0, 3.0], [1.5, 4.0]]))
+    assert front.tolist() == [0, 3, 1]
+
+
+def test_plots_are_written(tmp_path):
+    rows = [{'status': 'ok', **{k: 1.0 for k in trial_module.PARAMETER_COLUMNS},
+             **{m: float(i) for m in trial_module.METRIC_COLUMNS}, RATIO: 1.0 + i % 3,
+             'num_modules': 3 + i // 3, 'seed': 0} for i in range(6)]
+    paths = write_plots(rows, tmp_path)
+    assert sorted(p.name for p in paths) == ['modules.png', 'pareto.png', 'ratio.png']
+    assert all(p.stat().st_size > 10_000 for p in paths)
