@@ -26,7 +26,7 @@ def fake_score(calls):
         if trial.sigma_cm == 3.0 and trial.seed == 1:
             raise RuntimeError('robot left the height field')
         rms = 5.0 + abs(robot.split_offset_ratio - 2.2) + trial.sigma_cm + 0.1 * trial.seed
-        return {m: 1.0 for m in trial_module.METRIC_COLUMNS} | {
+        return dict.fromkeys(trial_module.METRIC_COLUMNS, 1.0) | {
             'rms_pct_body': rms, 'isotropy': 1.0 - abs(robot.split_offset_ratio - 2.0) / 4,
             'peak_wheel_torque': 2.0 + robot.split_offset_ratio}
     return score
@@ -110,7 +110,7 @@ def test_code_version_follows_the_trial_imports(tmp_path):
 
 
 def _row(key, **values):
-    row = {c: '' for c in COLUMNS}
+    row = dict.fromkeys(COLUMNS, '')
     row.update(key=key, version='v', status='ok', num_modules=4, seed=0, rms_pct_body=5.0)
     row.update(values)
     return row
@@ -136,8 +136,8 @@ def test_store_keeps_rows_and_drops_a_row_cut_by_a_kill(tmp_path, caplog):
         ResultStore(path)
 
 
-def test_a_failed_trial_is_recorded_and_the_study_goes_on_and_resumes(tmp_path, monkeypatch,
-                                                                     capsys):
+def test_a_failed_trial_is_recorded_and_the_study_goes_on_and_resumes(
+        tmp_path, monkeypatch, capsys):
     calls = []
     monkeypatch.setattr(trial_module, 'score', fake_score(calls))
     store = tmp_path / 's.csv'
@@ -177,7 +177,7 @@ def test_a_full_disk_is_one_error_and_keeps_the_rows_written(tmp_path, monkeypat
 
 
 def test_a_real_point_is_scored_from_the_ground_truth():
-    base = dict(side_m=0.5, speed=1.0)
+    base = {'side_m': 0.5, 'speed': 1.0}
     iso, off = (flag_study('r', ratios=(r,), trial=TrialSettings(**base)).points()[0]
                 for r in (2.0, 1.0))
     row = run_point(iso.payload())
@@ -198,13 +198,11 @@ def test_summary_finds_the_best_ratio_per_cell_and_plots():
     rows = []
     for ratio in (1.5, 2.0, 2.5):
         for seed in (0, 1):
-            rows.append({'status': 'ok', RATIO: ratio, 'num_modules': 4, 'sigma_cm': 4.5,
-                         'seed': seed, **{k: 0.0 for k in trial_module.PARAMETER_COLUMNS
-                                          if k not in (RATIO, 'num_modules', 'sigma_cm',
-                                                       'seed')},
-                         **{m: 1.0 for m in trial_module.METRIC_COLUMNS},
+            rows.append({**dict.fromkeys(trial_module.PARAMETER_COLUMNS, 0.0),
+                         **dict.fromkeys(trial_module.METRIC_COLUMNS, 1.0),
                          'rms_pct_body': (ratio - 2.5) ** 2 + seed,
-                         'isotropy': 1.0 - (ratio - 2.0) ** 2})
+                         'isotropy': 1.0 - (ratio - 2.0) ** 2, 'status': 'ok', RATIO: ratio,
+                         'num_modules': 4, 'sigma_cm': 4.5, 'seed': seed})
     table = cells(rows)
     assert len(table) == 3 and table[0]['seeds'] == 2 and table[2]['rms_pct_body'] == 0.5
     best, = best_ratios(table)
@@ -214,8 +212,8 @@ def test_summary_finds_the_best_ratio_per_cell_and_plots():
 
 
 def test_plots_are_written(tmp_path):
-    rows = [{'status': 'ok', **{k: 1.0 for k in trial_module.PARAMETER_COLUMNS},
-             **{m: float(i) for m in trial_module.METRIC_COLUMNS}, RATIO: 1.0 + i % 3,
+    rows = [{'status': 'ok', **dict.fromkeys(trial_module.PARAMETER_COLUMNS, 1.0),
+             **dict.fromkeys(trial_module.METRIC_COLUMNS, float(i)), RATIO: 1.0 + i % 3,
              'num_modules': 3 + i // 3, 'seed': 0} for i in range(6)]
     paths = write_plots(rows, tmp_path)
     assert sorted(p.name for p in paths) == ['modules.png', 'pareto.png', 'ratio.png']

@@ -6,7 +6,6 @@ Ray's runtime listens on 127.0.0.1 only (checked here); every study is small.
 import csv
 import json
 import os
-from pathlib import Path
 import signal
 import subprocess
 import sys
@@ -121,7 +120,10 @@ def test_the_local_ray_runtime_listens_on_loopback_only(tmp_path):
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                          env=env, timeout=120, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
-    listening = set(out.stdout.splitlines()) - set(before.splitlines())
-    local = [line.split()[4] for line in listening if line.strip()]
+
+    def addresses(text):
+        return {line.split()[4] for line in text.splitlines() if line.strip()}
+    local = addresses(out.stdout) - addresses(before)
     assert local, out.stdout  # Ray's servers were seen
-    assert all(a.startswith(('127.0.0.1:', '[::1]:')) for a in local), local
+    loopback = ('127.0.0.1:', '[::1]:', '[::ffff:127.0.0.1]:')
+    assert all(a.startswith(loopback) for a in local), local

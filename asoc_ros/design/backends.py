@@ -87,6 +87,7 @@ def _worker_init(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     # A worker outlives a killed parent (SIGKILL, the OOM killer), blocked on its queue
     # and holding the parent's stdout open; it leaves within a second of the parent.
+
     def watch():
         while os.getppid() == parent:
             time.sleep(PARENT_POLL_S)
