@@ -4,8 +4,9 @@ The version of the code a closed-loop trial runs: a hash of its sources (no rclp
 A design study's store keys every result with it, so a result is reused only by the
 code that made it.  The sources are those the trial module imports, followed through
 ``asoc_ros`` imports (read with :mod:`ast`, not by importing); MuJoCo's and NumPy's
-versions are part of it too, since they change the numbers.  Editing a node, a plot or
-the README leaves it as it is.
+versions are part of it too, since they change the numbers.  Each file counts by its
+syntax tree without docstrings, so a comment, a docstring or a line break leaves the
+version as it is; so does editing a node, a plot or the README.
 """
 
 from __future__ import annotations
@@ -63,12 +64,25 @@ def source_files(start: str = TRIAL_MODULE, root: Path = PACKAGE_DIR) -> list[Pa
     return sorted(set(seen.values()))
 
 
+def code_of(path: Path) -> str:
+    """Return a file's syntax tree without docstrings: what runs, not how it reads."""
+    tree = ast.parse(path.read_text(encoding='utf-8'))
+    scopes = (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)
+    for node in ast.walk(tree):
+        body = getattr(node, 'body', None)
+        if isinstance(node, scopes) and body and isinstance(body[0], ast.Expr) \
+                and isinstance(body[0].value, ast.Constant) \
+                and isinstance(body[0].value.value, str):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree)
+
+
 def hash_files(files: Iterable[Path], root: Path, extra: str = '') -> str:
-    """Return a short hash of the files' relative names and contents, and ``extra``."""
+    """Return a short hash of the files' relative names and code (:func:`code_of`)."""
     digest = hashlib.sha256(extra.encode())
     for path in files:
         digest.update(str(path.relative_to(root)).encode() + b'\0')
-        digest.update(path.read_bytes() + b'\0')
+        digest.update(code_of(path).encode() + b'\0')
     return digest.hexdigest()[:12]
 
 

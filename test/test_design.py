@@ -42,6 +42,9 @@ def test_grid_crosses_axes_and_the_ratio_sets_l_split():
         assert p.robot.l_split == pytest.approx(dict(p.axes)[RATIO] * base.l_offset)
         assert p.robot.num_modules == dict(p.axes)['num_modules']
     assert len({p.key for p in points}) == 8
+    held = flag_study('h', ratios=(1.6, 2.5), ratio_holds='l_split').points()
+    assert [p.robot.l_split for p in held] == [base.l_split] * 2
+    assert [p.robot.split_offset_ratio for p in held] == pytest.approx([1.6, 2.5])
     assert [dict(p.axes)['seed'] for p in points[:2]] == [0, 1]
 
 
@@ -52,6 +55,8 @@ def test_every_robot_is_validated_before_any_trial(tmp_path, monkeypatch, caplog
         Study('bad', grid=(('wheel_count', (3,)),))
     with pytest.raises(ValueError, match='not both'):
         Study('bad', grid=((RATIO, (2.0,)), ('l_split', (0.2,))))
+    with pytest.raises(ValueError, match='not both'):
+        Study('bad', grid=((RATIO, (2.0,)), ('l_offset', (0.2,))), ratio_holds='l_split')
     with pytest.raises(ValueError, match='side_m and speed > 0'):
         TrialSettings(speed=0.0)
     calls = []
@@ -104,6 +109,9 @@ def test_code_version_follows_the_trial_imports(tmp_path):
     assert [f.name for f in files] == ['a.py', 'b.py']
     before = versions.hash_files(files, root)
     (root / 'c.py').write_text('x = 2\n')
+    assert versions.hash_files(versions.source_files('pkg.a', root), root) == before
+    (root / 'b.py').write_text('def f():\n    """Say one."""\n    return (  # the answer\n'
+                               '        1)\n')
     assert versions.hash_files(versions.source_files('pkg.a', root), root) == before
     (root / 'b.py').write_text('def f():\n    return 2\n')
     assert versions.hash_files(versions.source_files('pkg.a', root), root) != before
@@ -184,6 +192,7 @@ def test_a_real_point_is_scored_from_the_ground_truth():
     assert row['status'] == 'ok', row['error']
     assert row['key'] == iso.key and row[RATIO] == 2.0 and row['num_modules'] == 4
     assert row['isotropy'] > 0.99 and row['contact_fraction'] > 0.9
+    assert abs(row['isotropy_best_ratio'] - 2.0) <= 0.05  # flat: the paper's optimum
     assert 0.0 < row['rms_pct_body'] < 30.0 and 0.0 < row['slip_rms'] < 0.05
     assert 0.0 < row['rms_wheel_torque'] <= row['peak_wheel_torque'] <= 10.0 + 1e-9
     assert row['peak_wheel_speed'] > 1.0 / 0.1 * 0.5  # at least half the path speed

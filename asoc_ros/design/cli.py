@@ -29,7 +29,7 @@ from asoc_ros.design.store import json_safe, ResultStore, StoreError, write_summ
 from asoc_ros.design.study import (
     flag_study, load_study, parse_list, RATIO, Study, TrialSettings
 )
-from asoc_ros.design.summary import summarise
+from asoc_ros.design.summary import cells, markdown, summarise
 from tqdm import tqdm
 
 LOG = logging.getLogger('asoc_ros.design')
@@ -46,6 +46,8 @@ def _parser() -> argparse.ArgumentParser:
     what.add_argument('--study', type=Path, help='a study YAML (doc/design.md)')
     what.add_argument('--name', default='study', help='study name (flags only)')
     what.add_argument('--ratios', default='', help=f'{RATIO} values, e.g. 1.5,2,2.5')
+    what.add_argument('--ratio-holds', choices=('l_offset', 'l_split'), default='l_offset',
+                      help='which of the two the ratio keeps (the other is set from it)')
     what.add_argument('--modules', default='', help='num_modules values, e.g. 3,4,6')
     what.add_argument('--sigmas-cm', default='', help='terrain sigma values, cm')
     what.add_argument('--seeds', type=int, default=1, help='seeds per point (0 .. K-1)')
@@ -71,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     out.add_argument('--json', action='store_true',
                      help='print the study rows as JSON (main columns)')
     out.add_argument('--json-all', action='store_true', help='--json with every column')
+    out.add_argument('--markdown', action='store_true',
+                     help='print the per-cell tables as Markdown (doc/design.md)')
     out.add_argument('--plots', type=Path, default=None,
                      help='folder for the plots (default beside the store)')
     out.add_argument('--no-plots', action='store_true')
@@ -87,7 +91,8 @@ def _study(args, parser) -> Study:
     trial = TrialSettings(side_m=args.side_m, speed=args.speed,
                           planner_acceleration=args.planner)
     return flag_study(args.name, parse_list(args.ratios), parse_list(args.modules, int),
-                      parse_list(args.sigmas_cm), args.seeds, trial)
+                      parse_list(args.sigmas_cm), args.seeds, trial,
+                      ratio_holds=args.ratio_holds)
 
 
 def run_study(study: Study, store: ResultStore, backend_name: str, workers: int = 0,
@@ -184,6 +189,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         LOG.info('plots: %s', ', '.join(str(p) for p in plots))
     if args.json or args.json_all:
         print(json.dumps(json_safe(rows, None if args.json_all else JSON_COLUMNS)))
+    elif args.markdown:
+        print(markdown(cells(rows)))
     else:
         print(json.dumps(summary['best'], indent=1))
     LOG.info('%d points: %d stored before, %d run now (%d failed) in %.1f s -> %s',

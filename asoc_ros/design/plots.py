@@ -4,7 +4,8 @@ A study's plots (matplotlib, Agg; no rclpy).
 - ``ratio.png``: closed-loop RMS against ``l_split / l_offset`` per (N, sigma), beside the
   isotropy against the ratio for the same terrain;
 - ``modules.png``: RMS against the number of modules, one line per ratio, per sigma;
-- ``pareto.png``: RMS against peak wheel torque of every cell, its Pareto front drawn.
+- ``pareto.png``: RMS against peak (and RMS) wheel torque of every cell, per sigma, with
+  the Pareto front of each panel.
 
 Each point of a curve is a cell's mean over seeds, the bar its standard deviation.
 """
@@ -78,20 +79,38 @@ def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
                             label=f'ratio {ratio:g}')
             ax.set_title(f'sigma {sigma:g} cm', fontsize=10), ax.grid(alpha=0.3)
             ax.set_xlabel('number of modules N'), ax.legend(fontsize=7)
+            ax.set_xticks(sorted({c['num_modules'] for c in here}))
         axes[0][0].set_ylabel('RMS tracking error (% body)')
         written.append(_save(plt, fig, folder / 'modules.png'))
     if len(table) > 1:
-        costs = np.array([[c['rms_pct_body'], c['peak_wheel_torque']] for c in table])
-        front = pareto_front(costs)
-        fig, ax = plt.subplots(figsize=(6, 4.5))
-        scatter = ax.scatter(costs[:, 1], costs[:, 0], c=[c[RATIO] for c in table],
-                             s=[12 * c['num_modules'] for c in table], cmap='viridis')
-        ax.plot(costs[front, 1], costs[front, 0], 'k--', lw=1, label='Pareto front')
-        fig.colorbar(scatter, label='l_split / l_offset (marker size: N)')
-        ax.set_xlabel('peak wheel torque (N m)'), ax.set_ylabel('RMS tracking error (% body)')
-        ax.grid(alpha=0.3), ax.legend(fontsize=8)
-        written.append(_save(plt, fig, folder / 'pareto.png'))
+        written.append(_pareto(plt, table, folder / 'pareto.png'))
     return written
+
+
+def _pareto(plt, table, path: Path) -> Path:
+    # One column per sigma (terrain is not a design choice, so fronts are per terrain);
+    # the peak torque (top) is often the drive's limit on rough terrain, so the RMS
+    # torque (bottom) is drawn too.
+    sigmas = sorted({c['sigma_cm'] for c in table})
+    fig, axes = plt.subplots(2, len(sigmas), figsize=(5 * len(sigmas), 7.5), squeeze=False,
+                             layout='constrained')
+    for column, sigma in enumerate(sigmas):
+        here = [c for c in table if c['sigma_cm'] == sigma]
+        for row, torque in enumerate(('peak_wheel_torque', 'rms_wheel_torque')):
+            ax = axes[row][column]
+            costs = np.array([[c['rms_pct_body'], c[torque]] for c in here])
+            front = pareto_front(costs)
+            scatter = ax.scatter(costs[:, 1], costs[:, 0], c=[c[RATIO] for c in here],
+                                 s=[12 * c['num_modules'] for c in here], cmap='viridis')
+            ax.plot(costs[front, 1], costs[front, 0], 'k--', lw=1, label='Pareto front')
+            ax.set_xlabel(f'{torque.replace("_", " ")} (N m)'), ax.grid(alpha=0.3)
+            ax.set_title(f'sigma {sigma:g} cm', fontsize=10), ax.legend(fontsize=8)
+            if column == 0:
+                ax.set_ylabel('RMS tracking error (% body)')
+    fig.colorbar(scatter, ax=axes, label='l_split / l_offset (marker size: N)')
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def _save(plt, fig, path: Path) -> Path:

@@ -5,9 +5,10 @@ A study is a base robot (``config/robot.yaml``, or another file of its kind), ba
 settings, and axes to vary: a grid (every combination) and optionally a random sample
 (``count`` points drawn uniformly from ranges), crossed with each other.  An axis is a
 robot description field (``num_modules``, ``l_offset``, ``wheel_radius``,
-``suspension_stiffness``, ...), ``l_split_over_l_offset`` (sets ``l_split`` from the
-point's ``l_offset``: the ratio that alone sets isotropy), or a :class:`TrialSettings`
-field.  Every point's robot passes :class:`~asoc_ros.robot_description.RobotDescription`
+``suspension_stiffness``, ...), ``l_split_over_l_offset`` (the ratio that alone sets
+isotropy: it sets ``l_split`` from the point's ``l_offset``, or with ``ratio_holds:
+l_split`` the ``l_offset`` from its ``l_split``), or a :class:`TrialSettings` field.
+Every point's robot passes :class:`~asoc_ros.robot_description.RobotDescription`
 validation when the study is built, before any trial starts.
 
 A point's key hashes its resolved parameters (the whole robot, the whole trial) with
@@ -151,8 +152,12 @@ class Study:
     trial: TrialSettings = TrialSettings()
     grid: tuple[tuple[str, tuple], ...] = ()
     sample: Optional[RandomSample] = None
+    ratio_holds: str = 'l_offset'
 
     def __post_init__(self) -> None:
+        if self.ratio_holds not in ('l_offset', 'l_split'):
+            raise ValueError(f"ratio_holds must be 'l_offset' or 'l_split', "
+                             f'got {self.ratio_holds!r}')
         names = [name for name, _ in self.grid]
         names += [name for name, _, _ in (self.sample.ranges if self.sample else ())]
         unknown = sorted(set(names) - AXES)
@@ -162,8 +167,10 @@ class Study:
         duplicated = sorted({n for n in names if names.count(n) > 1})
         if duplicated:
             raise ValueError(f'axis {", ".join(duplicated)} given more than once')
-        if RATIO in names and 'l_split' in names:
-            raise ValueError(f'give {RATIO} or l_split, not both')
+        if RATIO in names and ('l_split' if self.ratio_holds == 'l_offset'
+                               else 'l_offset') in names:
+            raise ValueError(f'{RATIO} sets the other of l_split and l_offset: give it or '
+                             'them, not both')
         for name, values in self.grid:
             if not values:
                 raise ValueError(f'axis {name} has no values')
@@ -196,8 +203,10 @@ class Study:
     def _point(self, axes: Mapping[str, Any], version: str) -> DesignPoint:
         robot = {k: v for k, v in axes.items() if k in ROBOT_AXES}
         robot = RobotDescription.from_mapping({**dataclasses.asdict(self.robot), **robot})
-        if RATIO in axes:
+        if RATIO in axes and self.ratio_holds == 'l_offset':
             robot = dataclasses.replace(robot, l_split=float(axes[RATIO]) * robot.l_offset)
+        elif RATIO in axes:
+            robot = dataclasses.replace(robot, l_offset=robot.l_split / float(axes[RATIO]))
         trial = dataclasses.replace(self.trial, **{k: v for k, v in axes.items()
                                                    if k in TRIAL_AXES})
         return DesignPoint(robot, trial, tuple(axes.items()), version)
@@ -211,7 +220,7 @@ def parse_list(text: str, kind=float) -> tuple:
         raise ValueError(f'expected comma-separated {kind.__name__}s, got {text!r}') from None
 
 
-_STUDY_KEYS = {'name', 'robot', 'trial', 'grid', 'seeds', 'random'}
+_STUDY_KEYS = {'name', 'robot', 'trial', 'grid', 'seeds', 'random', 'ratio_holds'}
 
 
 def load_study(path: str | os.PathLike) -> Study:
@@ -221,7 +230,8 @@ def load_study(path: str | os.PathLike) -> Study:
     ``name``; ``robot``: a robot YAML path (relative to the study file) or a mapping
     of robot fields over ``config/robot.yaml``; ``trial``: trial settings; ``grid``:
     axis -> list of values; ``seeds``: K (a ``seed`` axis 0 .. K-1); ``random``:
-    ``{count, seed, ranges: {axis: [low, high]}}``.
+    ``{count, seed, ranges: {axis: [low, high]}}``; ``ratio_holds``: ``l_offset``
+    (default) or ``l_split``, the one the ratio axis keeps.
 
     :raises ValueError: on an unknown key, axis or invalid value.
     """
@@ -258,15 +268,17 @@ def load_study(path: str | os.PathLike) -> Study:
         trial = TrialSettings(**(doc.get('trial') or {}))
     except TypeError as exc:
         raise ValueError(f'{path}: trial: {exc}') from None
-    return Study(str(doc.get('name', path.stem)), robot, trial, tuple(grid), sample)
+    return Study(str(doc.get('name', path.stem)), robot, trial, tuple(grid), sample,
+                 str(doc.get('ratio_holds', 'l_offset')))
 
 
 def flag_study(name: str, ratios: Sequence[float] = (), modules: Sequence[int] = (),
                sigmas_cm: Sequence[float] = (), seeds: int = 1,
                trial: TrialSettings = TrialSettings(),
-               robot: Optional[RobotDescription] = None) -> Study:
+               robot: Optional[RobotDescription] = None,
+               ratio_holds: str = 'l_offset') -> Study:
     """Return the common study the ``design`` flags describe."""
     grid = [(RATIO, tuple(ratios)), ('num_modules', tuple(modules)),
             ('sigma_cm', tuple(sigmas_cm)), ('seed', tuple(range(seeds)))]
     return Study(name, robot or load_robot_description(), trial,
-                 tuple((k, v) for k, v in grid if v))
+                 tuple((k, v) for k, v in grid if v), ratio_holds=ratio_holds)

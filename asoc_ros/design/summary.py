@@ -42,7 +42,12 @@ def cells(rows: Sequence[dict]) -> list[dict]:
 
 
 def best_ratios(table: Sequence[dict]) -> list[dict]:
-    """Return per (num_modules, sigma_cm) the ratio of least RMS and of most isotropy."""
+    """
+    Return per (num_modules, sigma_cm) the ratio of least RMS and of most isotropy.
+
+    ``isotropy_best_ratio`` is the fine-grid isotropy optimum for the terrain met, averaged
+    over the group's cells.
+    """
     groups = defaultdict(list)
     for cell in table:
         groups[(cell['num_modules'], cell['sigma_cm'])].append(cell)
@@ -55,6 +60,8 @@ def best_ratios(table: Sequence[dict]) -> list[dict]:
         out.append({'num_modules': modules, 'sigma_cm': sigma,
                     'ratio_min_rms': rms[RATIO], 'min_rms_pct_body': round(rms['rms_pct_body'], 3),
                     'ratio_max_isotropy': iso[RATIO], 'max_isotropy': round(iso['isotropy'], 4),
+                    'isotropy_best_ratio': round(float(np.mean(
+                        [m['isotropy_best_ratio'] for m in members])), 3),
                     'seeds': min(m['seeds'] for m in members)})
     return out
 
@@ -70,3 +77,46 @@ def summarise(study: Study, rows: Sequence[dict], counts: dict, backend: str,
             'ok': len(rows) - len(failed), 'failed_points': [
                 {'key': r['key'], 'error': r['error']} for r in failed],
             'best': best_ratios(table), 'cells': table}
+
+
+def markdown(table: Sequence[dict]) -> str:
+    """
+    Return the cells as Markdown tables, one per sigma (``design --markdown``).
+
+    Rows are ratios, columns the numbers of modules: RMS mean ± std over seeds, then the
+    isotropy; the least RMS and the most isotropy of each column in bold.
+    """
+    out = []
+    for sigma in sorted({c['sigma_cm'] for c in table}):
+        here = [c for c in table if c['sigma_cm'] == sigma]
+        modules = sorted({c['num_modules'] for c in here})
+        ratios = sorted({c[RATIO] for c in here})
+        by = {(c[RATIO], c['num_modules']): c for c in here}
+        best_rms = {n: min((c for c in here if c['num_modules'] == n),
+                           key=lambda c: c['rms_pct_body']) for n in modules}
+        best_iso = {n: max((c for c in here if c['num_modules'] == n),
+                           key=lambda c: c['isotropy']) for n in modules}
+        seeds = min(c['seeds'] for c in here)
+        out.append(f'sigma = {sigma:g} cm ({seeds} seeds per cell; RMS tracking error in % '
+                   'of the body, mean ± std; isotropy)\n')
+        out.append('| l_split / l_offset | ' + ' | '.join(
+            f'N = {n}: RMS | N = {n}: isotropy' for n in modules) + ' |')
+        out.append('|---' * (1 + 2 * len(modules)) + '|')
+        for ratio in ratios:
+            cells_ = []
+            for n in modules:
+                c = by.get((ratio, n))
+                if c is None:
+                    cells_ += ['', '']
+                    continue
+                rms = f'{c["rms_pct_body"]:.2f} ± {c["rms_pct_body_std"]:.2f}'
+                iso = f'{c["isotropy"]:.3f}'
+                cells_ += [f'**{rms}**' if c is best_rms[n] else rms,
+                           f'**{iso}**' if c is best_iso[n] else iso]
+            out.append(f'| {ratio:g} | ' + ' | '.join(cells_) + ' |')
+        optimum = ', '.join(f'N = {n}: ' + format(np.mean(
+            [c['isotropy_best_ratio'] for c in here if c['num_modules'] == n]), '.2f')
+            for n in modules)
+        out.append(f'\nIsotropy optimum on the 0.01 grid for the terrain angles met: {optimum}.')
+        out.append('')
+    return '\n'.join(out)

@@ -11,6 +11,9 @@ Besides the tracking errors, the probe reads the ground truth every control peri
   [0, 2 pi) per module, with the axle roll ``beta`` and wheel inclination ``gamma``
   the robot met on this terrain (one recorded control period per sample);
 - ``isotropy_on_path``: the same at the caster headings the robot actually had;
+- ``isotropy_best_ratio``: the ``l_split / l_offset`` (Table II's grid, 1.50 to 4.00 by
+  0.01) of the highest mean isotropy for the terrain angles this trial met: the
+  isotropy optimum for this terrain, to set beside the ratio that tracks best;
 - ``peak_wheel_speed`` (rad/s) and ``peak_wheel_torque`` (N m): the largest magnitude
   over all wheels and periods (on rough terrain the torque peak is often the drive's
   limit), and ``rms_wheel_torque`` (N m) over all wheels and periods;
@@ -27,7 +30,7 @@ import traceback
 
 from asoc_ros.design.study import RATIO, TrialSettings
 from asoc_ros.experiments import run_trial, TrialConfig
-from asoc_ros.isotropy import robot_isotropy
+from asoc_ros.isotropy import robot_isotropy, TABLE_RATIOS
 from asoc_ros.kinematics import AsocKinematics, MAX_TILT
 from asoc_ros.path import square
 from asoc_ros.robot_description import RobotDescription
@@ -45,8 +48,8 @@ PARAMETER_COLUMNS = (RATIO, 'num_modules', 'l_split', 'l_offset', 'wheel_radius'
                      'planner_acceleration', 'planner_gain', 'torque_limit', 'friction',
                      'side_m', 'speed')
 METRIC_COLUMNS = ('rms_pct_body', 'contour_rms_pct_body', 'max_pct_body', 'isotropy',
-                  'isotropy_on_path', 'peak_wheel_speed', 'peak_wheel_torque',
-                  'rms_wheel_torque', 'contact_fraction', 'slip_rms')
+                  'isotropy_on_path', 'isotropy_best_ratio', 'peak_wheel_speed',
+                  'peak_wheel_torque', 'rms_wheel_torque', 'contact_fraction', 'slip_rms')
 COLUMNS = ('key', 'version', 'status', 'error', *PARAMETER_COLUMNS, *METRIC_COLUMNS,
            'wall_s')
 
@@ -83,9 +86,11 @@ class Probe:
         alpha, beta = np.array(self.alpha), np.array(self.beta)
         gamma = np.array(self.gamma)
         uniform = np.random.default_rng(ISOTROPY_SEED).uniform(0.0, 2.0 * np.pi, alpha.shape)
+        curve = robot_isotropy(TABLE_RATIOS, uniform, beta, gamma).mean(axis=1)
         return {
             'isotropy': float(robot_isotropy(ratio, uniform, beta, gamma).mean()),
             'isotropy_on_path': float(robot_isotropy(ratio, alpha, beta, gamma).mean()),
+            'isotropy_best_ratio': float(TABLE_RATIOS[int(np.argmax(curve))]),
             'peak_wheel_speed': self.peak_speed,
             'peak_wheel_torque': self.peak_torque,
             'rms_wheel_torque': float(np.sqrt(self.torque_sq / max(self.wheels, 1))),
