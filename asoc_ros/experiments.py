@@ -71,6 +71,8 @@ class TrialConfig:
     :ivar planner_acceleration: > 0: the planned follower (:mod:`asoc_ros.planning`) with
         this per-axis limit, m/s^2; 0: the paper's reference and follower.
     :ivar planner_gain: The planned follower's position gain, 1/s (None: its default).
+    :ivar perfect_state: The follower and the controller's frame get MuJoCo's true pose
+        instead of the odometry estimate (the ablation's "perfect state" row).
     """
 
     sigma_cm: float = 0.0
@@ -83,6 +85,7 @@ class TrialConfig:
     imu_yaw: bool = True
     planner_acceleration: float = 0.0
     planner_gain: Optional[float] = None
+    perfect_state: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.terrain_source, TerrainSource):
@@ -160,9 +163,11 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
         if fix is not None:
             odometry.correct(fix[0], fix[1], fix[2], fix[3])
-        velocity, omega = follower.command(t, odometry.pose)
+        state = (np.array([pose[0], pose[1], yaw_of(reading.base_orientation)])
+                 if config.perfect_state else odometry.pose)
+        velocity, omega = follower.command(t, state)
         out = controller.command(Command(Frame.INERTIAL, np.array([*velocity, omega])),
-                                 reading.alpha, dt, float(odometry.pose[2]), beta, gamma)
+                                 reading.alpha, dt, float(state[2]), beta, gamma)
         world.step(out.wheel_speeds)
         if on_step is not None:
             on_step(world, t)
@@ -301,8 +306,9 @@ def _print_table_four(rows):
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run asoc_ros experiments``."""
     parser = argparse.ArgumentParser(prog='experiments', description=__doc__.split('\n')[0])
-    parser.add_argument('--table', choices=('3', '4', 'estimator', 'all'), default='all',
-                        help='3, 4, the terrain estimator against ground truth, or all')
+    parser.add_argument('--table', choices=('3', '4', 'estimator', 'ablation', 'all'),
+                        default='all', help='3, 4, the terrain estimator against ground '
+                        'truth, all of those, or the ablation (asoc_ros/ablation.py)')
     parser.add_argument('--seeds', type=int, default=3, help='terrain seeds per cell')
     parser.add_argument('--json', action='store_true', help='print the table(s) as JSON only')
     parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
@@ -311,13 +317,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--no-plots', action='store_true')
     parser.add_argument('--planner', type=float, default=0.0, metavar='A',
                         help='Table III with the planned follower, per-axis limit A m/s^2 '
-                             '(0: the paper reference and follower)')
+                             '(0: the paper reference and follower; the ablation plans '
+                             'with A, or the default when 0)')
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error('--seeds must be >= 1')
     start = time.monotonic()
     output = {}
     progress = not args.json or sys.stderr.isatty()
+    if args.table == 'ablation':
+        from asoc_ros.ablation import ablation_table, format_ablation
+        rows = ablation_table(args.seeds, args.workers, progress,
+                              args.planner or PlannerConfig().acceleration)
+        print(json.dumps(rows) if args.json else format_ablation(rows, seeds=args.seeds))
+        if not args.json:
+            print(f'({time.monotonic() - start:.1f} s)')
+        return 0
     if args.table in ('3', 'all'):
         rows, results = table_three(args.seeds, args.workers, progress, args.planner)
         output['table_3'] = rows

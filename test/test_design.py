@@ -4,6 +4,8 @@ import dataclasses
 import errno
 import json
 import logging
+import os
+import signal
 
 from asoc_ros import code_version as versions
 from asoc_ros.design import cli, store as store_module, trial as trial_module
@@ -163,6 +165,24 @@ def test_a_failed_trial_is_recorded_and_the_study_goes_on_and_resumes(
     assert cli.main(args) == 3 and len(calls) == 12
     assert cli.main(args + ['--retry-failed']) == 3 and len(calls) == 15
     assert len(list(csv.DictReader(open(store)))) == 15
+
+
+def test_ctrl_c_stops_after_the_running_trial_and_keeps_it(tmp_path, monkeypatch, caplog):
+    calls = []
+    score = fake_score(calls)
+
+    def interrupted(robot, trial):
+        if len(calls) == 1:  # Ctrl-C while the second trial runs
+            os.kill(os.getpid(), signal.SIGINT)
+        return score(robot, trial)
+    monkeypatch.setattr(trial_module, 'score', interrupted)
+    store = tmp_path / 'stop.csv'
+    handler = signal.getsignal(signal.SIGINT)
+    assert cli.main(['--ratios', '1.5,2.0,2.5,3.0', '--backend', 'inline', '--store',
+                     str(store), '--no-plots']) == 130
+    assert signal.getsignal(signal.SIGINT) is handler  # put back
+    assert len(calls) == 2 and len(ResultStore(store).done()) == 2  # the running one kept
+    assert 'run the same command again to resume' in caplog.text
 
 
 def test_a_full_disk_is_one_error_and_keeps_the_rows_written(tmp_path, monkeypatch, caplog):

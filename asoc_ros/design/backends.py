@@ -2,9 +2,11 @@
 Where a study's trials run: this process, local worker processes, or a Ray cluster.
 
 Every backend keeps at most a few trials per CPU in flight and yields rows as they
-finish, so the caller stores each at once.  Ctrl-C (KeyboardInterrupt in the caller) is
-handled by :meth:`Backend.drain`: nothing new starts, the trials already running finish
-and are yielded, so a stop never loses finished work; a second Ctrl-C abandons them.
+finish, so the caller stores each at once.  ``run(payloads, stop)`` polls ``stop()`` at
+least every half second: once it is true nothing new starts, and the trials already
+running finish and are yielded, so a stop never loses finished work.  (The caller's
+Ctrl-C handler sets the flag; a KeyboardInterrupt cannot be relied on, as a C extension
+waiting inside, Ray's among them, may swallow it.)
 
 Ray.  ``address`` None starts a local Ray runtime of ``workers`` CPUs that listens on
 127.0.0.1 only (Ray's single-node switch ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, set
@@ -25,7 +27,7 @@ from pathlib import Path
 import signal
 import threading
 import time
-from typing import Iterator, Optional, Sequence
+from typing import Callable, Iterator, Optional, Sequence
 
 from asoc_ros.design.trial import run_point
 
@@ -57,13 +59,10 @@ class Backend:
     def close(self) -> None:
         """Release workers and runtimes."""
 
-    def run(self, payloads: Sequence[dict]) -> Iterator[dict]:
-        """Yield one row per payload, in the order they finish."""
+    def run(self, payloads: Sequence[dict],
+            stop: Callable[[], bool] = lambda: False) -> Iterator[dict]:
+        """Yield one row per payload in the order they finish, until ``stop()``."""
         raise NotImplementedError
-
-    def drain(self) -> Iterator[dict]:
-        """After an interrupt: start nothing new, yield the trials already running."""
-        return iter(())
 
     @property
     def running(self) -> int:
@@ -76,8 +75,10 @@ class InlineBackend(Backend):
 
     name = 'inline'
 
-    def run(self, payloads):
+    def run(self, payloads, stop=lambda: False):
         for payload in payloads:
+            if stop():
+                return
             yield run_point(payload)
 
 
@@ -110,10 +111,12 @@ class _Scheduler(Backend):
     def _result(self, handle, payload: dict) -> dict:
         raise NotImplementedError
 
-    def run(self, payloads):
+    def run(self, payloads, stop=lambda: False):
         todo = list(reversed(payloads))
         limit = max(1, self.workers * IN_FLIGHT_PER_WORKER)
         while todo or self._running:
+            if stop():
+                todo.clear()
             while todo and len(self._running) < limit:
                 payload = todo.pop()
                 self._running[self._submit(payload)] = payload
@@ -123,10 +126,6 @@ class _Scheduler(Backend):
         for handle in self._wait(list(self._running), timeout):
             payload = self._running.pop(handle)
             yield self._result(handle, payload)
-
-    def drain(self):
-        while self._running:
-            yield from self._collect(0.5)
 
 
 class LocalBackend(_Scheduler):

@@ -9,8 +9,10 @@ Examples::
 
 Results go to ``--store`` (CSV, one row per point, appended as each finishes) and a JSON
 summary beside it; running the same command again runs only the points not stored yet.
-Exit status: 0 all points ok, 3 some failed (recorded with their error), 2 an invalid
-study, 1 the store cannot be written, 130 interrupted (what finished is kept).
+Ctrl-C (or SIGTERM) starts no new trial and waits for the running ones, which are stored;
+a second Ctrl-C abandons them.  Exit status: 0 all points ok, 3 some failed (recorded
+with their error), 2 an invalid study, 1 the store cannot be written, 130 interrupted
+(what finished is kept).
 """
 
 from __future__ import annotations
@@ -19,7 +21,9 @@ import argparse
 import json
 import logging
 from pathlib import Path
+import signal
 import sys
+import threading
 import time
 from typing import Optional, Sequence
 
@@ -95,6 +99,35 @@ def _study(args, parser) -> Study:
                       ratio_holds=args.ratio_holds)
 
 
+class StopRequest:
+    """
+    SIGINT and SIGTERM, the first of which asks the study to stop (module docstring).
+
+    The second raises KeyboardInterrupt (abandon the running trials).  Outside the main
+    thread (a caller's worker thread) signals stay as they are and nothing is requested.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous = {}
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> 'StopRequest':
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+
+
 def run_study(study: Study, store: ResultStore, backend_name: str, workers: int = 0,
               address: Optional[str] = None, retry_failed: bool = False,
               progress: bool = True) -> tuple[list[dict], dict]:
@@ -121,21 +154,22 @@ def run_study(study: Study, store: ResultStore, backend_name: str, workers: int 
         bar.set_postfix(done=counts['ran'], failed=counts['failed'], refresh=False)
         bar.update()
 
-    with bar:
+    with bar, StopRequest() as stop:
         if todo:
             with make_backend(backend_name, workers, address) as backend:
+
+                def stopping():
+                    if stop.requested and not counts['interrupted']:
+                        counts['interrupted'] = True
+                        LOG.warning('interrupted: waiting for the %d running trial(s) to '
+                                    'finish (Ctrl-C again to abandon them)', backend.running)
+                    return stop.requested
                 try:
-                    for row in backend.run(todo):
+                    for row in backend.run(todo, stopping):
                         record(row)
                 except KeyboardInterrupt:
                     counts['interrupted'] = True
-                    LOG.warning('interrupted: waiting for the %d running trial(s) to finish '
-                                '(Ctrl-C again to abandon them)', backend.running)
-                    try:
-                        for row in backend.drain():
-                            record(row)
-                    except KeyboardInterrupt:
-                        LOG.warning('abandoned the running trials')
+                    LOG.warning('abandoned the running trials')
     latest = store.done(retry_failed=False)
     rows = [latest[p.key] for p in points if p.key in latest]
     if counts['interrupted']:

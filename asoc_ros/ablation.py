@@ -1,0 +1,91 @@
+"""
+Where the tracking error comes from: the ablation table of ``experiments --table ablation``.
+
+Each row adds one source of error to the one above it, on the paper's square at each
+Table III sigma, with the same seeds (no rclpy):
+
+1. the **floor**: the planned reference (|a| <= A per axis) driven perfectly, scored
+   against the paper's timed path; no simulation, the same at every sigma;
+2. the planned follower on MuJoCo with **perfect state** (the follower and the
+   controller's frame get the true pose) and true terrain angles: what execution adds
+   (wheel slip and skid, contact, the inner loop's lag);
+3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
+4. + the **estimated terrain** (axle force sensors) instead of the true angles;
+
+then rows 2-4 again with the paper's follower (corners turned at once).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+from asoc_ros.experiments import run_many, TABLE_III_SIGMAS_CM, TrialConfig
+from asoc_ros.node_parameters import TerrainSource
+from asoc_ros.path import square, tracking_errors
+from asoc_ros.planning import plan_reference, PlannerConfig
+from asoc_ros.robot_description import load_robot_description
+import numpy as np
+
+#: (row name, trial settings over TrialConfig's defaults); 'A' is the planner's limit.
+VARIANTS = (
+    ('planned, perfect state', {'perfect_state': True}),
+    ('planned, + odometry', {}),
+    ('planned, + odometry, + estimated terrain', {'terrain_source': TerrainSource.FORCE}),
+    ('paper follower, perfect state', {'perfect_state': True, 'planner_acceleration': 0.0}),
+    ('paper follower, + odometry', {'planner_acceleration': 0.0}),
+    ('paper follower, + odometry, + estimated terrain',
+     {'planner_acceleration': 0.0, 'terrain_source': TerrainSource.FORCE}),
+)
+
+
+def floor_pct(acceleration: float, dt: float = 0.01) -> float:
+    """Return the RMS (% body) of the planned reference itself against the paper's square."""
+    trajectory = square()
+    reference = plan_reference(trajectory, acceleration, PlannerConfig().dt)
+    times = np.arange(0.0, trajectory.duration + dt / 2, dt)
+    xy = np.column_stack([np.interp(times, reference.times, reference.position[:, i])
+                          for i in (0, 1)])
+    return tracking_errors(times, xy, trajectory,
+                           load_robot_description().body_length).rms_pct_body
+
+
+def ablation_table(seeds: int, workers: int = 0, progress: bool = True,
+                   acceleration: float = PlannerConfig().acceleration,
+                   sigmas_cm: Sequence[float] = TABLE_III_SIGMAS_CM) -> list[dict]:
+    """
+    Run the ablation (module docstring); return one row per variant.
+
+    Each row: ``name``, then per sigma ``rms_<sigma>`` and ``std_<sigma>`` (% body, over
+    ``seeds`` seeds).
+    """
+    configs = []
+    for _, overrides in VARIANTS:
+        values = {'planner_acceleration': acceleration, **overrides}
+        configs += [dataclasses.replace(TrialConfig(sigma_cm=s, seed=k), **values)
+                    for s in sigmas_cm for k in range(seeds)]
+    results = run_many(configs, workers, progress)
+    floor = round(floor_pct(acceleration), 3)
+    rows = [{'name': f'floor: the plan (|a| <= {acceleration:g} m/s^2) driven perfectly',
+             **{f'rms_{s}': floor for s in sigmas_cm}, **{f'std_{s}': 0.0 for s in sigmas_cm}}]
+    for i, (name, _) in enumerate(VARIANTS):
+        row = {'name': name}
+        mine = results[i * len(sigmas_cm) * seeds:(i + 1) * len(sigmas_cm) * seeds]
+        for s in sigmas_cm:
+            rms = np.array([r.metrics.rms_pct_body for r in mine if r.config.sigma_cm == s])
+            row[f'rms_{s}'] = round(float(rms.mean()), 3)
+            row[f'std_{s}'] = round(float(rms.std()), 3)
+        rows.append(row)
+    return rows
+
+
+def format_ablation(rows: Sequence[dict], sigmas_cm: Sequence[float] = TABLE_III_SIGMAS_CM,
+                    seeds: int = 0) -> str:
+    """Return the ablation as a Markdown table (mean ± std over seeds, % body)."""
+    lines = [f'Ablation: RMS tracking error (% body), mean ± std over {seeds} seeds',
+             '', '| row | ' + ' | '.join(f'σ = {s:g} cm' for s in sigmas_cm) + ' |',
+             '|---' * (1 + len(sigmas_cm)) + '|']
+    for row in rows:
+        lines.append(f'| {row["name"]} | ' + ' | '.join(
+            f'{row[f"rms_{s}"]:.2f} ± {row[f"std_{s}"]:.2f}' for s in sigmas_cm) + ' |')
+    return '\n'.join(lines)
