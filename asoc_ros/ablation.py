@@ -1,5 +1,5 @@
 """
-Where the tracking error comes from: the ablation table of ``experiments --table ablation``.
+Where the tracking error comes from: the ablation table (executable ``ablation``).
 
 Each row adds one source of error to the one above it, on the paper's square at each
 Table III sigma, with the same seeds (no rclpy):
@@ -13,12 +13,18 @@ Table III sigma, with the same seeds (no rclpy):
 4. + the **estimated terrain** (axle force sensors) instead of the true angles;
 
 then rows 2-4 again with the paper's follower (corners turned at once).
+
+``ablation --seeds 5 [--json] [--planner A] [--workers N]``.
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
-from typing import Sequence
+import json
+import sys
+import time
+from typing import Optional, Sequence
 
 from asoc_ros.experiments import run_many, TABLE_III_SIGMAS_CM, TrialConfig
 from asoc_ros.node_parameters import TerrainSource
@@ -89,3 +95,29 @@ def format_ablation(rows: Sequence[dict], sigmas_cm: Sequence[float] = TABLE_III
         lines.append(f'| {row["name"]} | ' + ' | '.join(
             f'{row[f"rms_{s}"]:.2f} ± {row[f"std_{s}"]:.2f}' for s in sigmas_cm) + ' |')
     return '\n'.join(lines)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run asoc_ros ablation``."""
+    parser = argparse.ArgumentParser(prog='ablation', description=__doc__.split('\n')[1])
+    parser.add_argument('--seeds', type=int, default=5, help='terrain seeds per cell')
+    parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
+    parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
+                        metavar='A', help='per-axis limit of the planned rows, m/s^2')
+    parser.add_argument('--json', action='store_true', help='print the rows as JSON only')
+    args = parser.parse_args(argv)
+    if args.seeds < 1 or not args.planner > 0.0:
+        parser.error('--seeds must be >= 1 and --planner > 0')
+    start = time.monotonic()
+    rows = ablation_table(args.seeds, args.workers, not args.json or sys.stderr.isatty(),
+                          args.planner)
+    if args.json:
+        print(json.dumps(rows))
+    else:
+        print(format_ablation(rows, seeds=args.seeds))
+        print(f'({time.monotonic() - start:.1f} s)')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

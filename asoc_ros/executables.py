@@ -26,6 +26,7 @@ CONSOLE_SCRIPTS = {
     'bringup': 'asoc_ros.nodes.bringup:main',
     'experiments': 'asoc_ros.experiments:main',
     'design': 'asoc_ros.design.cli:main',
+    'ablation': 'asoc_ros.ablation:main',
     'record': 'asoc_ros.bag.record:main',
     'replay': 'asoc_ros.bag.replay:main',
     'regress': 'asoc_ros.bag.regress:main',

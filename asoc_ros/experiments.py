@@ -306,9 +306,8 @@ def _print_table_four(rows):
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run asoc_ros experiments``."""
     parser = argparse.ArgumentParser(prog='experiments', description=__doc__.split('\n')[0])
-    parser.add_argument('--table', choices=('3', '4', 'estimator', 'ablation', 'all'),
-                        default='all', help='3, 4, the terrain estimator against ground '
-                        'truth, all of those, or the ablation (asoc_ros/ablation.py)')
+    parser.add_argument('--table', choices=('3', '4', 'estimator', 'all'), default='all',
+                        help='3, 4, the terrain estimator against ground truth, or all')
     parser.add_argument('--seeds', type=int, default=3, help='terrain seeds per cell')
     parser.add_argument('--json', action='store_true', help='print the table(s) as JSON only')
     parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
@@ -317,22 +316,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--no-plots', action='store_true')
     parser.add_argument('--planner', type=float, default=0.0, metavar='A',
                         help='Table III with the planned follower, per-axis limit A m/s^2 '
-                             '(0: the paper reference and follower; the ablation plans '
-                             'with A, or the default when 0)')
+                             '(0: the paper reference and follower)')
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error('--seeds must be >= 1')
     start = time.monotonic()
     output = {}
     progress = not args.json or sys.stderr.isatty()
-    if args.table == 'ablation':
-        from asoc_ros.ablation import ablation_table, format_ablation
-        rows = ablation_table(args.seeds, args.workers, progress,
-                              args.planner or PlannerConfig().acceleration)
-        print(json.dumps(rows) if args.json else format_ablation(rows, seeds=args.seeds))
-        if not args.json:
-            print(f'({time.monotonic() - start:.1f} s)')
-        return 0
     if args.table in ('3', 'all'):
         rows, results = table_three(args.seeds, args.workers, progress, args.planner)
         output['table_3'] = rows

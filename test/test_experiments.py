@@ -33,3 +33,23 @@ def test_table_json_interface(capsys):
 def test_bad_trial_config_is_rejected():
     with pytest.raises(ValueError, match='terrain_source'):
         TrialConfig(terrain_source='lidar')
+
+
+def test_the_floor_is_the_plan_alone_and_falls_with_the_limit():
+    from asoc_ros.ablation import floor_pct
+    five, ten = floor_pct(5.0), floor_pct(10.0)
+    assert 3.0 < five < 4.5  # the paper's square cannot be tracked better at 5 m/s^2
+    assert ten < 0.6 * five
+
+
+@pytest.mark.e2e
+def test_ablation_rows_add_one_cause_each(capsys):
+    from asoc_ros import ablation
+    assert ablation.main(['--seeds', '1', '--json', '--workers', '2']) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert len(rows) == 1 + len(ablation.VARIANTS)
+    floor, perfect, odometry = rows[0], rows[1], rows[2]
+    for sigma in (0.0, 1.5, 3.0, 4.5):
+        assert floor[f'rms_{sigma}'] < perfect[f'rms_{sigma}']  # nothing beats the floor
+    # Flat ground: the estimate can only add error to the true state.
+    assert perfect['rms_0.0'] < odometry['rms_0.0']
