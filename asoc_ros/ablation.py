@@ -10,6 +10,9 @@ Table III sigma, with the same seeds (no rclpy):
    controller's frame get the true pose) and true terrain angles: what execution adds
    (wheel slip and skid, contact, the inner loop's lag);
 3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
+   then the same with the IMU's acceleration fused into the velocity
+   (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
+   0.05 m/s^2 bias (a MEMS part's), and that bias estimated with the default settings;
 4. + the **estimated terrain** (axle force sensors) instead of the true angles;
 
 then rows 2-4 again with the paper's follower (corners turned at once).
@@ -33,10 +36,19 @@ from asoc_ros.planning import plan_reference, PlannerConfig
 from asoc_ros.robot_description import load_robot_description
 import numpy as np
 
+#: The IMU carries the velocity, the wheels only pull it back over 10 s, no bias estimate.
+INERTIAL = (('use_accelerometer', True), ('wheel_velocity_tau', 10.0),
+            ('accel_bias_tau', 1000.0))
 #: (row name, trial settings over TrialConfig's defaults); 'A' is the planner's limit.
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
     ('planned, + odometry', {}),
+    ('planned, + odometry, IMU velocity: ideal IMU, wheels as weak aid (10 s)',
+     {'odometry': INERTIAL}),
+    ('planned, + odometry, IMU velocity: the same with a 0.05 m/s^2 accelerometer bias',
+     {'odometry': INERTIAL, 'accel_bias': 0.05}),
+    ('planned, + odometry, IMU velocity: 0.05 m/s^2 bias, estimated (the defaults)',
+     {'odometry': (('use_accelerometer', True),), 'accel_bias': 0.05}),
     ('planned, + odometry, + estimated terrain', {'terrain_source': TerrainSource.FORCE}),
     ('paper follower, perfect state', {'perfect_state': True, 'planner_acceleration': 0.0}),
     ('paper follower, + odometry', {'planner_acceleration': 0.0}),

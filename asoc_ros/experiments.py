@@ -37,7 +37,7 @@ from asoc_ros.planning import PlannedFollower, PlannerConfig
 from asoc_ros.plots import plot_paths
 from asoc_ros.robot_description import load_robot_description, RobotDescription
 from asoc_ros.sim.model import SimConfig
-from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise
+from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise, SensorNoiseConfig
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
@@ -73,6 +73,10 @@ class TrialConfig:
     :ivar planner_gain: The planned follower's position gain, 1/s (None: its default).
     :ivar perfect_state: The follower and the controller's frame get MuJoCo's true pose
         instead of the odometry estimate (the ablation's "perfect state" row).
+    :ivar odometry: ``(field, value)`` pairs over the odometry's defaults, e.g.
+        ``(('use_accelerometer', True),)`` (the ablation's IMU rows).
+    :ivar accel_bias: Std of the IMU's constant acceleration bias, m/s^2 (the sim's
+        ``accel_bias_noise``).
     """
 
     sigma_cm: float = 0.0
@@ -86,6 +90,8 @@ class TrialConfig:
     planner_acceleration: float = 0.0
     planner_gain: Optional[float] = None
     perfect_state: bool = False
+    odometry: tuple = ()
+    accel_bias: float = SensorNoiseConfig.accel_bias
 
     def __post_init__(self) -> None:
         if not isinstance(self.terrain_source, TerrainSource):
@@ -127,12 +133,14 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                                                    seed=config.seed))
     world.reset(x=float(trajectory.points[0, 0]), y=float(trajectory.points[0, 1]))
     # The sim node's default sensors, seeded per trial.
-    noise = SensorNoise(config.noise, seed=1000 + config.seed)
+    noise = SensorNoise(config.noise, seed=1000 + config.seed,
+                        config=SensorNoiseConfig(accel_bias=config.accel_bias))
     fixes = PositionFixSource(FixConfig(rate=config.fix_rate if config.absolute_position
                                         else 0.0), seed=2000 + config.seed)
     start = world.base_pose()
-    odometry = OdometryEstimator(robot, OdometryConfig(terrain_compensation=config.terrain,
-                                                       use_gyro=config.imu_yaw), pose=start)
+    odometry = OdometryEstimator(robot, dataclasses.replace(OdometryConfig(
+        terrain_compensation=config.terrain, use_gyro=config.imu_yaw), **dict(config.odometry)),
+        pose=start)
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
     if config.planner_acceleration > 0.0:
@@ -158,7 +166,9 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         beta = reading.beta  # the axle roll joint's encoder
         if t > 0.0:
             odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma,
-                             float(reading.imu_angular_velocity[2]))
+                             float(reading.imu_angular_velocity[2]),
+                             specific_force=reading.imu_linear_acceleration,
+                             attitude=reading.imu_orientation)
         pose = reading.base_position
         fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
         if fix is not None:

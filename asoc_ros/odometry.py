@@ -17,11 +17,14 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import wrap_angle
+from asoc_ros.geometry import quat_to_matrix, wrap_angle
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
 import numpy as np
+
+#: Gravity in the world frame, m/s^2 (the IMU measures specific force: a - g).
+GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -36,6 +39,12 @@ class OdometryConfig:
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
     :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
         re-weighted least squares (0 = plain least squares).
+    :ivar use_accelerometer: Fuse the IMU's specific force into the velocity (module
+        docstring of :meth:`OdometryEstimator.predict`): it carries the motion the
+        wheels miss while they slip or skid.
+    :ivar wheel_velocity_tau: Time constant, s, at which the fused velocity follows the
+        wheels' when they agree with one rigid motion (no slip).
+    :ivar slip_scale: Slip residual, m/s, at which the wheels' pull halves.
     """
 
     terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
@@ -46,6 +55,13 @@ class OdometryConfig:
     yaw_noise: float = param(0.02, 'yaw drift, rad per sqrt(rad turned + m travelled)',
                              0.0, 10.0)
     slip_noise_gain: float = 0.5
+    use_accelerometer: bool = param(False, "fuse /imu/data's linear acceleration and "
+                                    'attitude into the velocity (slip-aware)')
+    wheel_velocity_tau: float = param(1.0, 'time constant of the pull towards the wheel '
+                                      'velocity when they do not slip, s', 0.001, 100.0)
+    slip_scale: float = param(0.02, "slip residual halving the wheels' pull, m/s", 1e-4, 10.0)
+    accel_bias_tau: float = param(2.0, 'time constant of the accelerometer bias estimate, s',
+                                  0.01, 1000.0)
 
     def __post_init__(self) -> None:
         check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'slip_noise_gain',
@@ -80,11 +96,15 @@ class OdometryEstimator:
         self.covariance = np.diag([1e-6, 1e-6, 1e-6])
         self.twist = np.zeros(3)
         self.slip = 0.0
+        self.velocity = np.zeros(2)  # fused, world x-y, m/s (with use_accelerometer)
+        self.accel_bias = np.zeros(3)  # learnt accelerometer bias, IMU frame, m/s^2
 
     def predict(self, wheel_speeds: np.ndarray, alpha: np.ndarray, dt: float,
                 beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
                 yaw_rate: Optional[float] = None,
-                weights: Optional[np.ndarray] = None) -> OdometrySolution:
+                weights: Optional[np.ndarray] = None,
+                specific_force: Optional[np.ndarray] = None,
+                attitude: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (midpoint rule) and grows the covariance.
 
@@ -95,6 +115,17 @@ class OdometryEstimator:
         :param gamma: Wheel inclination (N, 2), used only with terrain compensation.
         :param yaw_rate: IMU yaw rate, used when ``use_gyro``.
         :param weights: Per-module weights (N,), e.g. from the axle loads, or None.
+        :param specific_force: IMU linear acceleration (3,), body frame, m/s^2, used
+            with ``use_accelerometer`` (with ``attitude``).
+        :param attitude: IMU orientation (w, x, y, z); only its roll and pitch are used
+            (gravity-referenced), the yaw is the estimate's.
+
+        With the accelerometer, the velocity is a complementary filter: the IMU's
+        acceleration (specific force rotated to the world by roll, pitch and the
+        estimated yaw, plus gravity) integrated, pulled towards the wheels' velocity with
+        time constant ``wheel_velocity_tau`` divided by ``1 + (slip / slip_scale)^2``: the
+        wheels hold the velocity while they agree with one rigid motion, the IMU carries
+        it through a skid.
 
         :return: The least-squares body twist and slip residual of this interval.
 
@@ -111,6 +142,11 @@ class OdometryEstimator:
             if not math.isfinite(yaw_rate):
                 raise ValueError(f'yaw_rate must be finite, got {yaw_rate}')
             omega = float(yaw_rate)
+        if self.config.use_accelerometer and specific_force is not None \
+                and attitude is not None:
+            vx, vy = self._fuse_velocity(vx, vy, omega, dt, solution.slip,
+                                         np.asarray(specific_force, dtype=float),
+                                         np.asarray(attitude, dtype=float))
         self.dead_reckoning, _, _ = _integrate(self.dead_reckoning, vx, vy, omega, dt)
         self.pose, dx, dy = _integrate(self.pose, vx, vy, omega, dt)
         jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
@@ -125,6 +161,31 @@ class OdometryEstimator:
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip
         return solution
+
+    def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
+        if force.shape != (3,) or attitude.shape != (4,) or not (
+                np.isfinite(force).all() and np.isfinite(attitude).all()):
+            raise ValueError('specific_force must be (3,) and attitude (4,), finite')
+        yaw = self.pose[2] + 0.5 * omega * dt
+        tilt = quat_to_matrix(attitude)
+        # Keep the IMU's roll and pitch, put the estimate's yaw in place of its own.
+        heading = _rot_z(yaw - math.atan2(tilt[1, 0], tilt[0, 0]))
+        world = heading @ tilt
+        acceleration = world @ (force - self.accel_bias) + GRAVITY
+        wheels = (world @ np.array([vx, vy, 0.0]))[:2]
+        predicted = self.velocity + acceleration[:2] * dt
+        trust = 1.0 / (1.0 + (slip / self.config.slip_scale) ** 2)
+        pull = min(1.0, dt / self.config.wheel_velocity_tau * trust)
+        error = wheels - predicted
+        self.velocity = predicted + pull * error
+        # The integral term: a steady disagreement is the accelerometer's bias (or a tilt
+        # error's gravity), learnt while the wheels are trusted.
+        tau_b = self.config.accel_bias_tau
+        self.accel_bias -= (dt * trust / (tau_b * self.config.wheel_velocity_tau)) * (
+            world.T @ np.array([error[0], error[1], 0.0]))
+        c, s = math.cos(yaw), math.sin(yaw)
+        return (c * self.velocity[0] + s * self.velocity[1],
+                -s * self.velocity[0] + c * self.velocity[1])
 
     def map_from_odom(self) -> np.ndarray:
         """
@@ -165,6 +226,11 @@ class OdometryEstimator:
         self.pose[2] = wrap_angle(self.pose[2])
         ikh = np.eye(3) - gain
         self.covariance = ikh @ self.covariance @ ikh.T + gain @ r @ gain.T
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _integrate(pose: np.ndarray, vx: float, vy: float, omega: float, dt: float):

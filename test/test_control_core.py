@@ -223,3 +223,31 @@ def test_a_zero_twist_gives_positive_zeros_so_equal_commands_are_equal_bytes():
     assert np.signbit(raw).any()  # eq 9 on a slope gives -0.0 for some wheels
     out = AsocController(ROBOT).update(np.zeros(3), alpha, 0.01, beta, gamma)
     assert np.all(out.wheel_speeds == 0.0) and not np.signbit(out.wheel_speeds).any()
+
+
+def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
+    robot = RobotDescription()
+    dt, level = 0.01, np.array([1.0, 0.0, 0.0, 0.0])
+    still = np.zeros(robot.num_wheels)
+    alpha = np.zeros(robot.num_modules)
+    up = np.array([0.0, 0.0, 9.81])  # specific force at rest, level
+    fused = OdometryEstimator(robot, OdometryConfig(use_accelerometer=True))
+    wheels_only = OdometryEstimator(robot)
+    # One second of 1 m/s^2 along x that the wheels do not register (a skid).
+    for _ in range(100):
+        for odometry in (fused, wheels_only):
+            odometry.predict(still, alpha, dt, yaw_rate=0.0,
+                             specific_force=up + [1.0, 0.0, 0.0], attitude=level)
+    # The wheels pull it back with time constant tau (and the bias estimate takes a
+    # little of the skid for bias): at most tau (1 - e^(-1/tau)) after one second.
+    tau = OdometryConfig().wheel_velocity_tau
+    assert 0.5 < fused.velocity[0] <= tau * (1.0 - math.exp(-1.0 / tau))
+    assert fused.pose[0] > 0.3 and wheels_only.pose[0] == 0.0
+    # A constant bias with the wheels at rest is learnt, and the drift it caused stops.
+    bias = np.array([0.05, -0.03, 0.0])
+    for _ in range(6000):
+        fused.predict(still, alpha, dt, yaw_rate=0.0, specific_force=up + bias, attitude=level)
+    np.testing.assert_allclose(fused.accel_bias[:2], bias[:2], atol=0.005)
+    assert abs(fused.velocity[0]) < 0.01
+    with pytest.raises(ValueError):
+        fused.predict(still, alpha, dt, specific_force=[0.0, np.nan, 9.8], attitude=level)

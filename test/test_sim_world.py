@@ -178,3 +178,36 @@ def test_terrain_triangles_are_the_surface_mujoco_collides_with():
     assert np.all(normals[:, 2] > 0)  # counter-clockwise from above: the ground faces up
     unit = normals / np.linalg.norm(normals, axis=1, keepdims=True)
     np.testing.assert_allclose(unit, terrain.normal(centroid[:, 0], centroid[:, 1]), atol=1e-12)
+
+
+def test_the_accelerometer_is_the_mean_over_the_period_like_an_imu():
+    """Integrated, the IMU's specific force gives the body's velocity change exactly."""
+    from asoc_ros.geometry import quat_to_matrix
+    world = World(terrain=TerrainConfig(sigma=0.03, seed=1))
+    reading = world.reset()
+    start = reading.base_linear_velocity.copy()
+    speeds = AsocKinematics(world.robot).wheel_speeds([1.0, 0.4, 0.3], reading.alpha).ravel()
+    velocity = start.copy()
+    for _ in range(150):  # 1.5 s over rough ground, wheels slipping and bouncing
+        world.step(speeds)
+        r = world.read()
+        velocity += (quat_to_matrix(r.imu_orientation) @ r.imu_linear_acceleration
+                     + world.model.opt.gravity) * world.config.control_period
+    np.testing.assert_allclose(velocity, r.base_linear_velocity, atol=1e-9)
+    assert np.linalg.norm(velocity - start) > 0.5  # it really moved
+
+
+def test_an_accelerometer_bias_shifts_the_imu_and_nothing_else(flat_world):
+    import dataclasses
+    from asoc_ros.sim.noise import SensorNoise, SensorNoiseConfig
+    reading = flat_world.reset()
+    plain = SensorNoise(True, seed=4)(reading)
+    biased_noise = SensorNoise(True, seed=4, config=SensorNoiseConfig(accel_bias=0.05))
+    biased = biased_noise(reading)
+    assert np.linalg.norm(biased_noise.accel_bias) > 0.0
+    np.testing.assert_allclose(biased.imu_linear_acceleration - plain.imu_linear_acceleration,
+                               biased_noise.accel_bias, atol=1e-12)
+    for field in dataclasses.fields(plain):  # every other value, bit for bit
+        if field.name != 'imu_linear_acceleration':
+            np.testing.assert_array_equal(getattr(plain, field.name),
+                                          getattr(biased, field.name))

@@ -50,6 +50,7 @@ class OdometryNode(Node):
         self._last_stamp: Optional[float] = None
         self._terrain = None
         self._yaw_rate: Optional[float] = None
+        self._imu: Optional[tuple] = None  # (specific force, attitude) of the last /imu/data
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -76,6 +77,13 @@ class OdometryNode(Node):
     def _on_imu(self, msg: Imu) -> None:
         if np.isfinite(msg.angular_velocity.z):
             self._yaw_rate = float(msg.angular_velocity.z)
+        a, o = msg.linear_acceleration, msg.orientation
+        force = np.array([a.x, a.y, a.z])
+        attitude = np.array([o.w, o.x, o.y, o.z])
+        # Kept only when usable; a bad sample leaves the previous one (predict checks it).
+        if np.isfinite(force).all() and np.isfinite(attitude).all() \
+                and abs(np.linalg.norm(attitude) - 1.0) < 1e-3:
+            self._imu = (force, attitude)
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         pose = msg.pose.pose
@@ -105,8 +113,10 @@ class OdometryNode(Node):
             gamma = self._terrain[0]
         j = self.joints
         try:
+            force, attitude = self._imu if self._imu is not None else (None, None)
             solution = self.estimator.predict(j.wheel_velocity, j.alpha, dt, j.beta, gamma,
-                                              self._yaw_rate)
+                                              self._yaw_rate, specific_force=force,
+                                              attitude=attitude)
         except ValueError as exc:
             self.get_logger().error(f'odometry update failed: {exc}', throttle_duration_sec=5.0)
             return

@@ -36,6 +36,9 @@ class SensorNoiseConfig:
     torque: float = param(0.02, 'axle torque std, N m', 0.0, 10.0, name='torque_noise')
     gyro: float = param(0.002, 'IMU angular velocity std, rad/s', 0.0, 1.0, name='gyro_noise')
     accel: float = param(0.02, 'IMU acceleration std, m/s^2', 0.0, 10.0, name='accel_noise')
+    accel_bias: float = param(0.0, 'std of a constant IMU acceleration bias per run, m/s^2 '
+                              '(a MEMS IMU has about 0.05)', 0.0, 10.0,
+                              name='accel_bias_noise')
     orientation: float = param(0.001, 'IMU orientation std, rad', 0.0, 1.0,
                                name='orientation_noise')
 
@@ -69,6 +72,9 @@ class SensorNoise:
         self.std = {'wheel_velocity': config.wheel_velocity, 'force': config.force,
                     'torque': config.torque, 'gyro': config.gyro, 'accel': config.accel,
                     'orientation': config.orientation}
+        # Drawn from a generator of its own, so a zero bias leaves every other draw as it
+        # was.
+        self.accel_bias = np.random.default_rng([seed, 1]).normal(0.0, config.accel_bias, 3)
 
     def __call__(self, r: Reading) -> Reading:
         if not self.enabled:
@@ -87,7 +93,8 @@ class SensorNoise:
             axle_torque=r.axle_torque + g.normal(0, s['torque'], r.axle_torque.shape),
             imu_orientation=_small_rotation(r.imu_orientation, g.normal(0, s['orientation'], 3)),
             imu_angular_velocity=r.imu_angular_velocity + g.normal(0, s['gyro'], 3),
-            imu_linear_acceleration=r.imu_linear_acceleration + g.normal(0, s['accel'], 3),
+            imu_linear_acceleration=(r.imu_linear_acceleration + self.accel_bias
+                                     + g.normal(0, s['accel'], 3)),
             base_position=r.base_position, base_orientation=r.base_orientation,
             base_linear_velocity=r.base_linear_velocity,
             base_angular_velocity=r.base_angular_velocity)

@@ -11,6 +11,13 @@ Timing: ``mj_step`` computes sensors during its forward pass, before integrating
 sensor data read after a step belongs to the *pre-step* time.  :class:`Reading` carries
 that time as ``stamp``; every value in it is a sensor value, so the whole reading is
 consistent at one instant.
+
+The accelerometer is the exception that makes a reading like a real IMU's: its specific
+force is the *mean* over the last control period (the body's change of velocity between
+two readings, over the period, minus gravity, in the IMU frame), as an IMU's filtered or
+delta-velocity output is.  MuJoCo's accelerometer is instantaneous, and sampled once per
+period it aliases the contact and drive vibrations: integrated, it lost 40 % of the
+body's velocity in the first half second of the square.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import dataclasses
 import math
 from typing import Optional
 
-from asoc_ros.geometry import yaw_of, yaw_quaternion
+from asoc_ros.geometry import quat_to_matrix, yaw_of, yaw_quaternion
 from asoc_ros.robot_description import JointNames, RobotDescription
 from asoc_ros.sim.model import build_spec, hfield_data, SimConfig
 from asoc_ros.terrain import Terrain, TerrainConfig
@@ -101,6 +108,7 @@ class World:
         self._chassis = model.body('chassis').id
         self._free_qpos = model.joint('base').qposadr[0]
         self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names.wheel])
+        self._gravity = np.array(model.opt.gravity)
 
     def _sensor_index(self, names: list[str]) -> np.ndarray:
         idx = []
@@ -167,6 +175,7 @@ class World:
         data.qpos[q:q + 3] = (x, y, ground + self.robot.wheel_radius + self.robot.h + 0.01)
         data.qpos[q + 3:q + 7] = yaw_quaternion(yaw)
         self._setpoints = np.zeros(self.robot.num_wheels)
+        self._mean_acceleration = None  # no period stepped yet: MuJoCo's own reading
         data.ctrl[self._actuators] = 0.0
         settle_steps = int(round(self.settle_time / self.config.timestep))
         if settle_steps:
@@ -206,7 +215,13 @@ class World:
                 raise ValueError('wheel setpoints must be finite')
             self._setpoints = values.copy()
             self.data.ctrl[self._actuators] = values
+        velocity = self.data.sensordata[self._idx['base_linear_velocity']]
+        before = velocity.copy()
         mujoco.mj_step(self.model, self.data, nstep=self.config.substeps)
+        # Both velocities are sensor values (pre-step of their last substep), so their
+        # difference is exactly the acceleration integrated over this period.
+        self._mean_acceleration = (self.data.sensordata[self._idx['base_linear_velocity']]
+                                   - before) / self.config.control_period
         return self.time
 
     # ------------------------------------------------------------------ reading
@@ -232,6 +247,11 @@ class World:
         # carries, which at rest points up (+z) in the axle frame.
         values['axle_force'] = -values['axle_force'].reshape(n, 3)
         values['axle_torque'] = -values['axle_torque'].reshape(n, 3)
+        if self._mean_acceleration is not None:
+            # The IMU site sits at the chassis origin, where base_linear_velocity is taken.
+            rotation = quat_to_matrix(values['imu_orientation'])
+            values['imu_linear_acceleration'] = rotation.T @ (self._mean_acceleration
+                                                              - self._gravity)
         stamp = max(0.0, self.time - self.config.timestep) if self.time > 0 else 0.0
         return Reading(stamp=stamp, **values)
 
