@@ -89,6 +89,34 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
         spinner.stop()
 
 
+def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
+    """With use_accelerometer, /imu/data's specific force moves the estimate the wheels miss."""
+    from asoc_ros.nodes.odometry import OdometryNode
+    node = OdometryNode(context=ros_context, parameter_overrides=[
+        Parameter('use_accelerometer', value=True)])
+    rec = TopicWatcher(ros_context, {'odom': Odometry})
+    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
+    imu_pub = rec.node.create_publisher(Imu, '/imu/data', 10)
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0
+                        and imu_pub.get_subscription_count() > 0, 10.0)
+        imu = Imu()
+        imu.orientation.w = 1.0
+        imu.linear_acceleration.x, imu.linear_acceleration.z = 1.0, 9.81  # 1 m/s^2 ahead
+        still = np.zeros(8)
+        for k in range(101):  # 1 s of a skid: the wheels stand, the body accelerates
+            imu_pub.publish(imu)
+            wait_for(lambda: False, 0.001)
+            pub.publish(joint_state(1.0 + 0.01 * k, still, np.zeros(4)))
+            wait_for(lambda: False, 0.002)
+        assert wait_for(lambda: rec.count['odom'] >= 95, 10.0), rec.count
+        odom = rec.last['odom']
+        assert odom.twist.twist.linear.x > 0.4 and odom.pose.pose.position.x > 0.15
+    finally:
+        spinner.stop()
+
+
 def test_terrain_estimator_relays_ground_truth(ros_context):
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     node = TerrainEstimatorNode(context=ros_context,
