@@ -145,17 +145,19 @@ class AsocController:
         :raises ValueError: on a non-finite twist or dt <= 0.
         """
         twist = np.asarray(twist, dtype=float)
-        if twist.shape != (3,) or not np.isfinite(twist).all():
+        if twist.shape != (3,):
             raise ValueError(f'twist must be 3 finite values, got {twist!r}')
         if not dt > 0.0:
             raise ValueError(f'dt must be > 0, got {dt}')
-        out = np.empty(3)
-        last = self._last
-        for i, lim in enumerate(self._limits):  # three floats: plain Python is cheapest
-            v = min(max(float(twist[i]), -lim.max_velocity), lim.max_velocity)
+        values = twist.tolist()  # three floats: plain Python is cheapest
+        if not math.isfinite(values[0] + values[1] + values[2]):
+            raise ValueError(f'twist must be 3 finite values, got {twist!r}')
+        out = []
+        for v, lim, prev in zip(values, self._limits, self._last.tolist()):
+            v = min(max(v, -lim.max_velocity), lim.max_velocity)
             dv = lim.max_acceleration * dt
-            out[i] = min(max(v, last[i] - dv), last[i] + dv)
-        return out
+            out.append(min(max(v, prev - dv), prev + dv))
+        return np.array(out)
 
     def command(self, command: Command, alpha: np.ndarray, dt: float,
                 yaw: Optional[float] = None, beta: Optional[np.ndarray] = None,
@@ -185,18 +187,41 @@ class AsocController:
         :return: The setpoints and the twist they realise.
         """
         limited = self.limit(twist, dt)
+        n = self.robot.num_modules
+        alpha = np.asarray(alpha, dtype=float)
+        if alpha.shape != (n,):
+            raise ValueError(f'alpha must have shape ({n},), got {alpha.shape}')
+        total = float(alpha @ alpha)
         if self.config.terrain_compensation:
+            # Clipped to max_tilt (< the kinematics' MAX_TILT), so one finiteness test is
+            # all the checking left; minimum(maximum()) is np.clip at half its cost here.
             tilt = self.config.max_tilt
-            beta = None if beta is None else np.clip(beta, -tilt, tilt)
-            gamma = None if gamma is None else np.clip(gamma, -tilt, tilt)
+            if beta is not None:
+                beta = np.minimum(np.maximum(np.asarray(beta, dtype=float), -tilt), tilt)
+                if beta.shape != (n,):
+                    raise ValueError(f'beta must have shape ({n},), got {beta.shape}')
+                total += float(beta @ beta)
+            if gamma is not None:
+                gamma = np.minimum(np.maximum(np.asarray(gamma, dtype=float), -tilt), tilt)
+                if gamma.shape != (n, 2):
+                    raise ValueError(f'gamma must have shape ({n}, 2), got {gamma.shape}')
+                flat = gamma.reshape(-1)
+                total += float(flat @ flat)
         else:
             beta = gamma = None
-        wheels = self.kinematics.wheel_speeds(limited, alpha, beta, gamma).reshape(-1)
+        if not math.isfinite(total):  # a NaN or inf in alpha, beta or gamma
+            raise ValueError(f'alpha, beta and gamma must be finite, got {alpha!r}, '
+                             f'{beta!r}, {gamma!r}')
+        wheels = self.kinematics.wheel_speeds_checked(limited, alpha, beta, gamma).reshape(-1)
         peak = float(np.abs(wheels).max())
-        scale = 1.0 if peak <= self.config.max_wheel_speed else self.config.max_wheel_speed / peak
+        if peak <= self.config.max_wheel_speed:
+            self._last = limited
+            # + 0.0 turns -0.0 into 0.0: a zero twist through eq 9 gives zeros of either
+            # sign, and equal setpoints must be equal bytes (replay compares bytes).
+            wheels += 0.0
+            return ControlOutput(wheels, limited, 1.0)
+        scale = self.config.max_wheel_speed / peak
         # Scaling every wheel by the same factor scales the twist: direction kept (eqs linear).
         commanded = limited * scale
         self._last = commanded
-        # + 0.0 turns -0.0 into 0.0: a zero twist through eq 9 gives zeros of either sign,
-        # and equal setpoints must be equal bytes (replay as regression compares bytes).
         return ControlOutput(wheels * scale + 0.0, commanded, scale)

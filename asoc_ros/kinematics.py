@@ -39,6 +39,7 @@ Corrections to the printed equations, each proven by a test in
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Optional
 
 from asoc_ros.robot_description import RobotDescription
@@ -326,6 +327,7 @@ class AsocKinematics:
         self.link_map = a.reshape(-1, 3)
         self._link_map_pinv = np.linalg.pinv(self.link_map)
         self._half_split = 0.5 * robot.l_split / robot.l_offset
+        self._inv_radius = 1.0 / robot.wheel_radius
 
     def _angles(self, alpha, beta, gamma):
         n = self.robot.num_modules
@@ -348,8 +350,8 @@ class AsocKinematics:
 
         :return: Shape (N, 2): ``[module][wheel]``, wheel 1 first.
         """
-        # The hot path of the controller: validate with a few whole-array checks (not
-        # module_inverse's per-argument ones), then the same closed form on all modules.
+        # The hot path of the controller (about 10 us): a few whole-array checks instead of
+        # module_inverse's per-argument ones, then the same closed form on all modules.
         n = self.robot.num_modules
         twist = np.asarray(twist, dtype=float)
         alpha = np.asarray(alpha, dtype=float)
@@ -357,18 +359,38 @@ class AsocKinematics:
             raise ValueError(f'twist must have shape (3,), got {twist.shape}')
         if alpha.shape != (n,):
             raise ValueError(f'alpha must have shape ({n},), got {alpha.shape}')
-        if not (np.isfinite(twist).all() and np.isfinite(alpha).all()):
+        # One finiteness test for both: a NaN or inf anywhere makes the sum of squares
+        # non-finite (so does a component beyond 1e150, which no twist or angle is).
+        if not math.isfinite(float(twist @ twist) + float(alpha @ alpha)):
             raise ValueError(f'twist and alpha must be finite, got {twist!r}, {alpha!r}')
-        r = self.robot
-        half_split = self._half_split
         if beta is not None:
             beta = self._checked_tilt('beta', beta, (n,))
-            half_split = half_split * np.cos(beta)
-        links = self.link_map @ twist
-        out = _inverse(alpha, links[0::2], links[1::2], half_split)
         if gamma is not None:
-            out /= np.cos(self._checked_tilt('gamma', gamma, (n, 2)))
-        out /= r.wheel_radius
+            gamma = self._checked_tilt('gamma', gamma, (n, 2))
+        return self.wheel_speeds_checked(twist, alpha, beta, gamma)
+
+    def wheel_speeds_checked(self, twist: np.ndarray, alpha: np.ndarray,
+                             beta: Optional[np.ndarray] = None,
+                             gamma: Optional[np.ndarray] = None) -> np.ndarray:
+        """
+        Return :meth:`wheel_speeds` of arguments the caller has already checked.
+
+        Float arrays of the right shapes, finite, tilts under ``MAX_TILT``: the controller
+        checks (and clips) its inputs once and calls this.
+        """
+        n = self.robot.num_modules
+        half_split = self._half_split if beta is None else self._half_split * np.cos(beta)
+        links = self.link_map @ twist
+        c, s = np.cos(alpha), np.sin(alpha)
+        x, y = links[0::2], links[1::2]
+        along = c * x + s * y
+        across = half_split * (c * y - s * x)
+        out = np.empty((n, 2))
+        out[:, 0] = along + across
+        out[:, 1] = along - across
+        if gamma is not None:
+            out /= np.cos(gamma)
+        out *= self._inv_radius
         return out
 
     @staticmethod
@@ -376,9 +398,10 @@ class AsocKinematics:
         array = np.asarray(value, dtype=float)
         if array.shape != shape:
             raise ValueError(f'{name} must have shape {shape}, got {array.shape}')
-        if not np.isfinite(array).all():
-            raise ValueError(f'{name} must be finite, got {value!r}')
-        if np.abs(array).max() >= MAX_TILT:
+        # One reduction: NaN fails every comparison, so it fails this one too.
+        if not np.abs(array).max() < MAX_TILT:
+            if not np.isfinite(array).all():
+                raise ValueError(f'{name} must be finite, got {value!r}')
             raise ValueError(f'|{name}| must be < {np.degrees(MAX_TILT):.0f} deg, got {value!r}')
         return array
 

@@ -3,7 +3,7 @@
 Benchmark: the controller's cost and latency.
 
 1. Core update (limits, eq 6, eq 9, saturation) for 4 modules with terrain angles:
-   mean and p99 microseconds per call (target <= 50 us), beside the bare eq 9
+   mean and p99 microseconds per call (target <= 20 us, issue 11), beside the bare eq 9
    kinematics call it wraps.
 2. Over DDS (loopback): /joint_states -> /wheel_velocity_controller/commands latency of
    the controller node (trigger: joint_states) at 100 Hz and 500 Hz, p50 and p99, beside a
@@ -134,11 +134,11 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
 
 def main() -> int:
     core = core_times()
-    ok = core['controller.update'][0] <= 50.0
+    ok = core['controller.update'][0] <= 20.0
     print('core (4 modules, beta and gamma), microseconds per call:')
     for name, (mean, p99) in core.items():
         print(f'  {name:>24}: mean {mean:6.1f}  p99 {p99:6.1f}')
-    print(f'  target: controller.update mean <= 50 us: {"ok" if ok else "MISSED"}')
+    print(f'  target: controller.update mean <= 20 us: {"ok" if ok else "MISSED"}')
     print('\njoint_states -> wheel command latency over DDS (microseconds):')
     print(f'{"rate":>7} | {"controller p50":>14} | {"p99":>8} | {"answered":>8} | '
           f'{"echo p50":>9} | {"p99":>8} | {"answered":>8}')

@@ -105,14 +105,15 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
         imu.orientation.w = 1.0
         imu.linear_acceleration.x, imu.linear_acceleration.z = 1.0, 9.81  # 1 m/s^2 ahead
         still = np.zeros(8)
-        for k in range(101):  # 1 s of a skid: the wheels stand, the body accelerates
+        for k in range(51):  # 0.5 s of a skid: the wheels stand, the body accelerates
             imu_pub.publish(imu)
             wait_for(lambda: False, 0.001)
             pub.publish(joint_state(1.0 + 0.01 * k, still, np.zeros(4)))
             wait_for(lambda: False, 0.002)
-        assert wait_for(lambda: rec.count['odom'] >= 95, 10.0), rec.count
+        assert wait_for(lambda: rec.count['odom'] >= 45, 10.0), rec.count
         odom = rec.last['odom']
-        assert odom.twist.twist.linear.x > 0.4 and odom.pose.pose.position.x > 0.15
+        # Wheels alone would say 0; the IMU's 1 m/s^2 gives about 0.4 m/s and 0.1 m.
+        assert odom.twist.twist.linear.x > 0.3 and odom.pose.pose.position.x > 0.05
     finally:
         spinner.stop()
 

@@ -3,6 +3,7 @@ import json
 
 from asoc_ros import experiments
 from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.path import square
 import numpy as np
 import pytest
 
@@ -10,8 +11,9 @@ pytestmark = pytest.mark.unit
 
 
 def test_trial_is_deterministic_and_scored_against_ground_truth():
-    a = run_trial(TrialConfig(sigma_cm=1.5, seed=2))
-    b = run_trial(TrialConfig(sigma_cm=1.5, seed=2))
+    # Determinism on a short square (a second of rough ground is plenty to diverge).
+    a = run_trial(TrialConfig(sigma_cm=1.5, seed=2), trajectory=square(1.0))
+    b = run_trial(TrialConfig(sigma_cm=1.5, seed=2), trajectory=square(1.0))
     np.testing.assert_array_equal(a.true_xy, b.true_xy)
     assert a.metrics == b.metrics
     # Flat ground, everything known: the square is tracked to well under a body length.
@@ -21,6 +23,7 @@ def test_trial_is_deterministic_and_scored_against_ground_truth():
     assert flat.metrics.samples == 1201
 
 
+@pytest.mark.e2e  # worker processes
 def test_table_json_interface(capsys):
     assert experiments.main(['--table', '3', '--seeds', '1', '--json', '--no-plots',
                              '--workers', '2']) == 0
