@@ -327,7 +327,6 @@ class AsocKinematics:
         self.link_map = a.reshape(-1, 3)
         self._link_map_pinv = np.linalg.pinv(self.link_map)
         self._half_split = 0.5 * robot.l_split / robot.l_offset
-        self._inv_radius = 1.0 / robot.wheel_radius
 
     def _angles(self, alpha, beta, gamma):
         n = self.robot.num_modules
@@ -390,7 +389,7 @@ class AsocKinematics:
         out[:, 1] = along - across
         if gamma is not None:
             out /= np.cos(gamma)
-        out *= self._inv_radius
+        out /= self.robot.wheel_radius  # division, not a reciprocal: the same bits as eq 9 by hand
         return out
 
     @staticmethod
