@@ -197,6 +197,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 0
     start = time.monotonic()
     status = 0
+    store = None
     try:
         store = ResultStore(store_path)
         rows, counts = run_study(study, store, args.backend, args.workers, args.address,
@@ -206,7 +207,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 1
     except KeyboardInterrupt as interrupt:
         counts = interrupt.args[0] if interrupt.args else {}
-        stored = len(store.done()) if 'store' in locals() else 0
+        stored = len(store.done()) if store is not None else 0
         LOG.warning('stopped: %s trial(s) of this run stored in %s (%d rows in all); '
                     'run the same command again to resume', counts.get('ran', '?'),
                     store_path, stored)
