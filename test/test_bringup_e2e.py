@@ -47,8 +47,13 @@ def recorded_run(colcon_ws, tmp_path_factory):
     out = tmp_path_factory.mktemp('recorded')
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     bag = out / 'run'
+    # At half real time: the whole graph in one process beside the recorder's process at
+    # real time on two cores dropped a quarter of its control ticks (867 of 1200 scored;
+    # RMS 13-26 % against 8.6 % at rtf 0.5, 1195 ticks), and in 2 of 8 CI runs the fused
+    # estimate then drifted 30 cm from MuJoCo's wheel.  What the bag tests check (readers,
+    # replay as regression, /tf) does not depend on the pace; the sim's clock is in the bag.
     result = subprocess.run([str(exe), '--sigma-cm', '3.0', '--seed', '2', '--out-dir', str(out),
-                             '--terrain-source', 'force', '--record', str(bag)],
+                             '--terrain-source', 'force', '--record', str(bag), '--rtf', '0.5'],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
