@@ -39,6 +39,14 @@ class Trigger(str, enum.Enum):
 
     TIMER = 'timer'                 # update_rate, the ros2_control way
     JOINT_STATES = 'joint_states'   # one command per joint state, on sensor time
+    CMD_VEL = 'cmd_vel'             # one command per velocity command, on sensor time
+
+
+class FollowerTrigger(str, enum.Enum):
+    """What makes the path follower command."""
+
+    TIMER = 'timer'                 # rate, on the ROS clock
+    ODOM = 'odom'                   # one velocity command per odom, on its stamps
 
 
 class TerrainSource(str, enum.Enum):
@@ -52,9 +60,13 @@ class TerrainSource(str, enum.Enum):
 class ControllerParameters:
     """``controller``: the Fig. 8 control scheme."""
 
-    update_rate: float = param(100.0, 'wheel command rate with trigger timer, Hz', 1.0, 2000.0)
-    trigger: Trigger = param(Trigger.TIMER, "'timer' (update_rate) or 'joint_states' (one "
-                             'command per joint state, lowest latency, on sensor time)')
+    update_rate: float = param(100.0, 'wheel command rate with trigger timer (otherwise the '
+                               "first update's dt), Hz", 1.0, 2000.0)
+    trigger: Trigger = param(Trigger.TIMER, "'timer' (update_rate), 'joint_states' (one "
+                             'command per joint state, lowest latency, on sensor time) or '
+                             "'cmd_vel' (one command per velocity command, on the last joint "
+                             "state's stamp; a joint state alone sends zeros once the velocity "
+                             'command is older than cmd_vel_timeout): the lockstep chain')
     publish_input_journal: bool = param(False, JOURNAL)
     cmd_vel_timeout: float = param(0.5, 'a command expires this long after it arrived '
                                    '(steady and ROS clock), s', 0.01, 60.0,
@@ -90,6 +102,9 @@ class OdometryParameters:
     use_position_fix: bool = param(True, 'fuse /position_fix')
     terrain_timeout: float = param(0.5, 'terrain data age limit (sensor time), s', 0.01, 60.0,
                                    runtime=True, safety=True)
+    imu_timeout: float = param(0.1, '/imu/data age limit (sensor time): older, the wheels '
+                               'alone are integrated, s', 0.001, 10.0, runtime=True,
+                               safety=True)
     map_frame: str = param('map', 'frame of the fused estimate on odom (REP-105 map: where '
                            'the position fixes are given)')
     odom_frame: str = param('odom', 'frame of the dead reckoning (REP-105 odom: continuous)')
@@ -123,7 +138,14 @@ class PathFollowerParameters:
     waypoints: tuple[float, ...] = param([0.0], 'x0, y0, x1, y1, ... relative to the start '
                                          '(a single value: use the square)')
     start_delay: float = param(1.0, 'wait after the first odom, s', 0.0, 600.0)
-    rate: float = param(100.0, 'command rate, Hz', 1.0, 1000.0)
+    origin_at_start: bool = param(True, 'the path starts where the robot is at the start '
+                                  '(false: at origin_x, origin_y)')
+    origin_x: float = param(0.0, 'path start x in the odom frame with origin_at_start false, m')
+    origin_y: float = param(0.0, 'path start y in the odom frame with origin_at_start false, m')
+    rate: float = param(100.0, 'command rate with trigger timer, Hz', 1.0, 1000.0)
+    trigger: FollowerTrigger = param(FollowerTrigger.TIMER, "'timer' (rate, ROS clock) or "
+                                     "'odom' (one command per odom, on its stamps; zeros "
+                                     'before the start and after the end): the lockstep chain')
     follower: FollowerConfig = nested(FollowerConfig)
     planner: PlannerConfig = nested(PlannerConfig, 'planner.')
     report_file: str = param('', 'write the trace here as JSON at the end')
@@ -163,6 +185,12 @@ class SimParameters:
     fixes: FixConfig = nested(FixConfig)
     noise: bool = param(True, 'add sensor noise (false: exact sensors)', runtime=True)
     noise_seed: int = param(0, 'sensor noise seed', 0, 2 ** 31 - 1)
+    fix_seed: int = param(1, 'position fix noise seed (a generator of its own)', 0, 2 ** 31 - 1)
+    lockstep: bool = param(False, 'step k+1 only once a wheel command answers the sensors of '
+                           'step k (as fast as the graph answers; real_time_factor unused)')
+    lockstep_timeout: float = param(1.0, 'lockstep: no wheel command this long (wall time, '
+                                    's) brakes every wheel for one step, and says so',
+                                    0.01, 60.0, runtime=True, safety=True)
     sensors: SensorNoiseConfig = nested(SensorNoiseConfig)
     map_frame: str = param('map', 'frame of the ground truth and the position fixes (the '
                            "sim's world, which a map frame is)")

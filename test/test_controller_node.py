@@ -103,6 +103,30 @@ def test_publishes_eq9_wheel_speeds_for_a_body_twist(rig):
     np.testing.assert_allclose(r.wheels, expected([0.3, -0.2, 0.1], gamma), atol=1e-9)
 
 
+def test_trigger_cmd_vel_answers_each_command_and_zeros_once_it_expires(ros_context):
+    """The lockstep chain's controller: commands on cmd_vel; joint states alone stop."""
+    from asoc_ros.nodes.controller import ControllerNode
+    controller = ControllerNode(context=ros_context, parameter_overrides=[
+        Parameter('trigger', value='cmd_vel'), Parameter('cmd_vel_timeout', value=0.3)])
+    r = Rig(ros_context)
+    spinner = Spinner(ros_context, controller, r.node)
+    try:
+        # No command yet: after cmd_vel_timeout of joint states, zeros (never nothing).
+        assert wait_for(lambda: r.count > 0 and r.matched(), 10.0)
+        assert np.all(r.wheels == 0.0)
+        r.hold(0.5, 0.3, -0.2, 0.1)
+        np.testing.assert_allclose(r.wheels, expected([0.3, -0.2, 0.1]), atol=1e-9)
+        # A rejected command stops the wheels at once, not cmd_vel_timeout (0.3 s) later.
+        r.twist(math.nan, 0.0, 0.0)
+        assert wait_for(lambda: controller.rejected == 1 and np.all(r.wheels == 0.0), 0.25)
+        r.hold(0.3, 0.3, -0.2, 0.1)
+        assert np.any(r.wheels != 0.0)
+        # The command stops: the joint states bring the zeros after cmd_vel_timeout.
+        assert wait_for(lambda: np.all(r.wheels == 0.0), 3.0)
+    finally:
+        spinner.stop()
+
+
 def test_inertial_commands_turn_with_the_odometry_yaw(rig):
     controller, r = rig
     odom = Odometry()

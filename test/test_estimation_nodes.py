@@ -106,14 +106,24 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
         imu.linear_acceleration.x, imu.linear_acceleration.z = 1.0, 9.81  # 1 m/s^2 ahead
         still = np.zeros(8)
         for k in range(51):  # 0.5 s of a skid: the wheels stand, the body accelerates
+            msg = joint_state(1.0 + 0.01 * k, still, np.zeros(4))
+            imu.header.stamp = msg.header.stamp
             imu_pub.publish(imu)
             wait_for(lambda: False, 0.001)
-            pub.publish(joint_state(1.0 + 0.01 * k, still, np.zeros(4)))
+            pub.publish(msg)
             wait_for(lambda: False, 0.002)
         assert wait_for(lambda: rec.count['odom'] >= 45, 10.0), rec.count
         odom = rec.last['odom']
         # Wheels alone would say 0; the IMU's 1 m/s^2 gives about 0.4 m/s and 0.1 m.
-        assert odom.twist.twist.linear.x > 0.3 and odom.pose.pose.position.x > 0.05
+        speed = odom.twist.twist.linear.x
+        assert speed > 0.3 and odom.pose.pose.position.x > 0.05
+        # The IMU goes quiet: its last sample ages out (imu_timeout 0.1 s) instead of being
+        # integrated for ever, which would reach 0.8 m/s by t = 1.8 s.
+        for k in range(51, 81):
+            pub.publish(joint_state(1.0 + 0.01 * k, still, np.zeros(4)))
+            wait_for(lambda: False, 0.002)
+        assert wait_for(lambda: rec.last['odom'].header.stamp.nanosec >= 790_000_000, 10.0)
+        assert rec.last['odom'].twist.twist.linear.x < speed
     finally:
         spinner.stop()
 

@@ -259,14 +259,15 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         assert wait_for(lambda: cmd.get_subscription_count() > 0, 10.0)
         twist = Twist()
         twist.linear.x = 0.3
-        # Until 8 s of sim time, however fast this machine runs it (on a loaded VM the sim
-        # reaches 2x real time, idle 4x): the check is that no brake fired meanwhile.
+        # Until 4 s of sim time, however fast this machine runs it (on a loaded VM the sim
+        # reaches 2x real time, idle 4x): the check is that no brake fired meanwhile (the
+        # sim-time-only timeout fired every 0.5 s of sim time).
         wall_start, sim_start = time.monotonic(), sim.world.time
-        while sim.world.time < sim_start + 8.0 and time.monotonic() < wall_start + 60.0:
+        while sim.world.time < sim_start + 4.0 and time.monotonic() < wall_start + 60.0:
             cmd.publish(twist)
             wait_for(lambda: False, 0.05)
         elapsed = time.monotonic() - wall_start
-        assert sim.world.time >= sim_start + 8.0, 'the sim did not reach 8 s in 60 s'
+        assert sim.world.time >= sim_start + 4.0, 'the sim did not reach 4 s in 60 s'
         assert sim.world.time - sim_start > elapsed  # free-running: ahead of real time
         assert sim.command_timeouts == 0
     finally:
@@ -294,3 +295,32 @@ def test_runtime_parameters_of_the_sim_change_what_it_does(sim):
     t, wall = probe.clock(), time.monotonic()
     assert wait_for(lambda: probe.clock() > t + 1.0, 10.0)
     assert 0.7 < (probe.clock() - t) / (time.monotonic() - wall) < 1.3
+
+
+def test_a_lockstep_sim_steps_on_each_command_and_brakes_without_one(ros_context):
+    from asoc_ros.nodes.sim import SimNode
+    node = SimNode(context=ros_context, parameter_overrides=[
+        Parameter('lockstep', value=True), Parameter('lockstep_timeout', value=0.2)])
+    probe = Probe(ros_context)
+    spinner = Spinner(ros_context, node, probe.node)
+    try:
+        commands = next(s for s in node.subscriptions
+                        if s.topic_name == '/wheel_velocity_controller/commands')
+        # Matched on both sides: a command sent before the sim's side matched is lost.
+        assert wait_for(lambda: probe.commands.get_subscription_count() > 0
+                        and commands.get_publisher_count() > 0
+                        and probe.count['/joint_states'] > 0, 10.0)
+        assert probe.clock() == 0.0  # it waits for the first command (repeating step 0)
+        drive = np.full(8, 2.0)
+        for k in range(1, 6):  # each command, exactly one step
+            before = probe.clock()
+            probe.send(drive)
+            assert wait_for(lambda: probe.clock() != before, 5.0), k
+            assert node._steps == k
+        assert wait_for(lambda: node.lockstep.timeouts >= 2, 5.0)  # no answer: brake, go on
+        assert node.command_timeouts >= 2 and not np.any(node._command)
+        t = probe.clock()
+        assert wait_for(lambda: probe.clock() > t, 5.0)
+        assert node.commands_rejected == 0
+    finally:
+        spinner.stop()

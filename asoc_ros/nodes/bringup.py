@@ -6,6 +6,11 @@ keyboard teleop) as node objects composed in one executor, every node but the si
 ``use_sim_time``.  They talk only over topics, exactly as when started one by one with
 ``ros2 run`` or ``launch/asoc_sim.launch.py``.  After the square it prints the RMS
 tracking error and writes a PNG of desired vs actual path (like the paper's Fig. 10).
+
+``--seed S`` seeds terrain, sensor noise and fixes as ``experiments`` seeds its trial S.
+With ``--lockstep`` the sim steps only when the graph has answered (sim ``lockstep``,
+controller ``trigger: cmd_vel``, follower ``trigger: odom``): as fast as the CPUs allow,
+and the same RMS in every run, that of the headless trial of the same configuration.
 """
 
 from __future__ import annotations
@@ -14,15 +19,17 @@ import argparse
 import dataclasses
 import json
 from pathlib import Path
-import signal
-import subprocess
 import sys
 import threading
 import time
 from typing import Optional, Sequence
 
 from asoc_ros.cli import split_ros_args
-from asoc_ros.node_parameters import TerrainSource, Trigger
+from asoc_ros.node_parameters import FollowerTrigger, TerrainSource, Trigger
+from asoc_ros.nodes.graph_start import (
+    Recorder, settled_start, start_when_recording, unpause, wait_for_graph
+)
+from asoc_ros.nodes.main import drop_qos_event_handlers
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 import rclpy
@@ -70,39 +77,6 @@ def write_parameters(nodes, path: Path) -> Path:
     return path
 
 
-def start_when_recording(sim, recorder: subprocess.Popen, timeout: float = 30.0) -> None:
-    """
-    Unpause the sim once the recorder subscribes to every topic of the graph.
-
-    The sim's ``~/pause`` service is called so the bag holds the run from its first
-    message -- which replay as regression needs, since the nodes' state is built from all
-    of it.
-    """
-    from asoc_ros.bag.record import IMPLICIT
-    from std_srvs.srv import SetBool
-    deadline = time.monotonic() + timeout
-    waiting: list[str] = []
-    while time.monotonic() < deadline and recorder.poll() is None:
-        waiting = [topic for topic, _ in sim.get_topic_names_and_types()
-                   if topic not in IMPLICIT and not any(
-                       info.node_name == 'recorder'
-                       for info in sim.get_subscriptions_info_by_topic(topic))]
-        if not waiting:
-            break
-        time.sleep(0.1)
-    if waiting:
-        print(f'bringup: the recorder is not on {waiting[:3]}... after {timeout} s; '
-              'starting anyway (the bag will miss the start)', file=sys.stderr)
-    client = sim.create_client(SetBool, '~/pause')
-    if not client.wait_for_service(timeout_sec=10.0):
-        raise RuntimeError('the sim ~/pause service does not answer')
-    future = client.call_async(SetBool.Request(data=False))
-    deadline = time.monotonic() + 10.0
-    while not future.done() and time.monotonic() < deadline:
-        time.sleep(0.01)
-    sim.destroy_client(client)
-
-
 def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[str]]:
     """Parse bringup's own options, and the ROS arguments after ``--ros-args``."""
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n')[0])
@@ -112,6 +86,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='keyboard teleop instead of the path (needs a terminal)')
     parser.add_argument('--rtf', type=float, default=1.0,
                         help='real-time factor of the sim (default 1.0)')
+    parser.add_argument('--lockstep', action='store_true',
+                        help='the sim steps when the command for its last joint state is in: '
+                        'deterministic, as fast as the CPUs allow (--rtf unused)')
     parser.add_argument('--terrain-source', choices=[s.value for s in TerrainSource],
                         default=TerrainSource.GROUND_TRUTH.value,
                         help="terrain angles: the sim's ground truth (the paper's perfect "
@@ -135,6 +112,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     args = parser.parse_args(own)
     if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0:
         parser.error('--sigma-cm must be in [0, 50], --rtf >= 0 and --planner in [0, 20]')
+    if args.lockstep and (args.teleop or args.record is not None):
+        # Teleop is paced by a person; the recorder is not in the loop, so at many times
+        # real time it could miss messages of a run that would not wait for it.
+        parser.error('--lockstep runs the path alone: not with --teleop or --record')
     return args, ros_args
 
 
@@ -147,6 +128,7 @@ class Graph:
     follower: Optional[Node] = None
     teleop: Optional[Node] = None
     state_publisher: Optional[Node] = None
+    pause_client: Optional[object] = None  # the sim's ~/pause, for a start on a condition
 
     @property
     def nodes(self) -> list[Node]:
@@ -161,21 +143,28 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    lockstep = args.lockstep
+    # The seeds of experiments.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
-           'real_time_factor': args.rtf, 'start_paused': args.record is not None,
+           'noise_seed': 1000 + args.seed, 'fix_seed': 2000 + args.seed,
+           'real_time_factor': args.rtf, 'lockstep': lockstep,
+           'start_paused': args.record is not None or lockstep,
            'publish_ground_truth_tf': not args.no_tf}))
-    graph = Graph(sim, [])
+    from std_srvs.srv import SetBool
+    graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
     sim_time = _params(use_sim_time=True)
+    x0, y0, yaw0 = settled_start(sim)
     terrain = not args.no_terrain
     # Recorded runs carry the input journals that make replay-as-regression exact.
     journal = _params(publish_input_journal=args.record is not None)
     try:
+        trigger = Trigger.CMD_VEL if lockstep else Trigger.JOINT_STATES
         graph.estimators.append(ControllerNode(parameter_overrides=sim_time + journal + _params(
-            terrain_compensation=terrain, trigger=Trigger.JOINT_STATES.value)))
+            terrain_compensation=terrain, trigger=trigger.value)))
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, use_position_fix=not args.no_position_fix,
-            publish_tf=not args.no_tf)))
+            publish_tf=not args.no_tf, initial_x=x0, initial_y=y0, initial_yaw=yaw0)))
         if not args.no_tf:
             from asoc_ros.nodes.state_publisher import StatePublisherNode
             graph.state_publisher = StatePublisherNode(parameter_overrides=sim_time)
@@ -185,7 +174,12 @@ def make_graph(args: argparse.Namespace) -> Graph:
             from asoc_ros.nodes.teleop import TeleopNode
             graph.teleop = TeleopNode()
         else:
-            graph.follower = PathFollowerNode(parameter_overrides=sim_time + _params(
+            chain = _params(trigger=FollowerTrigger.ODOM.value, start_delay=0.0) \
+                if lockstep else []
+            # The path starts where the robot was put, as the headless trial's does.
+            where = sim.params
+            graph.follower = PathFollowerNode(parameter_overrides=sim_time + chain + _params(
+                origin_at_start=False, origin_x=where.start_x, origin_y=where.start_y,
                 report_file=str(args.out_dir / 'report.json'),
                 **{'planner.acceleration': args.planner}))
     except Exception:
@@ -195,50 +189,13 @@ def make_graph(args: argparse.Namespace) -> Graph:
     return graph
 
 
-class Recorder:
-    """
-    Run ``record -a`` as a process of its own, as ``ros2 bag record`` would be.
-
-    It takes every message of every topic and must not steal the control loop's time.
-    """
-
-    def __init__(self, bag: Path) -> None:
-        self.bag = bag
-        self.process = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
-                                         '--use-sim-time', '-o', str(bag)])
-
-    def stop(self) -> None:
-        """
-        Stop the recorder with SIGINT (it finalises the bag).
-
-        A recorder that died or had to be killed gets its bag reindexed, keeping what reached
-        the disk.
-        """
-        self.process.send_signal(signal.SIGINT)
-        try:
-            self.process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
-        code = self.process.returncode
-        if code in (0, -signal.SIGINT):
-            return
-        from asoc_ros.bag.format import BagError
-        from asoc_ros.bag.repair import reindex
-        try:
-            count = reindex(self.bag)['rosbag2_bagfile_information']['message_count']
-            print(f'bringup: the recorder ended with {code}; reindexed {self.bag}: {count} '
-                  'messages kept', file=sys.stderr)
-        except (BagError, OSError) as exc:
-            print(f'bringup: the recorder ended with {code} and {self.bag} cannot be '
-                  f'reindexed: {exc}', file=sys.stderr)
-
-
 def report_square(follower, args: argparse.Namespace) -> int:
     """Wait for the path to finish; prints the RMS error, writes the plot."""
-    deadline = time.monotonic() + args.timeout
+    start = time.monotonic()
+    deadline = start + args.timeout
     while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
-        time.sleep(0.1)
+        time.sleep(0.02)
+    wall = time.monotonic() - start
     if not follower.finished:
         print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
         return 1
@@ -252,6 +209,10 @@ def report_square(follower, args: argparse.Namespace) -> int:
           f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
           f'{"off" if args.no_terrain else args.terrain_source}, position fix '
           f'{"off" if args.no_position_fix else "0.5 Hz"}')
+    simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
+    print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time '
+          f'({simulated / max(wall, 1e-9):.2f}x real time'
+          f'{", lockstep" if args.lockstep else ""})')
     print(f'Path plot: {png}')
     print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
                       'contour_rms_pct_body': scored['contour_rms_pct_body']}))
@@ -281,18 +242,24 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # multi-threaded executor (which starves timers).
         executor = SingleThreadedExecutor()
         for node in graph.nodes:
+            drop_qos_event_handlers(node)
             executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         if recorder is not None:
-            start_when_recording(graph.sim, recorder.process)
+            start_when_recording(graph.sim, graph.pause_client, recorder.process)
+        elif args.lockstep:
+            missing = wait_for_graph(graph.nodes)
+            if missing:
+                raise RuntimeError(f'lockstep: {missing} not matched after 10 s')
+            unpause(graph.pause_client)
         if graph.teleop is not None:
             graph.teleop.run_keyboard()  # returns on Ctrl-C
         else:
             status = report_square(graph.follower, args)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (ValueError, rclpy.exceptions.ParameterException) as exc:
+    except (ValueError, RuntimeError, rclpy.exceptions.ParameterException) as exc:
         print(f'bringup: cannot start: {exc}', file=sys.stderr)
         status = 1
     finally:

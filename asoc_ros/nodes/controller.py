@@ -4,8 +4,9 @@
 Subscribes ``cmd_vel`` (body frame, REP-103; Twist, or TwistStamped with
 ``use_stamped_vel``), ``cmd_vel_inertial`` (Twist in the odom frame: the paper's input,
 turned into the body frame with the odometry yaw), ``odom``, ``terrain_inclination`` and
-``/joint_states``; publishes ``/wheel_velocity_controller/commands`` at ``update_rate``
-(the interface of a ros2_control JointGroupVelocityController) and the limited command on
+``/joint_states``; publishes ``/wheel_velocity_controller/commands`` at ``update_rate``,
+per joint state or per velocity command (``trigger``; the interface of a ros2_control
+JointGroupVelocityController) and the limited command on
 ``~/cmd_vel_out``.  Whichever of the two velocity topics spoke last is followed.
 """
 
@@ -18,9 +19,9 @@ from asoc_ros.control import AsocController, Command, Frame
 from asoc_ros.node_parameters import ControllerParameters, Trigger
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (
-    checked, inclination_from_msg, JointStateView, stamp_to_msg, time_of, wheel_joint_names,
-    yaw_from_quaternion
+from asoc_ros.nodes.messages import (  # noqa: F401 - is_watchdog: for the bag tools
+    checked, inclination_from_msg, is_watchdog, JointStateView, stamp_to_msg, time_of,
+    WATCHDOG_LABEL, wheel_joint_names, yaw_from_quaternion
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.safety import Clocks, Freshness, stamp_error
@@ -36,13 +37,6 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 #: The wheel command topic (a ros2_control JointGroupVelocityController's).
 WHEELS = '/wheel_velocity_controller/commands'
-#: ``layout.dim[0].label`` of the zero commands the watchdog sends.
-WATCHDOG_LABEL = 'watchdog'
-
-
-def is_watchdog(msg: Float64MultiArray) -> bool:
-    """Return True for a wheel command sent by the watchdog rather than by an update."""
-    return bool(msg.layout.dim) and msg.layout.dim[0].label == WATCHDOG_LABEL
 
 
 class ControllerNode(Node):
@@ -61,6 +55,8 @@ class ControllerNode(Node):
         params = declare_parameters(self, ControllerParameters, on_change=self._changed,
                                     derived={'wheel_joints': wheel_joint_names(n)})
         self._on_joint_update = params.trigger is Trigger.JOINT_STATES
+        self._on_cmd_vel = params.trigger is Trigger.CMD_VEL
+        self._sensor_clock = self._on_joint_update or self._on_cmd_vel
         self.journal = InputJournal(self, params.publish_input_journal)
         if self.journal.enabled and not self._on_joint_update:
             raise ValueError('publish_input_journal needs trigger: joint_states (timer '
@@ -76,7 +72,8 @@ class ControllerNode(Node):
         self.inputs = Freshness(params.time_jump_threshold)
         self.joints = JointStateView(n)
         self._last_update: Optional[float] = None
-        self._sensor_time: Optional[float] = None  # joint_states stamp (trigger mode)
+        self._sensor_time: Optional[float] = None  # joint_states stamp (sensor clock)
+        self._quiet_since: Optional[float] = None  # cmd_vel trigger: first stamp without one
         self._joints_arrived: Optional[float] = None  # steady time of the last joint state
         self._starved = False  # the watchdog is sending zeros
         self._joints_seen = False
@@ -97,7 +94,7 @@ class ControllerNode(Node):
             trigger=self._on_joint_update)
         self.pub_wheels = self.create_publisher(Float64MultiArray, WHEELS, 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
-        if not self._on_joint_update:
+        if params.trigger is Trigger.TIMER:
             self.create_timer(1.0 / params.update_rate, self._update)
         # The watchdog runs on the steady clock: a dead, paused or reset sim stops /clock
         # and /joint_states together, and a ros2_control velocity controller would hold
@@ -106,7 +103,7 @@ class ControllerNode(Node):
                           clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'controller on {params.trigger.value}'
-            f'{f" at {params.update_rate} Hz" if not self._on_joint_update else ""}, terrain '
+            f'{f" at {params.update_rate} Hz" if not self._sensor_clock else ""}, terrain '
             f'compensation {"on" if params.control.terrain_compensation else "off"}')
 
     # ------------------------------------------------------------------ parameters
@@ -118,9 +115,10 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ time
 
     def _now(self) -> float:
-        # Triggered by joint_states, the controller runs on sensor time (their stamps):
-        # its output is then a function of the messages alone, which replay can repeat.
-        if self._on_joint_update:
+        # Triggered by joint_states (or cmd_vel), the controller runs on sensor time (their
+        # stamps): its output is then a function of the messages alone, which replay (and
+        # lockstep) can repeat.
+        if self._sensor_clock:
             return 0.0 if self._sensor_time is None else self._sensor_time
         return self.clocks.ros()
 
@@ -160,11 +158,15 @@ class ControllerNode(Node):
                          f'(> command_reject_above = {self.params.command_reject_above})')
             return
         self.inputs.put('command', Command(frame, twist), self._now(), self.clocks.steady())
+        if self._on_cmd_vel and self._joints_seen:
+            self._update()
 
     def _reject(self, why: str) -> None:
         self.rejected += 1
         self.inputs.drop('command')  # wheels to zero
         self.get_logger().error(f'rejected {why}: wheels to zero', throttle_duration_sec=1.0)
+        if self._on_cmd_vel and self._joints_seen:
+            self._stop()  # at once: no joint state has to come first
 
     def _on_odom(self, msg: Odometry) -> None:
         if not self._stamp_ok('odom', msg.header.stamp):
@@ -187,7 +189,7 @@ class ControllerNode(Node):
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         self._joints_arrived = self.clocks.steady()
-        if self._on_joint_update:
+        if self._sensor_clock:
             self._observe_time(stamp)
             self._sensor_time = stamp
         self.inputs.put('joints', True, self._now(), self._joints_arrived)
@@ -196,15 +198,28 @@ class ControllerNode(Node):
             self.get_logger().info('joint_states are back' if self._joints_seen
                                    else 'joint_states arrived')
         self._joints_seen = True
-        if self._on_joint_update:
-            self._update()
+        if self._on_joint_update or (self._on_cmd_vel and self._velocity_quiet(stamp)):
+            self._update()  # with trigger cmd_vel: the zeros of an expired command
+
+    def _velocity_quiet(self, stamp: float) -> bool:
+        # trigger cmd_vel: has the velocity command expired (or, with none since the start
+        # or a time jump, been missing for cmd_vel_timeout)?  Then joint states send zeros.
+        timeout = self.params.cmd_vel_timeout
+        if self.inputs.fresh('command', stamp, self.clocks.steady(), timeout) is not None:
+            self._quiet_since = None
+            return False
+        if self.inputs.stamped('command') is not None:
+            return True
+        if self._quiet_since is None or stamp < self._quiet_since:
+            self._quiet_since = stamp
+        return stamp - self._quiet_since > timeout
 
     # ------------------------------------------------------------------ update
 
     def _publish(self, wheels: np.ndarray, twist: np.ndarray) -> None:
         self.pub_wheels.publish(Float64MultiArray(data=wheels[self._order].tolist()))
         out = TwistStamped()
-        out.header.stamp = (stamp_to_msg(self._sensor_time) if self._on_joint_update
+        out.header.stamp = (stamp_to_msg(self._sensor_time) if self._sensor_clock
                             and self._sensor_time is not None
                             else self.get_clock().now().to_msg())
         out.header.frame_id = 'base_link'
@@ -241,11 +256,13 @@ class ControllerNode(Node):
 
     def _update(self) -> None:
         now = self._now()
-        if not self._on_joint_update:
+        if not self._sensor_clock:
             self._observe_time(now)
         if self._last_update is not None and now == self._last_update:
-            return  # the (sim) clock has not moved
-        dt = 0.0 if self._last_update is None else now - self._last_update
+            return  # the (sim) clock has not moved: one command per joint state at most
+        # The first update after a start or reset is taken as one nominal period long.
+        dt = (1.0 / self.params.update_rate if self._last_update is None
+              else now - self._last_update)
         self._last_update = now
         dt = min(max(dt, 1e-4), 0.1)
         steady = self.clocks.steady()

@@ -59,3 +59,22 @@ def _rcl_reason(exc: Exception) -> str:
     """Return the first line of an rcl error (it appends a C backtrace after it)."""
     text = str(exc).strip().splitlines()
     return text[0] if text else exc.__class__.__name__
+
+
+def drop_qos_event_handlers(node: Node) -> int:
+    """
+    Remove rclpy's default QoS-event handlers from every publisher and subscription of a node.
+
+    rclpy gives each one handlers that only log an incompatible QoS or type of a peer
+    (which the peer logs too).  They are waitables, rebuilt into the wait set at every
+    executor wake: with bringup's whole graph in one executor, about 100 of them cost 30 %
+    of a lockstep step (measured: 6.6 -> 4.7 ms).  Returns how many were removed.
+    """
+    removed = 0
+    for entity in [*node.publishers, *node.subscriptions]:
+        for handler in entity.event_handlers:
+            node.remove_waitable(handler)
+            handler.destroy()
+            removed += 1
+        entity.event_handlers = []  # destroy_publisher/_subscription walk this list
+    return removed

@@ -149,6 +149,15 @@ def checked(node: Node, what: str, fn: Callable, *args):
     return True if result is None else result
 
 
+#: ``layout.dim[0].label`` of the zero wheel commands the controller's watchdog sends.
+WATCHDOG_LABEL = 'watchdog'
+
+
+def is_watchdog(msg) -> bool:
+    """Return True for a wheel command sent by the watchdog rather than by an update."""
+    return bool(msg.layout.dim) and msg.layout.dim[0].label == WATCHDOG_LABEL
+
+
 def time_of(stamp) -> float:
     """Float seconds of a ``builtin_interfaces/Time``."""
     return stamp.sec + stamp.nanosec * 1e-9

@@ -49,8 +49,10 @@ class OdometryNode(Node):
         self.joints = JointStateView(self.robot.num_modules)
         self._last_stamp: Optional[float] = None
         self._terrain = None
-        self._yaw_rate: Optional[float] = None
-        self._imu: Optional[tuple] = None  # (specific force, attitude) of the last /imu/data
+        self._yaw_rate: Optional[tuple] = None  # (yaw rate, stamp) of the last /imu/data
+        self._imu: Optional[tuple] = None  # (specific force, attitude, stamp) of the last
+        self._imu_stale = False
+        self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -75,17 +77,43 @@ class OdometryNode(Node):
         self._terrain = (gamma, self._last_stamp)
 
     def _on_imu(self, msg: Imu) -> None:
+        stamp = time_of(msg.header.stamp)
         if np.isfinite(msg.angular_velocity.z):
-            self._yaw_rate = float(msg.angular_velocity.z)
+            self._yaw_rate = (float(msg.angular_velocity.z), stamp)
         a, o = msg.linear_acceleration, msg.orientation
         force = np.array([a.x, a.y, a.z])
         attitude = np.array([o.w, o.x, o.y, o.z])
-        # Kept only when usable; a bad sample leaves the previous one (predict checks it).
+        # Kept only when usable; a bad sample leaves the previous one, which ages out.
         if np.isfinite(force).all() and np.isfinite(attitude).all() \
                 and abs(np.linalg.norm(attitude) - 1.0) < 1e-3:
-            self._imu = (force, attitude)
+            self._imu = (force, attitude, stamp)
+
+    def _imu_at(self, stamp: float) -> tuple:
+        # The IMU sample only while it is recent in sensor time: a dead IMU must not be
+        # integrated for ever (wheels alone then, said once).
+        timeout = self.params.imu_timeout
+        yaw_rate = force = attitude = None
+        if self._yaw_rate is not None and abs(stamp - self._yaw_rate[1]) <= timeout:
+            yaw_rate = self._yaw_rate[0]
+        if self._imu is not None and abs(stamp - self._imu[2]) <= timeout:
+            force, attitude = self._imu[0], self._imu[1]
+        stale = (self._yaw_rate or self._imu) is not None and yaw_rate is None
+        if stale and not self._imu_stale:
+            self.get_logger().warning(f'/imu/data older than imu_timeout = {timeout} s: '
+                                      'dead reckoning on the wheels alone until it returns')
+        self._imu_stale = stale
+        return yaw_rate, force, attitude
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
+        stamp = time_of(msg.header.stamp)
+        if self._last_stamp is not None and stamp > self._last_stamp:
+            # Taken after the dead reckoning reaches its time (the next joint state), so
+            # the correction lands on the pose of the instant the fix was measured.
+            self._pending_fix = (msg, stamp)
+            return
+        self._correct(msg)
+
+    def _correct(self, msg: PoseWithCovarianceStamped) -> None:
         pose = msg.pose.pose
         cov = np.asarray(msg.pose.covariance).reshape(6, 6)[np.ix_([0, 1, 5], [0, 1, 5])]
         try:
@@ -94,12 +122,23 @@ class OdometryNode(Node):
         except ValueError as exc:
             self.get_logger().error(f'ignored position fix: {exc}', throttle_duration_sec=5.0)
 
+    def _take_pending_fix(self, stamp: float) -> None:
+        if self._pending_fix is not None and self._pending_fix[1] <= stamp:
+            msg, self._pending_fix = self._pending_fix[0], None
+            self._correct(msg)
+
     def _on_joints(self, msg: JointState) -> None:
         stamp = time_of(msg.header.stamp)
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
-        if self._last_stamp is None or stamp <= self._last_stamp:
-            self._last_stamp = stamp  # first message, or a reset / replayed clock
+        if self._last_stamp is not None and stamp == self._last_stamp:
+            return  # the same joint state again (a lockstep sim repeats the first)
+        if self._last_stamp is None or stamp < self._last_stamp:
+            # First message, or a reset / replayed clock: nothing to integrate yet, but the
+            # pose is known (the initial one), so say it: a follower can start on it.
+            self._last_stamp = stamp
+            self._pending_fix = None
+            self._publish(msg.header.stamp)
             return
         dt = stamp - self._last_stamp
         self._last_stamp = stamp
@@ -113,13 +152,14 @@ class OdometryNode(Node):
             gamma = self._terrain[0]
         j = self.joints
         try:
-            force, attitude = self._imu if self._imu is not None else (None, None)
+            yaw_rate, force, attitude = self._imu_at(stamp)
             solution = self.estimator.predict(j.wheel_velocity, j.alpha, dt, j.beta, gamma,
-                                              self._yaw_rate, specific_force=force,
+                                              yaw_rate, specific_force=force,
                                               attitude=attitude)
         except ValueError as exc:
             self.get_logger().error(f'odometry update failed: {exc}', throttle_duration_sec=5.0)
             return
+        self._take_pending_fix(stamp)
         self._slip_max = max(self._slip_max, solution.slip)
         self._publish(msg.header.stamp)
         if stamp - self._last_diag >= self.diag_period:

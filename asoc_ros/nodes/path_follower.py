@@ -2,7 +2,8 @@
 ``ros2 run asoc_ros path_follower``: the paper's square (or YAML waypoints) at speed.
 
 Feed-forward of the path velocity plus proportional feedback on ``odom``, published as an
-inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input); the path
+inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input) at ``rate``
+or, with ``trigger: odom``, once per odom (the lockstep chain); the path
 goes out once on ``plan`` (nav_msgs/Path, latched, in the odom pose's frame).  At the
 end it stops, logs the RMS tracking error (against ``/ground_truth/odom`` when that topic
 exists, and against ``odom``) and optionally writes the trace to ``report_file`` (JSON).
@@ -13,9 +14,9 @@ from __future__ import annotations
 import json
 from typing import Optional
 
-from asoc_ros.node_parameters import PathFollowerParameters
+from asoc_ros.node_parameters import FollowerTrigger, PathFollowerParameters
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import LATCHED, yaw_from_quaternion
+from asoc_ros.nodes.messages import LATCHED, time_of, yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
 from asoc_ros.planning import plan_reference, PlannedFollower
@@ -45,6 +46,8 @@ class PathFollowerNode(Node):
         self._first_odom: Optional[float] = None
         self._t0: Optional[float] = None
         self._frame = 'map'
+        self._on_odom_stamp = params.trigger is FollowerTrigger.ODOM
+        self._stamp: Optional[float] = None  # of the last odom (trigger odom: the clock)
         self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': []}
         self.finished = False
         self.result: Optional[dict] = None
@@ -58,9 +61,12 @@ class PathFollowerNode(Node):
         if params.planner.acceleration > 0.0:
             self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
                                               params.planner.acceleration, params.planner.dt)
-        self.create_timer(1.0 / rate, self._tick)
+        if not self._on_odom_stamp:
+            self.create_timer(1.0 / rate, self._tick)
 
     def _now(self) -> float:
+        if self._on_odom_stamp:  # one command per odom, timed by its stamps
+            return self._stamp
         return self.get_clock().now().nanoseconds * 1e-9
 
     @staticmethod
@@ -71,10 +77,14 @@ class PathFollowerNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         self._frame = msg.header.frame_id
         pose = self._pose_of(msg)
-        if np.all(np.isfinite(pose)):
-            self._pose = pose
-            if self._first_odom is None:
-                self._first_odom = self._now()
+        if not np.all(np.isfinite(pose)):
+            return
+        self._pose = pose
+        self._stamp = time_of(msg.header.stamp)
+        if self._first_odom is None:
+            self._first_odom = self._now()
+        if self._on_odom_stamp:
+            self._tick()
 
     def _on_truth(self, msg: Odometry) -> None:
         self._truth = self._pose_of(msg)
@@ -86,9 +96,10 @@ class PathFollowerNode(Node):
         return square(self.side, self.speed, origin=(x0, y0))
 
     def _start(self, now: float) -> None:
-        x0, y0, _ = self._pose
+        params = self.params
+        x0, y0 = self._pose[:2] if params.origin_at_start else (params.origin_x, params.origin_y)
         trajectory = self._trajectory(x0, y0)
-        planner = self.params.planner
+        planner = params.planner
         if planner.acceleration > 0.0:
             # Solved in __init__ and moved here: a callback that blocked for the solve would
             # see a stale sim clock when it returned (the executor updates it).
@@ -117,13 +128,19 @@ class PathFollowerNode(Node):
         return plan
 
     def _tick(self) -> None:
-        if self.finished or self._pose is None:
+        if self._pose is None:
+            return
+        if self.finished:
+            if self._on_odom_stamp:
+                self.pub.publish(Twist())  # the chain goes on: hold still
             return
         now = self._now()
         if self.follower is None:
-            if now - self._first_odom >= self.start_delay:
-                self._start(now)
-            return
+            if now - self._first_odom < self.start_delay:
+                if self._on_odom_stamp:
+                    self.pub.publish(Twist())
+                return
+            self._start(now)
         t = now - self._t0
         traj = self.follower.trajectory
         if t > traj.duration + 1.0:

@@ -14,8 +14,11 @@ place without the controller noticing:
 * services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
 
 Physics runs in its own thread, paced to ``real_time_factor`` (0 = as fast as possible);
-the executor thread only handles commands, services and parameters.  All stamps are
-physics time, which ``/clock`` publishes.
+the executor thread only handles commands, services and parameters.  With ``lockstep``
+there is no physics thread: the command that answers step k steps the world to k+1 in
+the executor, and the sensors go out with ``/joint_states`` last, so that in one process
+every node sees all of a step before it computes (:mod:`asoc_ros.sim.lockstep`).  All
+stamps are physics time, which ``/clock`` publishes.
 """
 
 from __future__ import annotations
@@ -29,24 +32,20 @@ from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import (
-    inclination_to_msg, LATCHED, stamp_to_msg, transform_message
-)
+from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.nodes.sim_outputs import SimOutputs
 from asoc_ros.robot_description import JointNames
+from asoc_ros.sim.lockstep import Action, LockstepGate
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World
-from geometry_msgs.msg import PoseWithCovarianceStamped, WrenchStamped
-from nav_msgs.msg import Odometry
 import numpy as np
+from rclpy.clock import Clock as RclClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
-from tf2_msgs.msg import TFMessage
-from visualization_msgs.msg import Marker
 
 
 class SimNode(Node):
@@ -74,7 +73,7 @@ class SimNode(Node):
                              f'of control_period ({config.control_period} s)')
         self._publish_every = int(round(steps))
         self.noise = SensorNoise(params.noise, params.noise_seed, params.sensors)
-        self.fixes = PositionFixSource(params.fixes, seed=params.noise_seed + 1)
+        self.fixes = PositionFixSource(params.fixes, seed=params.fix_seed)
         self._lock = threading.Lock()
         self.world = World(self.robot, config, params.terrain)
         self.world.reset(x=params.start_x, y=params.start_y, yaw=params.start_yaw)
@@ -90,35 +89,30 @@ class SimNode(Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                  self._on_command, reliable)
-        self.pub_joints = self.create_publisher(JointState, '/joint_states', reliable)
-        self.pub_wrench = [
-            self.create_publisher(WrenchStamped, self.names.wrench_topic(k), reliable)
-            for k in range(1, n + 1)]
-        self.pub_imu = self.create_publisher(Imu, '/imu/data', reliable)
-        self.pub_odom = self.create_publisher(Odometry, '/ground_truth/odom', reliable)
-        self.pub_incl = self.create_publisher(Float64MultiArray,
-                                              '/ground_truth/terrain_inclination', reliable)
-        self.pub_fix = self.create_publisher(PoseWithCovarianceStamped, '/position_fix', reliable)
-        self.pub_clock = self.create_publisher(Clock, '/clock', QoSProfile(depth=1))
-        self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
-        self.pub_terrain = self.create_publisher(Marker, '/terrain_marker', LATCHED)
+        self.out = SimOutputs(self, wheel_joints, self.robot.suspension_travel > 0.0)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
 
         self._publish_terrain()
         self._viewer = self._open_viewer() if params.viewer else None
-        self._joint_msg = JointState()
-        suspension = self.names.suspension if self.robot.suspension_travel > 0.0 else []
-        self._joint_msg.name = (list(wheel_joints) + self.names.alpha + self.names.beta
-                                + suspension)
         self._running = True
-        self._thread = threading.Thread(target=self._loop, name='sim_physics', daemon=True)
-        self._thread.start()
+        self._thread = None
+        self.lockstep: Optional[LockstepGate] = None
+        self._outbox: list = []  # the last step's messages (lockstep republishes them)
+        if params.lockstep:
+            self.lockstep = LockstepGate(params.lockstep_timeout)
+            self.create_timer(min(0.05, params.lockstep_timeout / 4.0), self._lockstep_poll,
+                              clock=RclClock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._thread = threading.Thread(target=self._loop, name='sim_physics',
+                                            daemon=True)
+            self._thread.start()
+        pace = ('lockstep' if params.lockstep else
+                f'real-time factor {params.real_time_factor} '
+                f'({"free-running" if params.real_time_factor == 0 else "paced"})')
         self.get_logger().info(
             f'ASOC robot, {n} modules, terrain sigma {params.terrain.sigma * 100:.1f} cm '
-            f'seed {params.terrain.seed}, real-time factor {params.real_time_factor} '
-            f'({"free-running" if params.real_time_factor == 0 else "paced"}), '
-            f'publishing at {publish_rate} Hz')
+            f'seed {params.terrain.seed}, {pace}, publishing at {publish_rate} Hz')
 
     # ------------------------------------------------------------------ parameters
 
@@ -127,6 +121,8 @@ class SimNode(Node):
         # objects built once.  terrain.* and start_* wait for ~/reset.
         if name == 'real_time_factor':
             self._pace_reset = True
+        elif name == 'lockstep_timeout' and self.lockstep is not None:
+            self.lockstep.timeout = float(value)
         elif name == 'noise':
             self.noise.enabled = bool(value)
         elif name.startswith('fix_'):
@@ -162,6 +158,10 @@ class SimNode(Node):
             self._command = command
             self._command_time = self.world.time
             self._command_wall = time.monotonic()
+            # A watchdog's zeros answer no step: they brake, and the wait goes on.
+            if self.lockstep is not None and not self._paused and not is_watchdog(msg) \
+                    and self.lockstep.command():
+                self._advance()
 
     def _reject(self, why: str) -> None:
         self._commands_rejected += 1
@@ -179,6 +179,8 @@ class SimNode(Node):
                 self._command_time = None
                 self.fixes.reset()
                 self._pace_reset = True
+                if self.lockstep is not None:
+                    self.lockstep.restart()  # the poll publishes the new start
                 if self._off_terrain:
                     self.get_logger().info('reset: the robot is back on the terrain')
                     self._paused = False  # it was paused by the fault, not by a user
@@ -204,7 +206,7 @@ class SimNode(Node):
 
     def _publish_terrain(self) -> None:
         # Latched: RViz or a recorder that joins later still draws the ground.
-        self.pub_terrain.publish(msgs.terrain_marker(
+        self.out.terrain.publish(msgs.terrain_marker(
             self.world.terrain, self.params.map_frame, stamp_to_msg(self.world.time)))
 
     def _on_pause(self, request, response):
@@ -214,6 +216,8 @@ class SimNode(Node):
             return response
         self._paused = bool(request.data)
         self._pace_reset = True
+        if self.lockstep is not None and not self._paused:
+            self.lockstep.resume()
         response.success = True
         response.message = 'paused' if self._paused else 'running'
         return response
@@ -246,16 +250,8 @@ class SimNode(Node):
                 if off:
                     self._stop_off_terrain(off)
                     continue
-                if self._steps % self._publish_every == 0:
-                    if self._viewer is not None and self._viewer.is_running():
-                        self._viewer.sync()
-                    try:
-                        self._publish(world)
-                    except Exception as exc:  # noqa: BLE001 - the loop must survive
-                        if not self.context.ok():
-                            return  # shutting down (Ctrl-C): the context is gone
-                        self.get_logger().error(f'publishing failed: {exc}',
-                                                throttle_duration_sec=1.0)
+                if self._steps % self._publish_every == 0 and not self._send(world):
+                    return  # shutting down (Ctrl-C): the context is gone
             rtf = self.params.real_time_factor
             if rtf > 0.0:
                 if self._pace_reset:
@@ -274,31 +270,68 @@ class SimNode(Node):
         self._paused = True
         self.get_logger().error(f'{why}: wheels braked and the sim paused; call ~/reset')
 
-    def _publish(self, world: World) -> None:
+    # ------------------------------------------------------------------ lockstep
+
+    def _advance(self) -> None:
+        # Lockstep, lock held: the command answered the published step; step and say the
+        # next one.
+        for _ in range(self._publish_every):
+            self.world.step(self._command)
+            self._steps += 1
+            off = self.world.off_terrain()
+            if off:
+                self._stop_off_terrain(off)
+                return
+        self._send(self.world)
+
+    def _lockstep_poll(self) -> None:
+        with self._lock:
+            if self._paused or not self._running:
+                return
+            action = self.lockstep.poll()
+            if action is Action.PUBLISH:
+                self._send(self.world)
+            elif action is Action.REPUBLISH:
+                self.get_logger().info(f'lockstep: waiting for the first wheel command; '
+                                       f'step t = {self.world.time:.3f} s said again',
+                                       throttle_duration_sec=10.0)
+                self._send(None)
+            elif action is Action.BRAKE:
+                self.get_logger().error(
+                    f'lockstep: no wheel command answered step t = {self.world.time:.3f} s '
+                    f'within lockstep_timeout = {self.lockstep.timeout} s: braking every '
+                    'wheel and stepping on', throttle_duration_sec=5.0)
+                self._command[:] = 0.0
+                self.command_timeouts += 1
+                self._advance()
+
+    # ------------------------------------------------------------------ outputs
+
+    def _send(self, world: Optional[World]) -> bool:
+        # Publishes one step's sensors (world None: the last ones again); False when the
+        # context is gone.  A publishing error is logged and the loop goes on.
+        if self._viewer is not None and self._viewer.is_running():
+            self._viewer.sync()
+        try:
+            if world is not None:
+                self._outbox = self._messages(world)
+            for pub, msg in self._outbox:
+                pub.publish(msg)
+        except Exception as exc:  # noqa: BLE001 - the loop must survive
+            if not self.context.ok():
+                return False
+            self.get_logger().error(f'publishing failed: {exc}', throttle_duration_sec=1.0)
+        if self.lockstep is not None:
+            self.lockstep.published()
+        return True
+
+    def _messages(self, world: World) -> list:
         raw = world.read()
-        r = self.noise(raw)
-        stamp = stamp_to_msg(r.stamp)
-        params = self.params
-        self.pub_clock.publish(Clock(clock=stamp))
-        self.pub_joints.publish(msgs.fill_joint_state(self._joint_msg, r, stamp, self._order))
-        for pub, wrench in zip(self.pub_wrench, msgs.axle_wrenches(r, stamp, self.names.axle)):
-            pub.publish(wrench)
-        quiet = {'orientation': 1e-6, 'gyro': 1e-6, 'accel': 1e-6}
-        std = self.noise.std if self.noise.enabled else quiet
-        self.pub_imu.publish(msgs.imu(r, stamp, params.base_frame, std))
-        self.pub_odom.publish(msgs.ground_truth_odom(raw, stamp, params.map_frame,
-                                                     params.ground_truth_frame))
-        if params.publish_ground_truth_tf:
-            self.pub_tf.publish(TFMessage(transforms=[transform_message(
-                params.map_frame, params.ground_truth_frame, raw.base_position,
-                raw.base_orientation, stamp)]))
-        self.pub_incl.publish(inclination_to_msg(*world.terrain_inclination()))
         pos = raw.base_position
-        sample = self.fixes.sample(r.stamp, float(pos[0]), float(pos[1]),
-                                   yaw_of(raw.base_orientation))
-        if sample is not None:
-            self.pub_fix.publish(msgs.position_fix(sample, float(pos[2]), stamp,
-                                                   params.map_frame))
+        fix = self.fixes.sample(raw.stamp, float(pos[0]), float(pos[1]),
+                                yaw_of(raw.base_orientation))
+        return self.out.messages(world, raw, self.noise, fix, self.params, self._order,
+                                 joints_last=self.lockstep is not None)
 
     # ------------------------------------------------------------------ teardown
 
@@ -309,7 +342,7 @@ class SimNode(Node):
 
     def destroy_node(self) -> None:
         self._running = False
-        if self._thread.is_alive():
+        if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=5.0)
         if self._viewer is not None:
             self._viewer.close()

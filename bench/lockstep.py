@@ -1,0 +1,75 @@
+#!/usr/bin/env python3
+"""
+Benchmark: the graph in lockstep beside the headless trial and the real-time graph.
+
+For each configuration (terrain sigma, seed) in one run:
+
+* ``bringup --lockstep`` three times: RMS of each (the same to the last digit when the
+  run is deterministic), wall time and real-time factor;
+* the headless trial of the same configuration (``experiments``' run_trial, the same
+  seeds): RMS and the lockstep's relative difference to it;
+* ``bringup`` in real time once (the baseline: the graph as it runs today).
+
+Targets (issue 11, item 5): lockstep identical in 3 runs, within 1 % relative of the
+headless RMS, faster than real time.  Run: ``./run.sh bench lockstep``.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.planning import PlannerConfig
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+
+CONFIGS = [(0.0, 0), (3.0, 0), (4.5, 1)]
+RUNS = 3
+
+
+def bringup(sigma_cm: float, seed: int, *extra: str) -> tuple[float, float, float]:
+    """Return (RMS %, wall s, real-time factor) of one bringup run."""
+    with tempfile.TemporaryDirectory() as out:
+        start = time.monotonic()
+        result = subprocess.run(
+            [sys.executable, '-m', 'asoc_ros.executables', 'bringup', '--sigma-cm',
+             str(sigma_cm), '--seed', str(seed), '--out-dir', out, *extra],
+            capture_output=True, text=True, timeout=600)
+        wall = time.monotonic() - start
+    if result.returncode != 0:
+        raise RuntimeError(f'bringup {extra} failed:\n{result.stdout}\n{result.stderr}')
+    lines = result.stdout.strip().splitlines()
+    rtf = next(float(line.split('(')[1].split('x')[0]) for line in lines
+               if 'x real time' in line)
+    return json.loads(lines[-1])['rms_pct_body'], wall, rtf
+
+
+def main() -> int:
+    planner = PlannerConfig().acceleration
+    print(f'lockstep vs headless vs real time ({RUNS} lockstep runs per row; RMS % body)')
+    print(f'{"sigma":>6} {"seed":>4} | {"lockstep RMS (each run)":>28} {"same":>5} '
+          f'{"rtf":>5} | {"headless":>8} {"diff":>7} | {"real time":>9} {"diff":>7}')
+    ok = True
+    for sigma, seed in CONFIGS:
+        runs = [bringup(sigma, seed, '--lockstep') for _ in range(RUNS)]
+        rms = [r[0] for r in runs]
+        same = len(set(rms)) == 1
+        headless = run_trial(TrialConfig(sigma_cm=sigma, seed=seed,
+                                         planner_acceleration=planner)).metrics.rms_pct_body
+        live, _, _ = bringup(sigma, seed, '--rtf', '1.0')
+        diff = (rms[0] - headless) / headless * 100.0
+        live_diff = (live - headless) / headless * 100.0
+        rtf = min(r[2] for r in runs)
+        print(f'{sigma:6.1f} {seed:4d} | {" ".join(f"{v:8.4f}" for v in rms):>28} '
+              f'{"yes" if same else "NO":>5} {rtf:5.2f} | {headless:8.4f} {diff:+6.2f}% | '
+              f'{live:9.4f} {live_diff:+6.2f}%')
+        ok &= same and abs(diff) <= 1.0 and rtf > 1.0
+    print('targets (identical, |diff| <= 1 %, rtf > 1):', 'met' if ok else 'NOT met')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

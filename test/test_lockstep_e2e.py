@@ -1,0 +1,41 @@
+"""
+Tier 3: the installed `bringup --lockstep` is deterministic and is the headless trial.
+
+In a module of its own so that no other graph shares the domain or the two cores with it.
+"""
+import json
+import subprocess
+
+from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.planning import PlannerConfig
+from conftest import sourced_env
+import pytest
+
+pytestmark = pytest.mark.e2e
+
+SIGMA_CM, SEED = 3.0, 0
+
+
+def lockstep_run(colcon_ws, out) -> dict:
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    result = subprocess.run([str(exe), '--lockstep', '--sigma-cm', str(SIGMA_CM), '--seed',
+                             str(SEED), '--out-dir', str(out)],
+                            env=sourced_env(colcon_ws), capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert 'lockstep: no wheel command' not in result.stderr  # never braked on a timeout
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_path):
+    first = lockstep_run(colcon_ws, tmp_path / 'a')
+    second = lockstep_run(colcon_ws, tmp_path / 'b')
+    # The same seed, the same run: every digit (a graph paced by the scheduler differs
+    # from run to run by several percent).
+    assert first == second
+    # The same configuration headless: the same seeds, the same nodes' cores.
+    headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
+                                     planner_acceleration=PlannerConfig().acceleration))
+    relative = abs(first['rms_pct_body'] - headless.metrics.rms_pct_body) \
+        / headless.metrics.rms_pct_body
+    assert relative <= 0.01, (first, headless.metrics.rms_pct_body)
