@@ -247,3 +247,26 @@ def test_plots_are_written(tmp_path):
     paths = write_plots(rows, tmp_path)
     assert sorted(p.name for p in paths) == ['modules.png', 'pareto.png', 'ratio.png']
     assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_knowledge_table_pairs_each_seed_with_and_without_terrain(tmp_path):
+    """Table IV explained: reductions are per seed, paired; a lone or failed run is left out."""
+    from asoc_ros.design.knowledge import markdown, reductions
+    path = tmp_path / 'results.csv'
+    store = ResultStore(path)
+    cells = {(0, True): 4.0, (0, False): 8.0, (1, True): 6.0, (1, False): 8.0, (2, True): 1.0}
+    for (seed, terrain), rms in cells.items():
+        store.append(_row(f'{seed}{terrain}', seed=seed, terrain=terrain, sigma_cm=4.5,
+                          suspension_travel=0.0, imu_yaw=False, absolute_position=True,
+                          rms_pct_body=rms))
+    store.append(_row('failed', status='failed', seed=3, terrain=True, sigma_cm=4.5,
+                      suspension_travel=0.0, imu_yaw=False, absolute_position=True))
+    rows = ResultStore(path).rows  # read back: booleans come back as booleans
+    assert rows[0]['terrain'] is True and rows[1]['terrain'] is False
+    [entry] = reductions(rows)
+    assert entry['seeds'] == 2 and entry['rms_with'] == 5.0 and entry['rms_without'] == 8.0
+    assert entry['reduction'] == pytest.approx(0.375) and entry['reduction_std'] == 0.125
+    assert '| rigid | wheels | 0.5 Hz | 4.5 |' in markdown([entry]) and '60.7 %' in \
+        markdown([entry])
+    with pytest.raises(ValueError, match='terrain must be true or false'):
+        TrialSettings(terrain='yes')

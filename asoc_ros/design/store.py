@@ -22,10 +22,11 @@ import os
 from pathlib import Path
 from typing import Iterable, Optional, Sequence
 
-from asoc_ros.design.trial import COLUMNS, METRIC_COLUMNS, PARAMETER_COLUMNS
+from asoc_ros.design.trial import BOOLEAN_COLUMNS, COLUMNS, METRIC_COLUMNS, PARAMETER_COLUMNS
 
 LOG = logging.getLogger('asoc_ros.design')
-_NUMERIC = frozenset(PARAMETER_COLUMNS) | frozenset(METRIC_COLUMNS) | {'wall_s'}
+_NUMERIC = (frozenset(PARAMETER_COLUMNS) | frozenset(METRIC_COLUMNS) | {'wall_s'}) \
+    - frozenset(BOOLEAN_COLUMNS)
 
 
 class StoreError(RuntimeError):
@@ -41,6 +42,8 @@ def _typed(row: dict) -> dict:
         else:
             value = float(text)
             out[name] = int(value) if name in ('num_modules', 'seed') else value
+    for name in set(BOOLEAN_COLUMNS) & set(row):
+        out[name] = row[name] in (True, 'True', 'true', '1')
     return out
 
 

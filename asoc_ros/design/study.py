@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
 from asoc_ros.code_version import code_version
+from asoc_ros.experiments import TrialConfig
 from asoc_ros.path import square
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.robot_description import load_robot_description, RobotDescription
@@ -55,6 +56,10 @@ class TrialSettings:
     :ivar friction: Wheel-terrain Coulomb friction.
     :ivar side_m: Side of the square path, m.
     :ivar speed: Path speed, m/s.
+    :ivar terrain: Controller and odometry use the terrain angles (Table IV's knowledge).
+    :ivar absolute_position: 0.5 Hz position fixes fused (Table IV's absolute position).
+    :ivar imu_yaw: Odometry yaw rate from the IMU (False: the paper's wheels-only dead
+        reckoning).
     """
 
     sigma_cm: float = 0.0
@@ -65,8 +70,14 @@ class TrialSettings:
     friction: float = SimConfig().friction
     side_m: float = _SQUARE['side'].default
     speed: float = _SQUARE['speed'].default
+    terrain: bool = TrialConfig.terrain
+    absolute_position: bool = TrialConfig.absolute_position
+    imu_yaw: bool = TrialConfig.imu_yaw
 
     def __post_init__(self) -> None:
+        for name in ('terrain', 'absolute_position', 'imu_yaw'):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f'{name} must be true or false, got {getattr(self, name)!r}')
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f'seed must be an integer >= 0, got {self.seed!r}')
         for name in ('sigma_cm', 'planner_acceleration', 'planner_gain', 'torque_limit',

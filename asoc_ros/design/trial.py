@@ -46,7 +46,10 @@ ISOTROPY_SEED = 2008
 PARAMETER_COLUMNS = (RATIO, 'num_modules', 'l_split', 'l_offset', 'wheel_radius',
                      'suspension_stiffness', 'suspension_damping', 'sigma_cm', 'seed',
                      'planner_acceleration', 'planner_gain', 'torque_limit', 'friction',
-                     'side_m', 'speed')
+                     'side_m', 'speed', 'suspension_travel', 'terrain', 'absolute_position',
+                     'imu_yaw')
+#: The parameter columns that hold true or false.
+BOOLEAN_COLUMNS = ('terrain', 'absolute_position', 'imu_yaw')
 METRIC_COLUMNS = ('rms_pct_body', 'contour_rms_pct_body', 'max_pct_body', 'isotropy',
                   'isotropy_on_path', 'isotropy_best_ratio', 'peak_wheel_speed',
                   'peak_wheel_torque', 'rms_wheel_torque', 'contact_fraction', 'slip_rms')
@@ -117,7 +120,8 @@ def score(robot: RobotDescription, trial: TrialSettings) -> dict:
     probe = Probe(robot)
     config = TrialConfig(sigma_cm=trial.sigma_cm, seed=trial.seed,
                          planner_acceleration=trial.planner_acceleration,
-                         planner_gain=trial.planner_gain)
+                         planner_gain=trial.planner_gain, terrain=trial.terrain,
+                         absolute_position=trial.absolute_position, imu_yaw=trial.imu_yaw)
     result = run_trial(config, robot, square(trial.side_m, trial.speed), trial.sim_config(),
                        on_step=probe)
     errors = result.metrics
