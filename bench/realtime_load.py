@@ -5,10 +5,11 @@ Benchmark: the real-time graph idle and beside a CPU-bound process (issue 11, it
 ``bringup --rtf 1`` on the same configuration, once on an idle machine and once with
 another process spinning on a core, beside the headless trial of the configuration and
 ``bringup --lockstep`` (the graph's own result, independent of scheduling), all in one
-run.  Per row: RMS, the share of the path follower's control ticks that got scored (a
-tick is lost when the follower's timer falls behind the sim), and the RMS relative to the
-headless trial.  Target: >= 99 % of joint states answered at 100 Hz under load and the
-RMS within 15 % of headless.  Run: ``./run.sh bench realtime``.
+run.  Per row: RMS and its difference from the headless trial, the share of the sim's
+joint states a wheel command answered before the next one (the sim's counts, as bringup
+reports them), and the share of the path follower's control ticks that got scored.
+Target: >= 99 % of joint states answered in time at 100 Hz under load and the RMS within
+15 % of headless.  Run: ``./run.sh bench realtime``.
 """
 import json
 import multiprocessing
@@ -35,7 +36,7 @@ def _spin(stop) -> None:
 
 
 def bringup(*extra: str) -> dict:
-    """Return the follower's report of one bringup run, with its wall time."""
+    """Return the follower's report of one bringup run, with its summary and wall time."""
     with tempfile.TemporaryDirectory() as out:
         start = time.monotonic()
         result = subprocess.run(
@@ -46,6 +47,7 @@ def bringup(*extra: str) -> dict:
             raise RuntimeError(f'bringup {extra} failed:\n{result.stdout}\n{result.stderr}')
         report = json.load(open(os.path.join(out, 'report.json')))
     report['wall_s'] = time.monotonic() - start
+    report['summary'] = json.loads(result.stdout.strip().splitlines()[-1])
     return report
 
 
@@ -68,16 +70,16 @@ def main() -> int:
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
           f'{RUNS} real-time runs per row')
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
-          f'{"follower ticks scored":>22}')
+          f'{"answered in time":>22} {"follower ticks":>15}')
     for name, reports in rows:
         rms = [r['ground_truth']['rms_pct_body'] for r in reports]
         scored = [len(r['trace']['t']) / ticks * 100 for r in reports]
+        answered = [r['summary']['answered_pct'] for r in reports]
         mean = sum(rms) / len(rms)
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% '
-              f'{min(scored):9.1f}-{max(scored):.1f}%')
-    print('(the controller answering >= 99 % of joint states is not measured here: bringup '
-          'reports the follower ticks, not the commands)')
+              f'{min(answered):13.1f}-{max(answered):.1f}% '
+              f'{min(scored):8.1f}-{max(scored):.1f}%')
     return 0
 
 

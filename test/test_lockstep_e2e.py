@@ -31,8 +31,11 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     first = lockstep_run(colcon_ws, tmp_path / 'a')
     second = lockstep_run(colcon_ws, tmp_path / 'b')
     # The same seed, the same run: every digit (a graph paced by the scheduler differs
-    # from run to run by several percent).
-    assert first == second
+    # from run to run by several percent); every joint state answered (the count is read
+    # while the graph runs on: one step either way).
+    assert first['rms_pct_body'] == second['rms_pct_body']
+    assert first['contour_rms_pct_body'] == second['contour_rms_pct_body']
+    assert first['answered_pct'] >= 99.9 and second['answered_pct'] >= 99.9
     # The same configuration headless: the same seeds, the same nodes' cores.
     headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
                                      planner_acceleration=PlannerConfig().acceleration))

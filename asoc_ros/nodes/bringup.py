@@ -189,13 +189,18 @@ def make_graph(args: argparse.Namespace) -> Graph:
     return graph
 
 
-def report_square(follower, args: argparse.Namespace) -> int:
+def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     """Wait for the path to finish; prints the RMS error, writes the plot."""
     start = time.monotonic()
+    # The sim's own counts (what it sent and got over the topics), for the report only.
+    sent0, got0 = (sim.joint_states_sent, sim.answered_in_time) if sim else (0, 0)
     deadline = start + args.timeout
     while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
         time.sleep(0.02)
     wall = time.monotonic() - start
+    sent, got = (sim.joint_states_sent - sent0, sim.answered_in_time - got0) if sim \
+        else (0, 0)
+    answered = min(100.0, 100.0 * got / sent) if sent else 0.0
     if not follower.finished:
         print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
         return 1
@@ -212,10 +217,12 @@ def report_square(follower, args: argparse.Namespace) -> int:
     simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
     print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time '
           f'({simulated / max(wall, 1e-9):.2f}x real time'
-          f'{", lockstep" if args.lockstep else ""})')
+          f'{", lockstep" if args.lockstep else ""}); {answered:.1f} % of {sent} joint '
+          'states answered by a wheel command before the next one')
     print(f'Path plot: {png}')
     print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
-                      'contour_rms_pct_body': scored['contour_rms_pct_body']}))
+                      'contour_rms_pct_body': scored['contour_rms_pct_body'],
+                      'answered_pct': round(answered, 2)}))
     return 0
 
 
@@ -256,7 +263,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if graph.teleop is not None:
             graph.teleop.run_keyboard()  # returns on Ctrl-C
         else:
-            status = report_square(graph.follower, args)
+            status = report_square(graph.follower, args, graph.sim)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, RuntimeError, rclpy.exceptions.ParameterException) as exc:

@@ -34,9 +34,10 @@ from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
 from asoc_ros.robot_description import JointNames
-from asoc_ros.sim.lockstep import Action, LockstepGate
+from asoc_ros.sim.lockstep import LockstepGate
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
 from asoc_ros.sim.world import World
 import numpy as np
@@ -48,7 +49,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 
-class SimNode(Node):
+class SimNode(LockstepStepping, Node):
     """The hardware-emulation node.  Keyword arguments go to ``rclpy.node.Node``."""
 
     def __init__(self, **kwargs) -> None:
@@ -80,6 +81,10 @@ class SimNode(Node):
         self._command = np.zeros(self.robot.num_wheels)
         self._command_time: Optional[float] = None
         self._commands_rejected = 0
+        self.commands_received = 0  # good wheel commands (not the watchdog's)
+        self.joint_states_sent = 0
+        self.answered_in_time = 0  # joint states a command followed before the next one
+        self._commands_at_send: Optional[int] = None
         self._paused = params.start_paused
         self._steps = 0
         self._command_wall: Optional[float] = None
@@ -155,6 +160,8 @@ class SimNode(Node):
         with self._lock:
             if self._off_terrain:
                 return  # stopped until ~/reset
+            if not is_watchdog(msg):
+                self.commands_received += 1
             self._command = command
             self._command_time = self.world.time
             self._command_wall = time.monotonic()
@@ -270,41 +277,6 @@ class SimNode(Node):
         self._paused = True
         self.get_logger().error(f'{why}: wheels braked and the sim paused; call ~/reset')
 
-    # ------------------------------------------------------------------ lockstep
-
-    def _advance(self) -> None:
-        # Lockstep, lock held: the command answered the published step; step and say the
-        # next one.
-        for _ in range(self._publish_every):
-            self.world.step(self._command)
-            self._steps += 1
-            off = self.world.off_terrain()
-            if off:
-                self._stop_off_terrain(off)
-                return
-        self._send(self.world)
-
-    def _lockstep_poll(self) -> None:
-        with self._lock:
-            if self._paused or not self._running:
-                return
-            action = self.lockstep.poll()
-            if action is Action.PUBLISH:
-                self._send(self.world)
-            elif action is Action.REPUBLISH:
-                self.get_logger().info(f'lockstep: waiting for the first wheel command; '
-                                       f'step t = {self.world.time:.3f} s said again',
-                                       throttle_duration_sec=10.0)
-                self._send(None)
-            elif action is Action.BRAKE:
-                self.get_logger().error(
-                    f'lockstep: no wheel command answered step t = {self.world.time:.3f} s '
-                    f'within lockstep_timeout = {self.lockstep.timeout} s: braking every '
-                    'wheel and stepping on', throttle_duration_sec=5.0)
-                self._command[:] = 0.0
-                self.command_timeouts += 1
-                self._advance()
-
     # ------------------------------------------------------------------ outputs
 
     def _send(self, world: Optional[World]) -> bool:
@@ -315,6 +287,11 @@ class SimNode(Node):
         try:
             if world is not None:
                 self._outbox = self._messages(world)
+                self.joint_states_sent += 1
+                if self._commands_at_send is not None \
+                        and self.commands_received > self._commands_at_send:
+                    self.answered_in_time += 1
+                self._commands_at_send = self.commands_received
             for pub, msg in self._outbox:
                 pub.publish(msg)
         except Exception as exc:  # noqa: BLE001 - the loop must survive
