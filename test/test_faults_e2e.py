@@ -80,13 +80,23 @@ class Driver:
             return [float(np.max(np.abs(v))) for t, v in self.joints if t >= wall]
 
 
-def start(name):
-    return subprocess.Popen([sys.executable, '-m', *NODES[name]], cwd=REPO,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def start(name, logs):
+    """Start a node in its own process, its log to a file of ``logs`` (one per start)."""
+    path = logs / f'{name}_{len(list(logs.glob(name + "_*")))}.log'
+    with open(path, 'w') as log:
+        return subprocess.Popen([sys.executable, '-m', *NODES[name]], cwd=REPO,
+                                stdout=log, stderr=subprocess.STDOUT)
 
 
-def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(ros_context):
-    procs = {name: start(name) for name in NODES}
+def tails(logs) -> str:
+    """Return the last lines of every node's log (an assertion's message)."""
+    return '\n'.join(f'--- {p.name}\n' + '\n'.join(p.read_text().splitlines()[-8:])
+                     for p in sorted(logs.glob('*.log')))
+
+
+def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
+        ros_context, tmp_path):
+    procs = {name: start(name, tmp_path) for name in NODES}
     driver = Driver(ros_context)
     spinner = Spinner(ros_context, driver.node)
     try:
@@ -119,10 +129,14 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(r
         # The sim restarts (its time starts again at zero) with no command on the wire:
         # nothing from before the restart drives the robot.
         driver.twist = None
-        procs['sim'] = start('sim')
+        procs['sim'] = start('sim', tmp_path)
         restarted = time.monotonic()
+        # (Once in four CI runs no command but the watchdog's came for 60 s here; not
+        # reproduced since: the logs say what the nodes did if it happens again.)
         assert wait_for(lambda: len([m for m in driver.commands_since(restarted)
-                                     if not is_watchdog(m)]) > 100, 60.0)
+                                     if not is_watchdog(m)]) > 100, 60.0), (
+            f'{len(driver.commands_since(restarted))} commands since the restart, joint '
+            f'states {len(driver.joints)}\n{tails(tmp_path)}')
         assert driver.moving_since(restarted) == []
         driver.twist = 0.3
         resumed = time.monotonic()
