@@ -21,6 +21,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 LOOPBACK_PROFILE = str(Path(__file__).resolve().parent.parent / 'config' / 'fastdds_loopback.xml')
 os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', LOOPBACK_PROFILE)
 os.environ.setdefault('FASTDDS_DEFAULT_PROFILES_FILE', LOOPBACK_PROFILE)
+# Inherited by every process a test starts: how the stray check below finds them.
+os.environ.setdefault('ASOC_TEST_SESSION', str(os.getpid()))
 if os.environ.get('VIRTUAL_ENV') and not os.environ.get('AMENT_PREFIX_PATH'):
     os.environ['AMENT_PREFIX_PATH'] = os.environ['VIRTUAL_ENV']
 
@@ -40,6 +42,45 @@ def wait_for(predicate, timeout=10.0, interval=0.01):
         if value or time.monotonic() > deadline:
             return value
         time.sleep(interval)
+
+
+def stray_processes() -> dict:
+    """
+    Return pid -> command line of every process this test session started that still runs.
+
+    Found by the ASOC_TEST_SESSION they inherit, so orphans (re-parented to init) count too.
+    """
+    marker = f'ASOC_TEST_SESSION={os.environ["ASOC_TEST_SESSION"]}'.encode()
+    found = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            if marker not in (entry / 'environ').read_bytes().split(b'\0'):
+                continue
+            found[int(entry.name)] = (entry / 'cmdline').read_bytes().replace(b'\0', b' ').decode()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    return found
+
+
+@pytest.fixture(autouse=True, scope='module')
+def no_stray_processes():
+    """
+    Fail a module that leaves a process running (and kill it).
+
+    A node left over from one module would join the next module's graph on the same
+    ROS_DOMAIN_ID and drive, or stop, a robot that is not its own.
+    """
+    yield
+    wait_for(lambda: not stray_processes(), 10.0, interval=0.1)
+    strays = stray_processes()
+    for pid in strays:
+        try:
+            os.kill(pid, 9)
+        except OSError:
+            pass
+    assert not strays, f'processes outlived their test module: {strays}'
 
 
 @pytest.fixture(scope='session')

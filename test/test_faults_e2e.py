@@ -65,19 +65,47 @@ class Driver:
 
     def _on_joints(self, msg):
         with self.lock:
-            self.joints.append((time.monotonic(), np.array(msg.velocity[:8])))
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            self.joints.append((time.monotonic(), stamp, np.array(msg.velocity[:8])))
 
     def commands_since(self, wall):
         with self.lock:
             return [m for t, m in self.commands if t >= wall]
 
     def moving_since(self, wall):
-        return [m for m in self.commands_since(wall)
-                if not is_watchdog(m) and np.any(np.abs(m.data) > 1e-6)]
+        return [m for m in self.commands_since(wall) if moving(m)]
 
     def wheel_speed_since(self, wall):
         with self.lock:
-            return [float(np.max(np.abs(v))) for t, v in self.joints if t >= wall]
+            return [float(np.max(np.abs(v))) for t, s, v in self.joints if t >= wall]
+
+    def timeline(self, wall) -> str:
+        """Say what arrived from 1 s before ``wall`` on (an assertion's message)."""
+        with self.lock:
+            joints = [(round(t - wall, 3), round(s, 3), round(float(np.max(np.abs(v))), 2))
+                      for t, s, v in self.joints if t >= wall - 1.0]
+            commands = [(round(t - wall, 3), is_watchdog(m), round(max(m.data, default=0), 2))
+                        for t, m in self.commands if t >= wall - 1.0]
+        publishers = [i.node_name for i in self.node.get_publishers_info_by_topic(
+            '/wheel_velocity_controller/commands')]
+        return (f'joint states (wall s from then, stamp, max speed), every 5th: '
+                f'{joints[::5]}\ncommands (wall, watchdog, max): {commands}\n'
+                f'command publishers now: {publishers}')
+
+
+def moving(msg) -> bool:
+    """Whether a wheel command drives (the watchdog's zeros never do)."""
+    return not is_watchdog(msg) and bool(np.any(np.abs(msg.data) > 1e-6))
+
+
+def stopping(msg) -> bool:
+    return not moving(msg)
+
+
+def from_first(commands, condition, at_least):
+    """Return ``commands`` from the first meeting ``condition`` on, once ``at_least`` are."""
+    first = next((k for k, m in enumerate(commands) if condition(m)), None)
+    return None if first is None or len(commands) - first < at_least else commands[first:]
 
 
 def start(name, logs):
@@ -115,16 +143,20 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         assert wait_for(lambda: len(driver.moving_since(switched)) > 20, 10.0)
         procs['odometry'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        assert wait_for(lambda: len(driver.commands_since(killed + 1.0)) > 20, 10.0)
-        assert driver.moving_since(killed + 1.0) == []
+        stopped = lambda: from_first(driver.commands_since(killed), stopping, 20)  # noqa
+        assert wait_for(stopped, 10.0), driver.timeline(killed)
+        assert not any(map(moving, stopped())), driver.timeline(killed)
         driver.inertial = False
 
         # The sim dies (kill -9): no joint states, and the watchdog sends zeros at 10 Hz.
         procs['sim'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        assert wait_for(lambda: len(driver.commands_since(killed + 0.4)) >= 10, 5.0)
-        late = driver.commands_since(killed + 0.4)
-        assert all(is_watchdog(m) and not np.any(m.data) for m in late)
+        # Judged by order, not by arrival time: on a loaded machine the answers to joint
+        # states already on their way arrived here 0.4 s after the kill (1 run in 50).
+        watchdog = lambda: from_first(driver.commands_since(killed), is_watchdog, 10)  # noqa
+        assert wait_for(watchdog, 5.0), driver.timeline(killed)
+        assert all(is_watchdog(m) and not np.any(m.data) for m in watchdog()), (
+            f'a command after the watchdog took over\n{driver.timeline(killed)}')
 
         # The sim restarts (its time starts again at zero) with no command on the wire:
         # nothing from before the restart drives the robot.
@@ -136,17 +168,20 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         assert wait_for(lambda: len([m for m in driver.commands_since(restarted)
                                      if not is_watchdog(m)]) > 100, 60.0), (
             f'{len(driver.commands_since(restarted))} commands since the restart, joint '
-            f'states {len(driver.joints)}\n{tails(tmp_path)}')
+            f'states {len(driver.joints)}\n{driver.timeline(restarted)}\n{tails(tmp_path)}')
         assert driver.moving_since(restarted) == []
         driver.twist = 0.3
         resumed = time.monotonic()
         assert wait_for(lambda: len(driver.moving_since(resumed)) > 20, 10.0)
 
         # The controller dies while it commands: the sim brakes after command_timeout.
+        # (Its death once stalled the sim's publish, and with it the physics, for 1-3 s:
+        # test_sim_blocked_publish.)
         procs['controller'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
         assert wait_for(lambda: len(driver.wheel_speed_since(killed + 2.0)) > 20, 10.0)
-        assert max(driver.wheel_speed_since(killed + 2.0)) < 0.5  # rad/s: braked
+        assert max(driver.wheel_speed_since(killed + 2.0)) < 0.5, (  # rad/s: braked
+            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
     finally:
         spinner.stop()
         for proc in procs.values():
