@@ -75,9 +75,13 @@ class Driver:
     def moving_since(self, wall):
         return [m for m in self.commands_since(wall) if moving(m)]
 
-    def wheel_speed_since(self, wall):
+    def newest_stamp(self) -> float:
         with self.lock:
-            return [float(np.max(np.abs(v))) for t, s, v in self.joints if t >= wall]
+            return max(s for t, s, v in self.joints)
+
+    def wheel_speed_stamped_after(self, stamp):
+        with self.lock:
+            return [float(np.max(np.abs(v))) for t, s, v in self.joints if s >= stamp]
 
     def timeline(self, wall) -> str:
         """Say what arrived from 1 s before ``wall`` on (an assertion's message)."""
@@ -89,7 +93,8 @@ class Driver:
         publishers = [i.node_name for i in self.node.get_publishers_info_by_topic(
             '/wheel_velocity_controller/commands')]
         return (f'joint states (wall s from then, stamp, max speed), every 5th: '
-                f'{joints[::5]}\ncommands (wall, watchdog, max): {commands}\n'
+                f'{joints[::5][:200]}\ncommands (wall, watchdog, max), every 5th: '
+                f'{commands[::5][:200]}\n'
                 f'command publishers now: {publishers}')
 
 
@@ -135,16 +140,18 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         # The terrain estimator dies: flat terrain is assumed, the robot keeps driving.
         procs['terrain_estimator'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        assert wait_for(lambda: len(driver.moving_since(killed + 1.0)) > 20, 10.0)
+        assert wait_for(lambda: len(driver.moving_since(killed + 1.0)) > 20, 10.0), (
+            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
 
         # The odometry dies under inertial commands: refused after odom_timeout.
         driver.inertial = True
         switched = time.monotonic()
-        assert wait_for(lambda: len(driver.moving_since(switched)) > 20, 10.0)
+        assert wait_for(lambda: len(driver.moving_since(switched)) > 20, 10.0), (
+            f'{driver.timeline(switched)}\n{tails(tmp_path)}')
         procs['odometry'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
-        stopped = lambda: from_first(driver.commands_since(killed), stopping, 20)  # noqa
-        assert wait_for(stopped, 10.0), driver.timeline(killed)
+        stopped = lambda: from_first(driver.commands_since(killed), stopping, 20)  # noqa: E731
+        assert wait_for(stopped, 10.0), f'{driver.timeline(killed)}\n{tails(tmp_path)}'
         assert not any(map(moving, stopped())), driver.timeline(killed)
         driver.inertial = False
 
@@ -153,8 +160,8 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         killed = time.monotonic()
         # Judged by order, not by arrival time: on a loaded machine the answers to joint
         # states already on their way arrived here 0.4 s after the kill (1 run in 50).
-        watchdog = lambda: from_first(driver.commands_since(killed), is_watchdog, 10)  # noqa
-        assert wait_for(watchdog, 5.0), driver.timeline(killed)
+        watchdog = lambda: from_first(driver.commands_since(killed), is_watchdog, 10)  # noqa: E731
+        assert wait_for(watchdog, 5.0), f'{driver.timeline(killed)}\n{tails(tmp_path)}'
         assert all(is_watchdog(m) and not np.any(m.data) for m in watchdog()), (
             f'a command after the watchdog took over\n{driver.timeline(killed)}')
 
@@ -172,15 +179,20 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         assert driver.moving_since(restarted) == []
         driver.twist = 0.3
         resumed = time.monotonic()
-        assert wait_for(lambda: len(driver.moving_since(resumed)) > 20, 10.0)
+        assert wait_for(lambda: len(driver.moving_since(resumed)) > 20, 10.0), (
+            f'{driver.timeline(resumed)}\n{tails(tmp_path)}')
 
         # The controller dies while it commands: the sim brakes after command_timeout.
-        # (Its death once stalled the sim's publish, and with it the physics, for 1-3 s:
-        # test_sim_blocked_publish.)
+        # Judged in sim time (the stamps): a kill -9'd subscriber once held the sim's
+        # publish, and the whole process with it, for 1-3 s (doc/safety.md); the robot in
+        # the sim stood still meanwhile, so the brake came 0.5 s of sim time after the
+        # last command, but 2-3 s of wall time after it.
         procs['controller'].send_signal(signal.SIGKILL)
-        killed = time.monotonic()
-        assert wait_for(lambda: len(driver.wheel_speed_since(killed + 2.0)) > 20, 10.0)
-        assert max(driver.wheel_speed_since(killed + 2.0)) < 0.5, (  # rad/s: braked
+        killed, stamp = time.monotonic(), driver.newest_stamp()
+        late = lambda: driver.wheel_speed_stamped_after(stamp + 2.0)  # noqa: E731
+        assert wait_for(lambda: len(late()) > 20, 15.0), (
+            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
+        assert max(late()) < 0.5, (  # rad/s: braked
             f'{driver.timeline(killed)}\n{tails(tmp_path)}')
     finally:
         spinner.stop()

@@ -13,10 +13,8 @@ place without the controller noticing:
   and ``/terrain_marker`` (the ground as a latched TRIANGLE_LIST marker);
 * services ``~/reset`` (std_srvs/Trigger) and ``~/pause`` (std_srvs/SetBool).
 
-Physics runs in its own thread, paced to ``real_time_factor`` (0 = as fast as possible),
-and hands each step's sensors to a publishing thread of their own (a blocked DDS write
-stops neither the physics nor the brake); the executor thread only handles commands,
-services and parameters.  With ``lockstep``
+Physics runs in its own thread, paced to ``real_time_factor`` (0 = as fast as possible);
+the executor thread only handles commands, services and parameters.  With ``lockstep``
 there is no physics thread: the command that answers step k steps the world to k+1 in
 the executor, and the sensors go out with ``/joint_states`` last, so that in one process
 every node sees all of a step before it computes (:mod:`asoc_ros.sim.lockstep`).  All
@@ -35,7 +33,6 @@ from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg
-from asoc_ros.nodes.outbox import Outbox
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
@@ -106,14 +103,12 @@ class SimNode(LockstepStepping, Node):
         self._running = True
         self._thread = None
         self.lockstep: Optional[LockstepGate] = None
-        self._last_sent: list = []  # the last step's messages (lockstep republishes them)
+        self._outbox: list = []  # the last step's messages (lockstep republishes them)
         if params.lockstep:
             self.lockstep = LockstepGate(params.lockstep_timeout)
             self.create_timer(min(0.05, params.lockstep_timeout / 4.0), self._lockstep_poll,
                               clock=RclClock(clock_type=ClockType.STEADY_TIME))
         else:
-            self.outbox = Outbox(on_error=self._publish_failed, on_stall=self._publish_stalled,
-                                 name='sim_publish')
             self._thread = threading.Thread(target=self._loop, name='sim_physics',
                                             daemon=True)
             self._thread.start()
@@ -262,14 +257,8 @@ class SimNode(LockstepStepping, Node):
                 if off:
                     self._stop_off_terrain(off)
                     continue
-                if self._steps % self._publish_every == 0:
-                    # Handed over, never published here: a blocked publish must not stop
-                    # paced physics or its brake (asoc_ros.nodes.outbox).  Free-running,
-                    # every step goes out: time moves only with the physics anyway.
-                    self.outbox.put(self._collect(world),
-                                    wait=self.params.real_time_factor == 0.0)
-            if not self.outbox.alive:
-                return  # shutting down (Ctrl-C): the context is gone
+                if self._steps % self._publish_every == 0 and not self._send(world):
+                    return  # shutting down (Ctrl-C): the context is gone
             rtf = self.params.real_time_factor
             if rtf > 0.0:
                 if self._pace_reset:
@@ -290,30 +279,28 @@ class SimNode(LockstepStepping, Node):
 
     # ------------------------------------------------------------------ outputs
 
-    def _collect(self, world: World) -> list:
-        # One step's messages, and the counters that go with sending them (lock held).
+    def _send(self, world: Optional[World]) -> bool:
+        # Publishes one step's sensors (world None: the last ones again); False when the
+        # context is gone.  A publishing error is logged and the loop goes on.
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
-        self._last_sent = self._messages(world)
-        self.joint_states_sent += 1
-        if self._commands_at_send is not None \
-                and self.commands_received > self._commands_at_send:
-            self.answered_in_time += 1
-        self._commands_at_send = self.commands_received
-        return self._last_sent
-
-    def _publish_failed(self, exc: Exception) -> bool:
-        if not self.context.ok():
-            return False  # shutting down (Ctrl-C): the context is gone
-        self.get_logger().error(f'publishing failed: {exc}', throttle_duration_sec=1.0)
+        try:
+            if world is not None:
+                self._outbox = self._messages(world)
+                self.joint_states_sent += 1
+                if self._commands_at_send is not None \
+                        and self.commands_received > self._commands_at_send:
+                    self.answered_in_time += 1
+                self._commands_at_send = self.commands_received
+            for pub, msg in self._outbox:
+                pub.publish(msg)
+        except Exception as exc:  # noqa: BLE001 - the loop must survive
+            if not self.context.ok():
+                return False
+            self.get_logger().error(f'publishing failed: {exc}', throttle_duration_sec=1.0)
+        if self.lockstep is not None:
+            self.lockstep.published()
         return True
-
-    def _publish_stalled(self, seconds: float, dropped: int) -> None:
-        if dropped:  # else the whole process was descheduled: nothing was lost
-            self.get_logger().warning(
-                f'a publish blocked for {seconds:.2f} s (did a subscriber process die?); '
-                f'physics and the brake went on, and {dropped} steps of sensors were dropped',
-                throttle_duration_sec=5.0)
 
     def _messages(self, world: World) -> list:
         raw = world.read()
@@ -334,8 +321,6 @@ class SimNode(LockstepStepping, Node):
         self._running = False
         if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=5.0)
-        if self._thread is not None:
-            self.outbox.close()
         if self._viewer is not None:
             self._viewer.close()
         super().destroy_node()

@@ -2,31 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 from asoc_ros.sim.lockstep import Action
-from asoc_ros.sim.world import World
 
 
 class LockstepStepping:
     """
     Steps the sim node's world when a command answered, or when the wait timed out.
 
-    Uses the node's ``world``, ``lockstep`` gate, ``_lock``, ``_command`` and ``_collect``;
+    Uses the node's ``world``, ``lockstep`` gate, ``_lock``, ``_command`` and ``_send``;
     :mod:`asoc_ros.sim.lockstep` decides, this only acts.
     """
-
-    def _send(self, world: Optional[World]) -> bool:
-        # Lockstep: publishes one step's sensors now, in the executor (world None: the
-        # last ones again); False when the context is gone.  An error is logged.
-        try:
-            for pub, msg in (self._collect(world) if world is not None else self._last_sent):
-                pub.publish(msg)
-        except Exception as exc:  # noqa: BLE001 - the node must survive
-            if not self._publish_failed(exc):
-                return False
-        self.lockstep.published()
-        return True
 
     def _advance(self) -> None:
         # Lockstep, lock held: the command answered the published step; step and say the
