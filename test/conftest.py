@@ -4,8 +4,10 @@ Test-wide set-up: keep DDS on loopback, on a domain of this run's own.
 Set here, at import, so that it holds before anything imports rclpy, however pytest is
 started (./run.sh test, .ci/run, or plain `python -m pytest`).
 """
+import itertools
 import os
 from pathlib import Path
+import re
 import shutil
 import subprocess
 import sys
@@ -64,14 +66,58 @@ def stray_processes() -> dict:
     return found
 
 
-@pytest.fixture(autouse=True, scope='module')
-def no_stray_processes():
+def stale_shm_files(min_age: float = 10.0) -> list:
     """
-    Fail a module that leaves a process running (and kill it).
+    Return Fast DDS shared-memory files no live process holds (what `fastdds shm clean` removes).
 
-    A node left over from one module would join the next module's graph on the same
-    ROS_DOMAIN_ID and drive, or stop, a robot that is not its own.
+    A process killed with -9 leaves its port behind; a participant that later gets the
+    same port finds it "zombie", deletes and recreates it, and peers that still hold the
+    old one write into nothing (eProsima/Fast-DDS#4728): a graph deaf for seconds.
     """
+    held = set()
+    for proc in Path('/proc').iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            held.update(re.findall(r'/dev/shm/(fastrtps_\S+)', (proc / 'maps').read_text()))
+            for fd in (proc / 'fd').iterdir():
+                target = os.readlink(fd)
+                if target.startswith('/dev/shm/fastrtps_'):
+                    held.add(target[len('/dev/shm/'):])
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+    now = time.time()
+    stale = []
+    for path in Path('/dev/shm').glob('fastrtps_*'):
+        base = path.name[:-3] if path.name.endswith('_el') else path.name
+        try:
+            young = now - path.stat().st_mtime < min_age
+        except OSError:
+            continue
+        if not young and base not in held and base + '_el' not in held:
+            stale.append(path)
+    return stale
+
+
+_MODULES = itertools.count()
+
+
+@pytest.fixture(autouse=True, scope='module')
+def graph_of_its_own():
+    """
+    Give every test module a ROS_DOMAIN_ID of its own, free of crashed processes' ports.
+
+    Its processes inherit it.  A module that leaves a process running fails (and the
+    process is killed): it would join the next module's graph and drive, or stop, a
+    robot that is not its own.
+    """
+    run_domain = int(os.environ.setdefault('ASOC_RUN_DOMAIN', os.environ['ROS_DOMAIN_ID']))
+    os.environ['ROS_DOMAIN_ID'] = str(1 + (run_domain - 1 + next(_MODULES)) % 230)
+    for path in stale_shm_files():
+        try:
+            path.unlink()
+        except OSError:
+            pass
     yield
     wait_for(lambda: not stray_processes(), 10.0, interval=0.1)
     strays = stray_processes()
