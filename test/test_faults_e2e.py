@@ -9,16 +9,11 @@ In a module of its own so that no other graph shares the domain with it.
 import signal
 import subprocess
 import sys
-import threading
 import time
+from typing import NamedTuple
 
-from asoc_ros.nodes.controller import is_watchdog
-from conftest import REPO, Spinner, wait_for
-from geometry_msgs.msg import Twist
-import numpy as np
+from conftest import REPO, wait_for
 import pytest
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
 
 pytestmark = pytest.mark.e2e
 SIM_TIME = ['-p', 'use_sim_time:=true']
@@ -31,80 +26,130 @@ NODES = {
 }
 
 
+class Record(NamedTuple):
+    """One line of the observer's file (test/fault_observer.py)."""
+
+    kind: str       # 'c' a wheel command, 'j' a joint state
+    wall: float     # CLOCK_MONOTONIC at arrival
+    stamp: float    # joint state header stamp (sim time); 0 for commands
+    watchdog: bool  # a command sent by the controller's watchdog
+    moving: bool    # a command that drives
+    peak: float     # max |wheel velocity|, commanded or measured
+    top: float      # max commanded (for the timeline)
+
+
+def parse(line) -> Record:
+    word, wall, *rest = line.split()
+    if word == 'c':
+        watchdog, moving, peak, top = rest
+        return Record('c', float(wall), 0.0, watchdog == '1', moving == '1',
+                      float(peak), float(top))
+    stamp, peak = rest
+    return Record('j', float(wall), float(stamp), False, False, float(peak), 0.0)
+
+
 class Driver:
     """
-    Send cmd_vel (or cmd_vel_inertial) at 20 Hz.
+    Drive and watch from a process of its own (test/fault_observer.py).
 
-    Records wheel commands and joint states with their wall arrival times.
+    Sends cmd_vel (or cmd_vel_inertial) at 20 Hz; reads back the wheel commands and
+    joint states it logged, with their wall arrival times.
     """
 
-    def __init__(self, context):
-        import rclpy
-        self.node = rclpy.create_node('fault_driver', context=context)
-        self.lock = threading.Lock()
-        self.twist = None
-        self.inertial = False
-        self.commands = []  # (wall, msg)
-        self.joints = []    # (wall, wheel velocities)
-        self.pub = self.node.create_publisher(Twist, 'cmd_vel', 10)
-        self.pub_inertial = self.node.create_publisher(Twist, 'cmd_vel_inertial', 10)
-        self.node.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
-                                      self._on_command, 100)
-        self.node.create_subscription(JointState, '/joint_states', self._on_joints, 100)
-        self.node.create_timer(0.05, self._tick)
+    def __init__(self, logs):
+        self.path = logs / 'observer.txt'
+        self.path.touch()
+        with open(logs / 'observer.log', 'w') as log:
+            self.proc = subprocess.Popen(
+                [sys.executable, str(REPO / 'test' / 'fault_observer.py'), str(self.path)],
+                cwd=REPO, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
+                text=True)
+        self.file = open(self.path)
+        self.commands, self.joints = [], []  # Records, in arrival order
+        self.graph = ''
 
-    def _tick(self):
-        if self.twist is not None:
-            msg = Twist()
-            msg.linear.x = self.twist
-            (self.pub_inertial if self.inertial else self.pub).publish(msg)
+    def order(self, line):
+        if self.proc.poll() is not None:
+            raise AssertionError(f'the observer died\n{tails(self.path.parent)}')
+        self.proc.stdin.write(line + '\n')
+        self.proc.stdin.flush()
 
-    def _on_command(self, msg):
-        with self.lock:
-            self.commands.append((time.monotonic(), msg))
+    def drive(self, twist, inertial=False):
+        self.order(f'inertial {int(inertial)}')
+        self.order(f'twist {"none" if twist is None else twist}')
 
-    def _on_joints(self, msg):
-        with self.lock:
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            self.joints.append((time.monotonic(), stamp, np.array(msg.velocity[:8])))
+    def read(self):
+        """Take in the lines the observer wrote since the last call (whole lines only)."""
+        while True:
+            where = self.file.tell()
+            line = self.file.readline()
+            if not line.endswith('\n'):
+                self.file.seek(where)  # half written: read it whole next time
+                return
+            if line.startswith('g '):
+                self.graph = (line.split(maxsplit=2)[2:] or ['(none)'])[0].strip()
+            else:
+                record = parse(line)
+                (self.commands if record.kind == 'c' else self.joints).append(record)
 
     def commands_since(self, wall):
-        with self.lock:
-            return [m for t, m in self.commands if t >= wall]
+        self.read()
+        return [c for c in self.commands if c.wall >= wall]
 
     def moving_since(self, wall):
-        return [m for m in self.commands_since(wall) if moving(m)]
+        return [c for c in self.commands_since(wall) if c.moving]
 
-    def newest_stamp(self) -> float:
-        with self.lock:
-            return max(s for t, s, v in self.joints)
+    def newest_stamp(self, wall) -> float:
+        self.read()
+        assert self.joints, f'the observer got no joint states at all\n{self.why(wall)}'
+        return max(j.stamp for j in self.joints)
 
     def wheel_speed_stamped_after(self, stamp):
-        with self.lock:
-            return [float(np.max(np.abs(v))) for t, s, v in self.joints if s >= stamp]
+        self.read()
+        return [j.peak for j in self.joints if j.stamp >= stamp]
 
     def timeline(self, wall) -> str:
         """Say what arrived from 1 s before ``wall`` on (an assertion's message)."""
-        with self.lock:
-            joints = [(round(t - wall, 3), round(s, 3), round(float(np.max(np.abs(v))), 2))
-                      for t, s, v in self.joints if t >= wall - 1.0]
-            commands = [(round(t - wall, 3), is_watchdog(m), round(max(m.data, default=0), 2))
-                        for t, m in self.commands if t >= wall - 1.0]
-        publishers = [i.node_name for i in self.node.get_publishers_info_by_topic(
-            '/wheel_velocity_controller/commands')]
+        self.graph = '(the observer is dead)'
+        if self.proc.poll() is None:
+            self.graph = ''
+            self.order('graph')
+            wait_for(lambda: self.read() or self.graph, 2.0)
+        joints = [(round(j.wall - wall, 3), round(j.stamp, 3), round(j.peak, 2))
+                  for j in self.joints if j.wall >= wall - 1.0]
+        commands = [(round(c.wall - wall, 3), c.watchdog, round(c.top, 2))
+                    for c in self.commands if c.wall >= wall - 1.0]
         return (f'joint states (wall s from then, stamp, max speed), every 5th: '
                 f'{joints[::5][:200]}\ncommands (wall, watchdog, max), every 5th: '
                 f'{commands[::5][:200]}\n'
-                f'command publishers now: {publishers}')
+                f'command publishers now: {self.graph}')
+
+    def why(self, wall) -> str:
+        """Return the timeline from ``wall`` and every process's log (a failure's message)."""
+        return f'{self.timeline(wall)}\n{tails(self.path.parent)}'
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.stdin.close()  # the observer's order to end
+            try:
+                self.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=10)
+        self.file.close()
 
 
-def moving(msg) -> bool:
+def moving(command) -> bool:
     """Whether a wheel command drives (the watchdog's zeros never do)."""
-    return not is_watchdog(msg) and bool(np.any(np.abs(msg.data) > 1e-6))
+    return command.moving
 
 
-def stopping(msg) -> bool:
-    return not moving(msg)
+def stopping(command) -> bool:
+    return not command.moving
+
+
+def is_watchdog(command) -> bool:
+    return command.watchdog
 
 
 def from_first(commands, condition, at_least):
@@ -127,33 +172,32 @@ def tails(logs) -> str:
                      for p in sorted(logs.glob('*.log')))
 
 
-def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
-        ros_context, tmp_path):
+def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(tmp_path):
     procs = {name: start(name, tmp_path) for name in NODES}
-    driver = Driver(ros_context)
-    spinner = Spinner(ros_context, driver.node)
+    driver = Driver(tmp_path)
     try:
-        driver.twist = 0.3
+        driver.drive(0.3)
         t0 = time.monotonic()
-        assert wait_for(lambda: len(driver.moving_since(t0)) > 50, 60.0), 'the graph never drove'
+        assert wait_for(lambda: len(driver.moving_since(t0)) > 50, 60.0), (
+            f'the graph never drove\n{driver.why(t0)}')
 
         # The terrain estimator dies: flat terrain is assumed, the robot keeps driving.
         procs['terrain_estimator'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
         assert wait_for(lambda: len(driver.moving_since(killed + 1.0)) > 20, 10.0), (
-            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
+            driver.why(killed))
 
         # The odometry dies under inertial commands: refused after odom_timeout.
-        driver.inertial = True
+        driver.drive(0.3, inertial=True)
         switched = time.monotonic()
         assert wait_for(lambda: len(driver.moving_since(switched)) > 20, 10.0), (
-            f'{driver.timeline(switched)}\n{tails(tmp_path)}')
+            driver.why(switched))
         procs['odometry'].send_signal(signal.SIGKILL)
         killed = time.monotonic()
         stopped = lambda: from_first(driver.commands_since(killed), stopping, 20)  # noqa: E731
-        assert wait_for(stopped, 10.0), f'{driver.timeline(killed)}\n{tails(tmp_path)}'
-        assert not any(map(moving, stopped())), driver.timeline(killed)
-        driver.inertial = False
+        assert wait_for(stopped, 10.0), driver.why(killed)
+        assert not any(map(moving, stopped())), driver.why(killed)
+        driver.drive(0.3)
 
         # The sim dies (kill -9): no joint states, and the watchdog sends zeros at 10 Hz.
         procs['sim'].send_signal(signal.SIGKILL)
@@ -161,26 +205,25 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         # Judged by order, not by arrival time: on a loaded machine the answers to joint
         # states already on their way arrived here 0.4 s after the kill (1 run in 50).
         watchdog = lambda: from_first(driver.commands_since(killed), is_watchdog, 10)  # noqa: E731
-        assert wait_for(watchdog, 5.0), f'{driver.timeline(killed)}\n{tails(tmp_path)}'
-        assert all(is_watchdog(m) and not np.any(m.data) for m in watchdog()), (
-            f'a command after the watchdog took over\n{driver.timeline(killed)}')
+        assert wait_for(watchdog, 5.0), driver.why(killed)
+        assert all(c.watchdog and c.peak == 0.0 for c in watchdog()), (
+            f'a command after the watchdog took over\n{driver.why(killed)}')
 
         # The sim restarts (its time starts again at zero) with no command on the wire:
         # nothing from before the restart drives the robot.
-        driver.twist = None
+        driver.drive(None)
         procs['sim'] = start('sim', tmp_path)
         restarted = time.monotonic()
-        # (Once in four CI runs no command but the watchdog's came for 60 s here; not
-        # reproduced since: the logs say what the nodes did if it happens again.)
-        assert wait_for(lambda: len([m for m in driver.commands_since(restarted)
-                                     if not is_watchdog(m)]) > 100, 60.0), (
-            f'{len(driver.commands_since(restarted))} commands since the restart, joint '
-            f'states {len(driver.joints)}\n{driver.timeline(restarted)}\n{tails(tmp_path)}')
-        assert driver.moving_since(restarted) == []
-        driver.twist = 0.3
+        updates = lambda: [c for c in driver.commands_since(restarted)  # noqa: E731
+                           if not c.watchdog]
+        assert wait_for(lambda: len(updates()) > 100, 60.0), (
+            f'{len(driver.commands_since(restarted))} commands since the restart, '
+            f'{len(updates())} of them updates\n{driver.why(restarted)}')
+        assert driver.moving_since(restarted) == [], driver.why(restarted)
+        driver.drive(0.3)
         resumed = time.monotonic()
         assert wait_for(lambda: len(driver.moving_since(resumed)) > 20, 10.0), (
-            f'{driver.timeline(resumed)}\n{tails(tmp_path)}')
+            driver.why(resumed))
 
         # The controller dies while it commands: the sim brakes after command_timeout.
         # Judged in sim time (the stamps): a kill -9'd subscriber once held the sim's
@@ -188,14 +231,13 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(
         # the sim stood still meanwhile, so the brake came 0.5 s of sim time after the
         # last command, but 2-3 s of wall time after it.
         procs['controller'].send_signal(signal.SIGKILL)
-        killed, stamp = time.monotonic(), driver.newest_stamp()
+        killed = time.monotonic()
+        stamp = driver.newest_stamp(killed)
         late = lambda: driver.wheel_speed_stamped_after(stamp + 2.0)  # noqa: E731
-        assert wait_for(lambda: len(late()) > 20, 15.0), (
-            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
-        assert max(late()) < 0.5, (  # rad/s: braked
-            f'{driver.timeline(killed)}\n{tails(tmp_path)}')
+        assert wait_for(lambda: len(late()) > 20, 15.0), driver.why(killed)
+        assert max(late()) < 0.5, driver.why(killed)  # rad/s: braked
     finally:
-        spinner.stop()
+        driver.stop()
         for proc in procs.values():
             if proc.poll() is None:
                 proc.kill()
