@@ -16,8 +16,12 @@ pytestmark = pytest.mark.e2e
 def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     env = sourced_env(colcon_ws)
+    # At half real time: on 2026-12-17 the VM ran about 3x slower than before (controller
+    # core 58.7 us against 19.4), and at real time the controller answered 61 % of joint
+    # states (RMS 71.8 %) in 1 of 3 CI runs.  Keeping up with real time is measured by
+    # bench/realtime_load.py; this test is about the main job working end to end.
     result = subprocess.run(
-        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '1.0',
+        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5',
          '--out-dir', str(tmp_path)],
         env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr

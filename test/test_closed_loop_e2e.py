@@ -17,7 +17,6 @@ from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
 from std_msgs.msg import Float64MultiArray
-from test_sim_node import Probe
 
 pytestmark = pytest.mark.e2e
 
@@ -154,17 +153,30 @@ def test_controller_survives_nan_huge_and_stale_commands(operator, graph):
 
 def test_installed_sim_executable_serves_another_process(colcon_ws, ros_context):
     """Tier 3: `ros2 run asoc_ros sim` is install/asoc_ros/lib/asoc_ros/sim."""
+    from conftest import TopicWatcher
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'sim'
-    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=2.0'],
+    # Its topics remapped: the module's graph has a sim of its own on /joint_states and
+    # /clock (heard instead, the test once terminated this sim before it had started).
+    joints, clock = '/installed/joint_states', '/installed/clock'
+    proc = subprocess.Popen([str(exe), '--ros-args', '-p', 'real_time_factor:=2.0',
+                             '-r', f'/joint_states:={joints}', '-r', f'/clock:={clock}'],
                             env=sourced_env(colcon_ws), stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
-    probe = Probe(ros_context)
-    spinner = Spinner(ros_context, probe.node)
+    watcher = TopicWatcher(ros_context, {joints: JointState, clock: Clock}, name='installed')
+    spinner = Spinner(ros_context, watcher.node)
+
+    def sim_time():
+        with watcher.lock:
+            msg = watcher.last.get(clock)
+        return None if msg is None else msg.clock.sec + msg.clock.nanosec * 1e-9
+
     try:
-        assert wait_for(lambda: probe.count['/joint_states'] > 10 and probe.clock(), 30.0), \
-            probe.count
-        t0 = probe.clock()
-        assert wait_for(lambda: probe.clock() > t0 + 1.0, 10.0)
+        assert wait_for(lambda: watcher.count[joints] > 10 and sim_time(), 30.0), \
+            watcher.count
+        t0 = sim_time()
+        assert wait_for(lambda: sim_time() > t0 + 1.0, 10.0)
     finally:
         spinner.stop()
         proc.terminate()
