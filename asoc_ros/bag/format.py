@@ -1,10 +1,11 @@
 r"""
 rosbag2-compatible MCAP bags: type lookup, QoS and the writer (no rclpy).
 
-Reading, repair and reindex are in :mod:`asoc_ros.bag.reader`.  The writer is our own, on
-top of the ``mcap`` package's low-level ``Writer``, because rosbags' ``Writer.write``
-cannot store a message's ``publish_time`` nor its ``sequence``, and replay as regression
-needs both (the input journals name messages by their DDS publication sequence number).
+Reading, repair and reindex are in :mod:`asoc_ros.bag.reader`.  The writer is our own
+because rosbags' ``Writer.write`` cannot store a message's ``publish_time`` nor its
+``sequence``, and replay as regression needs both (the input journals name messages by
+their DDS publication sequence number).  Its MCAP is :mod:`asoc_ros.bag.mcap_writer`: the
+bytes the ``mcap`` package's ``Writer`` writes, with a faster message path.
 
 A bag is a directory ``NAME/`` with ``metadata.yaml`` (rosbag2 version 9) and
 ``NAME_0.mcap``, ``NAME_1.mcap``, ... written as rosbag2 Jazzy's MCAP storage plugin
@@ -26,8 +27,8 @@ import os
 from pathlib import Path
 from typing import Optional
 
+from asoc_ros.bag.mcap_writer import McapWriter
 from asoc_ros.bag.metadata import build_metadata, DISTRO, FileInfo, TopicInfo, write_metadata
-from mcap.writer import CompressionType, Writer
 import yaml
 
 SEPARATOR = '\n' + '=' * 80 + '\n'
@@ -168,7 +169,7 @@ class BagWriter:
         self.chunk_size = chunk_size
         self.topics: dict[str, TopicInfo] = {}
         self.files: list[FileInfo] = []
-        self._writer: Optional[Writer] = None
+        self._writer: Optional[McapWriter] = None
         self._stream = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -197,8 +198,7 @@ class BagWriter:
             self._stream = open(self.path / file_name, 'wb')
         except OSError as exc:
             raise BagError(f'cannot write {self.path / file_name}: {exc.strerror}') from exc
-        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
-                              compression=CompressionType.ZSTD)
+        self._writer = McapWriter(self._stream, chunk_size=self.chunk_size)
         self._writer.start(profile='ros2', library='asoc_ros')
         self._schemas, self._channels = {}, {}
         self.files.append(FileInfo(file_name))
