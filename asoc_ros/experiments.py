@@ -168,7 +168,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
             odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma,
                              float(reading.imu_angular_velocity[2]),
                              specific_force=reading.imu_linear_acceleration,
-                             attitude=reading.imu_orientation)
+                             attitude=reading.imu_orientation,
+                             angular_velocity=reading.imu_angular_velocity)
         pose = reading.base_position
         fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
         if fix is not None:

@@ -28,6 +28,19 @@ def yaw_of(q: ArrayLike) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def vertical_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
+    """
+    Return the rate of turn about the world vertical of a body at attitude ``q``.
+
+    ``angular_velocity`` is in the body frame (a gyro's reading), ``q`` the body's w-x-y-z
+    attitude: the z row of its rotation matrix times the rates.  It depends on roll and
+    pitch only.  On level ground it is the gyro's z rate; tilted by theta, a turn in
+    place reads ``cos(theta)`` of it on z, and the roll and pitch rates of a bumpy ride
+    leak into z, which integrated as the heading's rate is a drift.
+    """
+    return float(quat_to_matrix(q)[2] @ np.asarray(angular_velocity, dtype=float))
+
+
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Return the w-x-y-z quaternion of a pure yaw."""
     return math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)

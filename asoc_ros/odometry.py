@@ -17,7 +17,7 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import quat_to_matrix, wrap_angle
+from asoc_ros.geometry import quat_to_matrix, vertical_rate, wrap_angle
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
@@ -34,6 +34,9 @@ class OdometryConfig:
 
     :ivar terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
     :ivar use_gyro: Take the yaw rate from the IMU instead of the wheels.
+    :ivar gyro_vertical: With ``use_gyro``: the heading's rate is the gyro's rate about
+        the world vertical (:func:`asoc_ros.geometry.vertical_rate`, roll and pitch from
+        the IMU's attitude), not its body-z rate.
     :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
     :ivar yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
@@ -49,6 +52,9 @@ class OdometryConfig:
 
     terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
     use_gyro: bool = param(True, 'take the yaw rate from /imu/data', name='use_imu')
+    gyro_vertical: bool = param(True, "with use_imu: the yaw rate is the gyro's rate about "
+                                'the world vertical (roll and pitch from /imu/data), not '
+                                'its body z rate')
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
     distance_noise: float = param(0.05, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
@@ -104,7 +110,8 @@ class OdometryEstimator:
                 yaw_rate: Optional[float] = None,
                 weights: Optional[np.ndarray] = None,
                 specific_force: Optional[np.ndarray] = None,
-                attitude: Optional[np.ndarray] = None) -> OdometrySolution:
+                attitude: Optional[np.ndarray] = None,
+                angular_velocity: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (midpoint rule) and grows the covariance.
 
@@ -119,6 +126,10 @@ class OdometryEstimator:
             with ``use_accelerometer`` (with ``attitude``).
         :param attitude: IMU orientation (w, x, y, z); only its roll and pitch are used
             (gravity-referenced), the yaw is the estimate's.
+        :param angular_velocity: The IMU's rates (3,), body frame, rad/s: with
+            ``use_gyro``, ``gyro_vertical`` and ``attitude``, the heading turns at their
+            component about the world vertical instead of at ``yaw_rate`` (what it is
+            worth on rough terrain: doc/paper.md, the ablation).
 
         With the accelerometer, the velocity is a complementary filter: the IMU's
         acceleration (specific force rotated to the world by roll, pitch and the
@@ -142,6 +153,13 @@ class OdometryEstimator:
             if not math.isfinite(yaw_rate):
                 raise ValueError(f'yaw_rate must be finite, got {yaw_rate}')
             omega = float(yaw_rate)
+            if self.config.gyro_vertical and angular_velocity is not None \
+                    and attitude is not None:
+                rates, q = np.asarray(angular_velocity, float), np.asarray(attitude, float)
+                if rates.shape != (3,) or q.shape != (4,) or not (
+                        np.isfinite(rates).all() and np.isfinite(q).all()):
+                    raise ValueError('angular_velocity must be (3,) and attitude (4,), finite')
+                omega = vertical_rate(rates, q)
         if self.config.use_accelerometer and specific_force is not None \
                 and attitude is not None:
             vx, vy = self._fuse_velocity(vx, vy, omega, dt, solution.slip,

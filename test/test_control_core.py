@@ -251,3 +251,30 @@ def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
     assert abs(fused.velocity[0]) < 0.01
     with pytest.raises(ValueError):
         fused.predict(still, alpha, dt, specific_force=[0.0, np.nan, 9.8], attitude=level)
+
+
+def test_a_tilted_gyro_turns_the_heading_at_its_rate_about_the_vertical():
+    """A turn in place at 0.5 rad/s on a 20 degree slope: the gyro's z reads cos(20) of it."""
+    from asoc_ros.geometry import axis_angle_quaternion, quat_to_matrix, vertical_rate
+    robot = RobotDescription()
+    dt, rate, tilt = 0.01, 0.5, math.radians(20.0)
+    attitude = axis_angle_quaternion((1.0, 0.0, 0.0), tilt)  # rolled, heading 0
+    gyro = quat_to_matrix(attitude).T @ np.array([0.0, 0.0, rate])  # body-frame reading
+    assert gyro[2] == pytest.approx(rate * math.cos(tilt))
+    assert vertical_rate(gyro, attitude) == pytest.approx(rate)
+    still, alpha = np.zeros(robot.num_wheels), np.zeros(robot.num_modules)
+    vertical = OdometryEstimator(robot)
+    body_z = OdometryEstimator(robot, OdometryConfig(gyro_vertical=False))
+    for _ in range(100):  # one second
+        for odometry in (vertical, body_z):
+            odometry.predict(still, alpha, dt, yaw_rate=float(gyro[2]), attitude=attitude,
+                             angular_velocity=gyro)
+    assert vertical.pose[2] == pytest.approx(rate, rel=1e-9)
+    assert body_z.pose[2] == pytest.approx(rate * math.cos(tilt), rel=1e-9)
+    # Without the attitude there is no vertical to take: the body z rate, as before.
+    alone = OdometryEstimator(robot)
+    alone.predict(still, alpha, 1.0, yaw_rate=float(gyro[2]), angular_velocity=gyro)
+    assert alone.pose[2] == pytest.approx(rate * math.cos(tilt))
+    with pytest.raises(ValueError):
+        vertical.predict(still, alpha, dt, yaw_rate=0.1, attitude=attitude,
+                         angular_velocity=[0.0, math.nan, 0.1])

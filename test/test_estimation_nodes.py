@@ -2,7 +2,7 @@
 import math
 
 from asoc_ros.kinematics import AsocKinematics
-from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg
+from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg, yaw_from_quaternion
 from asoc_ros.robot_description import JointNames, load_robot_description
 from builtin_interfaces.msg import Time
 from conftest import Spinner, TopicWatcher, wait_for
@@ -124,6 +124,45 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
             wait_for(lambda: False, 0.002)
         assert wait_for(lambda: rec.last['odom'].header.stamp.nanosec >= 790_000_000, 10.0)
         assert rec.last['odom'].twist.twist.linear.x < speed
+    finally:
+        spinner.stop()
+
+
+def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
+    """A tilted IMU turning in place: the heading follows the world-vertical rate."""
+    from asoc_ros.geometry import axis_angle_quaternion, quat_to_matrix
+    from asoc_ros.nodes.odometry import OdometryNode
+    node = OdometryNode(context=ros_context)
+    rec = TopicWatcher(ros_context, {'odom': Odometry})
+    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
+    imu_pub = rec.node.create_publisher(Imu, '/imu/data', 10)
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0
+                        and imu_pub.get_subscription_count() > 0, 10.0)
+        tilt, rate = math.radians(20.0), 0.5
+        q = axis_angle_quaternion((1.0, 0.0, 0.0), tilt)
+        gyro = quat_to_matrix(q).T @ np.array([0.0, 0.0, rate])
+        imu = Imu()
+        imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = q
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gyro
+        imu.linear_acceleration.z = 9.81
+        for k in range(51):  # 0.5 s of message time
+            msg = joint_state(1.0 + 0.01 * k, np.zeros(8), np.zeros(4))
+            imu.header.stamp = msg.header.stamp
+            imu_pub.publish(imu)
+            wait_for(lambda: False, 0.001)
+            pub.publish(msg)
+            wait_for(lambda: False, 0.002)
+        # Judged on the newest estimate, whichever joint state it answers (best effort: a
+        # loaded machine may drop some; the estimate integrates the gap).
+        assert wait_for(lambda: rec.last.get('odom') is not None and
+                        rec.last['odom'].header.stamp.nanosec >= 400_000_000, 10.0), rec.count
+        odom = rec.last['odom']
+        elapsed = odom.header.stamp.sec + odom.header.stamp.nanosec * 1e-9 - 1.0
+        yaw = yaw_from_quaternion(odom.pose.pose.orientation)
+        # rate x elapsed about the vertical; the body z rate alone gives cos(20) = 0.94 of it.
+        assert yaw == pytest.approx(rate * elapsed, abs=0.004), (yaw, elapsed)
     finally:
         spinner.stop()
 

@@ -2,12 +2,13 @@
 ``ros2 run asoc_ros odometry``: dead reckoning fused with absolute position fixes.
 
 Subscribes ``/joint_states`` (wheel speeds, alpha, beta), ``terrain_inclination``
-(optional: terrain-compensated kinematics), ``/imu/data`` (optional yaw rate) and
-``/position_fix``; publishes ``odom`` (nav_msgs/Odometry: the fused pose in ``map_frame``,
-the twist in ``base_link``, both with their covariances), the least-squares slip residual
-on ``/diagnostics`` and, with ``publish_tf``, REP-105's two transforms on ``/tf``:
-``odom -> base_link`` (dead reckoning: continuous, never jumps) and ``map -> odom`` (what
-the fixes corrected), so ``map -> base_link`` is the fused estimate on ``odom``.
+(optional: terrain-compensated kinematics), ``/imu/data`` (optional: its rate about the
+world vertical turns the heading) and ``/position_fix``; publishes ``odom``
+(nav_msgs/Odometry: the fused pose in ``map_frame``, the twist in ``base_link``, both with
+their covariances), the least-squares slip residual on ``/diagnostics`` and, with
+``publish_tf``, REP-105's two transforms on ``/tf``: ``odom -> base_link`` (dead
+reckoning: continuous, never jumps) and ``map -> odom`` (what the fixes corrected), so
+``map -> base_link`` is the fused estimate on ``odom``.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ class OdometryNode(Node):
         self.joints = JointStateView(self.robot.num_modules)
         self._last_stamp: Optional[float] = None
         self._terrain = None
-        self._yaw_rate: Optional[tuple] = None  # (yaw rate, stamp) of the last /imu/data
+        self._gyro: Optional[tuple] = None  # (rates (3,), stamp) of the last /imu/data
         self._imu: Optional[tuple] = None  # (specific force, attitude, stamp) of the last
         self._imu_stale = False
         self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
@@ -78,8 +79,10 @@ class OdometryNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         stamp = time_of(msg.header.stamp)
-        if np.isfinite(msg.angular_velocity.z):
-            self._yaw_rate = (float(msg.angular_velocity.z), stamp)
+        w = msg.angular_velocity
+        rates = np.array([w.x, w.y, w.z])
+        if np.isfinite(rates).all():
+            self._gyro = (rates, stamp)
         a, o = msg.linear_acceleration, msg.orientation
         force = np.array([a.x, a.y, a.z])
         attitude = np.array([o.w, o.x, o.y, o.z])
@@ -92,17 +95,17 @@ class OdometryNode(Node):
         # The IMU sample only while it is recent in sensor time: a dead IMU must not be
         # integrated for ever (wheels alone then, said once).
         timeout = self.params.imu_timeout
-        yaw_rate = force = attitude = None
-        if self._yaw_rate is not None and abs(stamp - self._yaw_rate[1]) <= timeout:
-            yaw_rate = self._yaw_rate[0]
+        rates = force = attitude = None
+        if self._gyro is not None and abs(stamp - self._gyro[1]) <= timeout:
+            rates = self._gyro[0]
         if self._imu is not None and abs(stamp - self._imu[2]) <= timeout:
             force, attitude = self._imu[0], self._imu[1]
-        stale = (self._yaw_rate or self._imu) is not None and yaw_rate is None
+        stale = (self._gyro or self._imu) is not None and rates is None
         if stale and not self._imu_stale:
             self.get_logger().warning(f'/imu/data older than imu_timeout = {timeout} s: '
                                       'dead reckoning on the wheels alone until it returns')
         self._imu_stale = stale
-        return yaw_rate, force, attitude
+        return rates, force, attitude
 
     def _on_fix(self, msg: PoseWithCovarianceStamped) -> None:
         stamp = time_of(msg.header.stamp)
@@ -152,10 +155,11 @@ class OdometryNode(Node):
             gamma = self._terrain[0]
         j = self.joints
         try:
-            yaw_rate, force, attitude = self._imu_at(stamp)
-            solution = self.estimator.predict(j.wheel_velocity, j.alpha, dt, j.beta, gamma,
-                                              yaw_rate, specific_force=force,
-                                              attitude=attitude)
+            rates, force, attitude = self._imu_at(stamp)
+            solution = self.estimator.predict(
+                j.wheel_velocity, j.alpha, dt, j.beta, gamma,
+                None if rates is None else float(rates[2]), specific_force=force,
+                attitude=attitude, angular_velocity=rates)
         except ValueError as exc:
             self.get_logger().error(f'odometry update failed: {exc}', throttle_duration_sec=5.0)
             return
