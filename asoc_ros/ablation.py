@@ -10,7 +10,9 @@ Table III sigma, with the same seeds (no rclpy):
    controller's frame get the true pose) and true terrain angles: what execution adds
    (wheel slip and skid, contact, the inner loop's lag);
 3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
-   then the same with the IMU's acceleration fused into the velocity
+   then the same with the heading turned at the gyro's body z rate instead of its rate
+   about the world vertical (``gyro_vertical`` off, the odometry before 2026-12-17); the
+   same with the IMU's acceleration fused into the velocity
    (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
    0.05 m/s^2 bias (a MEMS part's), and that bias estimated with the default settings;
 4. + the **estimated terrain** (axle force sensors) instead of the true angles;
@@ -43,6 +45,8 @@ INERTIAL = (('use_accelerometer', True), ('wheel_velocity_tau', 10.0),
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
     ('planned, + odometry', {}),
+    ('planned, + odometry, heading from the gyro body z rate (gyro_vertical off)',
+     {'odometry': (('gyro_vertical', False),)}),
     ('planned, + odometry, IMU velocity: ideal IMU, wheels as weak aid (10 s)',
      {'odometry': INERTIAL}),
     ('planned, + odometry, IMU velocity: the same with a 0.05 m/s^2 accelerometer bias',
