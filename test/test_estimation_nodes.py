@@ -1,5 +1,7 @@
 """Odometry and terrain-estimator nodes in-process on a private Context (tier 2)."""
+import contextlib
 import math
+from types import SimpleNamespace
 
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.nodes.messages import inclination_from_msg, inclination_to_msg, yaw_from_quaternion
@@ -89,29 +91,44 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
         spinner.stop()
 
 
+@contextlib.contextmanager
+def odometry_with_imu(context, **overrides):
+    """Yield an odometry node's rig: ``rec`` (its odom), ``joints`` and ``imu`` publishers."""
+    from asoc_ros.nodes.odometry import OdometryNode
+    node = OdometryNode(context=context, parameter_overrides=[
+        Parameter(name, value=value) for name, value in overrides.items()])
+    rec = TopicWatcher(context, {'odom': Odometry})
+    rig = SimpleNamespace(
+        rec=rec, joints=rec.node.create_publisher(JointState, '/joint_states', 10),
+        imu=rec.node.create_publisher(Imu, '/imu/data', 10))
+    spinner = Spinner(context, node, rec.node)
+    try:
+        assert wait_for(lambda: rig.joints.get_subscription_count() > 0
+                        and rig.imu.get_subscription_count() > 0, 10.0)
+        yield rig
+    finally:
+        spinner.stop()
+
+
+def feed(rig, imu, steps, t0=1.0):
+    """Publish ``steps`` joint states (wheels still, each after an IMU sample) from ``t0``."""
+    for k in range(steps):
+        msg = joint_state(t0 + 0.01 * k, np.zeros(8), np.zeros(4))
+        imu.header.stamp = msg.header.stamp
+        rig.imu.publish(imu)
+        wait_for(lambda: False, 0.001)
+        rig.joints.publish(msg)
+        wait_for(lambda: False, 0.002)
+
+
 def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
     """With use_accelerometer, /imu/data's specific force moves the estimate the wheels miss."""
-    from asoc_ros.nodes.odometry import OdometryNode
-    node = OdometryNode(context=ros_context, parameter_overrides=[
-        Parameter('use_accelerometer', value=True)])
-    rec = TopicWatcher(ros_context, {'odom': Odometry})
-    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
-    imu_pub = rec.node.create_publisher(Imu, '/imu/data', 10)
-    spinner = Spinner(ros_context, node, rec.node)
-    try:
-        assert wait_for(lambda: pub.get_subscription_count() > 0
-                        and imu_pub.get_subscription_count() > 0, 10.0)
+    with odometry_with_imu(ros_context, use_accelerometer=True) as rig:
+        rec = rig.rec
         imu = Imu()
         imu.orientation.w = 1.0
         imu.linear_acceleration.x, imu.linear_acceleration.z = 1.0, 9.81  # 1 m/s^2 ahead
-        still = np.zeros(8)
-        for k in range(51):  # 0.5 s of a skid: the wheels stand, the body accelerates
-            msg = joint_state(1.0 + 0.01 * k, still, np.zeros(4))
-            imu.header.stamp = msg.header.stamp
-            imu_pub.publish(imu)
-            wait_for(lambda: False, 0.001)
-            pub.publish(msg)
-            wait_for(lambda: False, 0.002)
+        feed(rig, imu, 51)  # 0.5 s of a skid: the wheels stand, the body accelerates
         assert wait_for(lambda: rec.count['odom'] >= 45, 10.0), rec.count
         odom = rec.last['odom']
         # Wheels alone would say 0; the IMU's 1 m/s^2 gives about 0.4 m/s and 0.1 m.
@@ -120,26 +137,17 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
         # The IMU goes quiet: its last sample ages out (imu_timeout 0.1 s) instead of being
         # integrated for ever, which would reach 0.8 m/s by t = 1.8 s.
         for k in range(51, 81):
-            pub.publish(joint_state(1.0 + 0.01 * k, still, np.zeros(4)))
+            rig.joints.publish(joint_state(1.0 + 0.01 * k, np.zeros(8), np.zeros(4)))
             wait_for(lambda: False, 0.002)
         assert wait_for(lambda: rec.last['odom'].header.stamp.nanosec >= 790_000_000, 10.0)
         assert rec.last['odom'].twist.twist.linear.x < speed
-    finally:
-        spinner.stop()
 
 
 def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
     """A tilted IMU turning in place: the heading follows the world-vertical rate."""
     from asoc_ros.geometry import axis_angle_quaternion, quat_to_matrix
-    from asoc_ros.nodes.odometry import OdometryNode
-    node = OdometryNode(context=ros_context)
-    rec = TopicWatcher(ros_context, {'odom': Odometry})
-    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
-    imu_pub = rec.node.create_publisher(Imu, '/imu/data', 10)
-    spinner = Spinner(ros_context, node, rec.node)
-    try:
-        assert wait_for(lambda: pub.get_subscription_count() > 0
-                        and imu_pub.get_subscription_count() > 0, 10.0)
+    with odometry_with_imu(ros_context) as rig:
+        rec = rig.rec
         tilt, rate = math.radians(20.0), 0.5
         q = axis_angle_quaternion((1.0, 0.0, 0.0), tilt)
         gyro = quat_to_matrix(q).T @ np.array([0.0, 0.0, rate])
@@ -147,13 +155,7 @@ def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
         imu.orientation.w, imu.orientation.x, imu.orientation.y, imu.orientation.z = q
         imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = gyro
         imu.linear_acceleration.z = 9.81
-        for k in range(51):  # 0.5 s of message time
-            msg = joint_state(1.0 + 0.01 * k, np.zeros(8), np.zeros(4))
-            imu.header.stamp = msg.header.stamp
-            imu_pub.publish(imu)
-            wait_for(lambda: False, 0.001)
-            pub.publish(msg)
-            wait_for(lambda: False, 0.002)
+        feed(rig, imu, 51)  # 0.5 s of message time
         # Judged on the newest estimate, whichever joint state it answers (best effort: a
         # loaded machine may drop some; the estimate integrates the gap).
         assert wait_for(lambda: rec.last.get('odom') is not None and
@@ -163,8 +165,6 @@ def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
         yaw = yaw_from_quaternion(odom.pose.pose.orientation)
         # rate x elapsed about the vertical; the body z rate alone gives cos(20) = 0.94 of it.
         assert yaw == pytest.approx(rate * elapsed, abs=0.004), (yaw, elapsed)
-    finally:
-        spinner.stop()
 
 
 def test_terrain_estimator_relays_ground_truth(ros_context):
