@@ -119,8 +119,8 @@ def main() -> int:
     finally:
         stop.set()
         hog.join(timeout=5)
-    rows.append(('real time, idle, every node its own process', [launch_layout()
-                                                                  for _ in range(RUNS)]))
+    layout = [launch_layout() for _ in range(RUNS)]
+    rows.append(('real time, idle, every node its own process', layout))
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
           f'{RUNS} real-time runs per row')
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
