@@ -241,8 +241,11 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
     """
     Free-running, the sim's command timeout needs wall time too.
 
-    Sim time outruns the controller many times over; a command timeout measured in sim
-    time alone fired dozens of times while commands kept coming.
+    Sim time outruns the controller many times over on a fast machine; a command timeout
+    measured in sim time alone fired dozens of times while commands kept coming.  How far
+    sim time outruns wall time depends on the machine (4x idle, 2x loaded, under 1x on a
+    slow CI host), so the rule itself is unit-tested with both clocks given
+    (test_sim_watchdog.py); here the whole graph runs under it.
     """
     from asoc_ros.nodes.controller import ControllerNode
     from asoc_ros.nodes.sim import SimNode
@@ -259,17 +262,17 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         assert wait_for(lambda: cmd.get_subscription_count() > 0, 10.0)
         twist = Twist()
         twist.linear.x = 0.3
-        # Until 4 s of sim time, however fast this machine runs it (on a loaded VM the sim
-        # reaches 2x real time, idle 4x): the check is that no brake fired meanwhile (the
-        # sim-time-only timeout fired every 0.5 s of sim time).
+        # Until 4 s of sim time (8 command timeouts), however fast this machine runs it.
         wall_start, sim_start = time.monotonic(), sim.world.time
+        received = sim.commands_received
         while sim.world.time < sim_start + 4.0 and time.monotonic() < wall_start + 60.0:
             cmd.publish(twist)
             wait_for(lambda: False, 0.05)
-        elapsed = time.monotonic() - wall_start
+        speed = (sim.world.time - sim_start) / (time.monotonic() - wall_start)
         assert sim.world.time >= sim_start + 4.0, 'the sim did not reach 4 s in 60 s'
-        assert sim.world.time - sim_start > elapsed  # free-running: ahead of real time
-        assert sim.command_timeouts == 0
+        assert sim.commands_received - received > 40  # answering, far faster than the timeout
+        assert sim.command_timeouts == 0, f'braked at {speed:.2f}x real time'
+        assert np.all(np.abs(sim.world.setpoints) > 0.1)  # and the wheels are driven
     finally:
         spinner.stop()
 
@@ -289,12 +292,14 @@ def test_runtime_parameters_of_the_sim_change_what_it_does(sim):
     t = probe.clock()
     assert wait_for(lambda: probe.clock() > t + 0.5, 20.0)
     assert probe.last['/imu/data'].orientation_covariance[0] == pytest.approx(1e-12)
-    # real_time_factor 1: sim time now runs at wall speed (it free-ran before).
-    assert node.set_parameters([Parameter('real_time_factor', value=1.0)])[0].successful
+    # real_time_factor 0.5: sim time now runs at half wall speed (it free-ran before).  Half,
+    # not 1: a slow CI host runs this sim at little more than real time, and pacing is what
+    # is under test, not the host's speed.
+    assert node.set_parameters([Parameter('real_time_factor', value=0.5)])[0].successful
     wait_for(lambda: False, 0.2)
     t, wall = probe.clock(), time.monotonic()
     assert wait_for(lambda: probe.clock() > t + 1.0, 10.0)
-    assert 0.7 < (probe.clock() - t) / (time.monotonic() - wall) < 1.3
+    assert 0.35 < (probe.clock() - t) / (time.monotonic() - wall) < 0.65
 
 
 def test_a_lockstep_sim_steps_on_each_command_and_brakes_without_one(ros_context):

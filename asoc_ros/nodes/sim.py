@@ -39,6 +39,7 @@ from asoc_ros.nodes.sim_outputs import SimOutputs
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.lockstep import LockstepGate
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
+from asoc_ros.sim.watchdog import CommandWatchdog
 from asoc_ros.sim.world import World
 import numpy as np
 from rclpy.clock import Clock as RclClock
@@ -79,7 +80,7 @@ class SimNode(LockstepStepping, Node):
         self.world = World(self.robot, config, params.terrain)
         self.world.reset(x=params.start_x, y=params.start_y, yaw=params.start_yaw)
         self._command = np.zeros(self.robot.num_wheels)
-        self._command_time: Optional[float] = None
+        self.watchdog = CommandWatchdog(params.command_timeout)
         self._commands_rejected = 0
         self.commands_received = 0  # good wheel commands (not the watchdog's)
         self.joint_states_sent = 0
@@ -87,7 +88,6 @@ class SimNode(LockstepStepping, Node):
         self._commands_at_send: Optional[int] = None
         self._paused = params.start_paused
         self._steps = 0
-        self._command_wall: Optional[float] = None
         self.command_timeouts = 0  # how often the brake fired
         self._off_terrain: Optional[str] = None  # why the robot was stopped, until ~/reset
 
@@ -126,6 +126,8 @@ class SimNode(LockstepStepping, Node):
         # objects built once.  terrain.* and start_* wait for ~/reset.
         if name == 'real_time_factor':
             self._pace_reset = True
+        elif name == 'command_timeout':
+            self.watchdog.timeout = float(value)
         elif name == 'lockstep_timeout' and self.lockstep is not None:
             self.lockstep.timeout = float(value)
         elif name == 'noise':
@@ -163,8 +165,7 @@ class SimNode(LockstepStepping, Node):
             if not is_watchdog(msg):
                 self.commands_received += 1
             self._command = command
-            self._command_time = self.world.time
-            self._command_wall = time.monotonic()
+            self.watchdog.feed(self.world.time, time.monotonic())
             # A watchdog's zeros answer no step: they brake, and the wait goes on.
             if self.lockstep is not None and not self._paused and not is_watchdog(msg) \
                     and self.lockstep.command():
@@ -183,7 +184,7 @@ class SimNode(LockstepStepping, Node):
             with self._lock:
                 self.world.reset(seed=seed, sigma=sigma, x=start[0], y=start[1], yaw=start[2])
                 self._command[:] = 0.0
-                self._command_time = None
+                self.watchdog.disarm()
                 self.fixes.reset()
                 self._pace_reset = True
                 if self.lockstep is not None:
@@ -240,13 +241,9 @@ class SimNode(LockstepStepping, Node):
                 continue
             with self._lock:
                 world = self.world
-                # Expired only when old in sim time *and* in wall time: a free-running sim
-                # outruns any controller in sim time, a slow one lags it in wall time.
-                if self._command_time is not None and \
-                        world.time - self._command_time > self.params.command_timeout and \
-                        time.monotonic() - self._command_wall > self.params.command_timeout:
+                # Old in sim time *and* in wall time (asoc_ros/sim/watchdog.py says why).
+                if self.watchdog.expired(world.time, time.monotonic()):
                     self._command[:] = 0.0  # brake every wheel: command timed out
-                    self._command_time = None
                     self.command_timeouts += 1
                     self.get_logger().warning(
                         f'no wheel command for {self.params.command_timeout} s: braking',
@@ -272,7 +269,7 @@ class SimNode(LockstepStepping, Node):
     def _stop_off_terrain(self, why: str) -> None:
         # Called with the lock held: brake, pause, say it once; ~/reset recovers.
         self._command[:] = 0.0
-        self._command_time = None
+        self.watchdog.disarm()
         self._off_terrain = why
         self._paused = True
         self.get_logger().error(f'{why}: wheels braked and the sim paused; call ~/reset')
