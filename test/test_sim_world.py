@@ -165,6 +165,28 @@ def test_ground_truth_terrain_angles():
     assert np.any(np.abs(beta) > np.radians(1))
 
 
+def test_wheel_contact_normals_are_each_wheels_last_contact_turned_up():
+    """The vectorised lookup against one contact at a time through MuJoCo's own accessors."""
+    world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.045, seed=3))
+    wheels = [world.model.geom(name).id for name in world.names.wheel]
+    touched = 0
+    for k in range(600):
+        world.step(np.array([4.0, 4.0, -3.0, 3.0, 2.0, 5.0, 4.0, 1.0]) * (-1) ** (k // 200))
+        if k % 20:
+            continue
+        centres = world.data.xpos[world._wheel_bodies]
+        expected = world.terrain.normal(centres[:, 0], centres[:, 1])
+        for i in range(world.data.ncon):
+            contact = world.data.contact[i]
+            for geom in (contact.geom1, contact.geom2):
+                if geom in wheels:
+                    normal = np.array(contact.frame[:3])
+                    expected[wheels.index(geom)] = normal if normal[2] > 0 else -normal
+                    touched += 1
+        np.testing.assert_array_equal(world.wheel_contact_normals().reshape(-1, 3), expected)
+    assert touched > 100  # the contacts were there to be matched
+
+
 def test_terrain_triangles_are_the_surface_mujoco_collides_with():
     terrain = Terrain(TerrainConfig(sigma=0.03, seed=4))
     tri = terrain.triangles()

@@ -106,6 +106,10 @@ class World:
         self._axle_bodies = np.array([model.body(name).id for name in self.names.axle])
         self._wheel_bodies = np.array([model.body(name).id for name in self.names.wheel])
         self._chassis = model.body('chassis').id
+        # geom id -> wheel index (-1: not a wheel), so contacts are matched without a loop.
+        self._wheel_of_geom = np.full(model.ngeom, -1, dtype=int)
+        self._wheel_of_geom[self._wheel_geoms] = np.arange(len(self._wheel_geoms))
+        self._beta_qpos = np.array([model.joint(j).qposadr[0] for j in self.names.beta])
         self._free_qpos = model.joint('base').qposadr[0]
         self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names.wheel])
         self._gravity = np.array(model.opt.gravity)
@@ -279,14 +283,19 @@ class World:
         data = self.data
         centres = data.xpos[self._wheel_bodies]
         normals = self.terrain.normal(centres[:, 0], centres[:, 1])
-        for i in range(data.ncon):
-            contact = data.contact[i]
-            for geom, sign in ((contact.geom1, -1.0), (contact.geom2, 1.0)):
-                hit = np.nonzero(self._wheel_geoms == geom)[0]
-                if hit.size:
-                    # The contact frame's first row points from geom1 to geom2.
-                    normal = -sign * np.array(contact.frame[:3])
-                    normals[hit[0]] = normal if normal[2] > 0 else -normal
+        if data.ncon:
+            # Each contact's (geom1, geom2) in order; the last contact of a wheel wins.  The
+            # frame's first row is the contact normal (geom1 to geom2); either way up, the
+            # upward one is the terrain's.
+            contacts = data.contact
+            wheel = self._wheel_of_geom[np.stack([contacts.geom1, contacts.geom2], axis=1)]
+            frame = np.repeat(contacts.frame[:, :3], 2, axis=0)
+            wheel = wheel.reshape(-1)
+            hit = np.nonzero(wheel >= 0)[0]
+            if hit.size:
+                last = hit[::-1][np.unique(wheel[hit[::-1]], return_index=True)[1]]
+                up = frame[last]
+                normals[wheel[last]] = np.where(up[:, 2:3] > 0, up, -up)
         return normals.reshape(self.robot.num_modules, 2, 3)
 
     def terrain_inclination(self) -> tuple[np.ndarray, np.ndarray]:
@@ -299,7 +308,7 @@ class World:
         :return: positive when the wheel climbs.
         """
         data = self.data
-        beta = np.array([data.joint(j).qpos[0] for j in self.names.beta])
+        beta = data.qpos[self._beta_qpos].copy()
         normals = self.wheel_contact_normals().reshape(-1, 3)
         axles = data.xmat[self._wheel_bodies].reshape(-1, 3, 3)[:, :, 1]  # wheel y = axle
         forward = np.cross(axles, normals)
