@@ -254,8 +254,11 @@ class SimNode(LockstepStepping, Node):
                 if off:
                     self._stop_off_terrain(off)
                     continue
-                if self._steps % self._publish_every == 0 and not self._send(world):
+                due = self._steps % self._publish_every == 0
+                if due and not self._compose(world):
                     return  # shutting down (Ctrl-C): the context is gone
+            if due and not self._publish_outbox():
+                return
             rtf = self.params.real_time_factor
             if rtf > 0.0:
                 if self._pace_reset:
@@ -279,6 +282,11 @@ class SimNode(LockstepStepping, Node):
     def _send(self, world: Optional[World]) -> bool:
         # Publishes one step's sensors (world None: the last ones again); False when the
         # context is gone.  A publishing error is logged and the loop goes on.
+        return self._compose(world) and self._publish_outbox()
+
+    def _compose(self, world: Optional[World]) -> bool:
+        # Called with the lock held: the step's messages, built from a world no command
+        # or reset can change meanwhile.
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
         try:
@@ -289,6 +297,16 @@ class SimNode(LockstepStepping, Node):
                         and self.commands_received > self._commands_at_send:
                     self.answered_in_time += 1
                 self._commands_at_send = self.commands_received
+        except Exception as exc:  # noqa: BLE001 - the loop must survive
+            if not self.context.ok():
+                return False
+            self.get_logger().error(f'sensor messages failed: {exc}', throttle_duration_sec=1.0)
+        return True
+
+    def _publish_outbox(self) -> bool:
+        # Without the lock in the physics loop: a wheel command arriving meanwhile is taken
+        # at once instead of waiting for every sensor of the step to be serialised.
+        try:
             for pub, msg in self._outbox:
                 pub.publish(msg)
         except Exception as exc:  # noqa: BLE001 - the loop must survive
