@@ -8,9 +8,11 @@ another process spinning on a core, beside the headless trial of the configurati
 run.  Per row: RMS and its difference from the headless trial, the share of the sim's
 joint states a wheel command answered before the next one (the sim's counts, as bringup
 reports them), and the share of the path follower's control ticks that got scored.
-The last row is the launch file's layout instead of bringup's one process: every node a
-process of its own, started together (issue 11 item 6 asks which wins; the sim's counts
-are not reported across processes).
+A row runs the loaded case again with bringup at a real-time priority (``--sched-fifo
+50``, what ros2_control's controller manager asks for; the bench says when the system
+refuses it).  The last row is the launch file's layout instead of bringup's one process:
+every node a process of its own, started together (issue 11 item 6 asks which wins; the
+sim's counts are not reported across processes).
 Target: >= 99 % of joint states answered in time at 100 Hz under load and the RMS within
 15 % of headless.  Run: ``./run.sh bench realtime``.
 """
@@ -52,6 +54,8 @@ def bringup(*extra: str) -> dict:
         report = json.load(open(os.path.join(out, 'report.json')))
     report['wall_s'] = time.monotonic() - start
     report['summary'] = json.loads(result.stdout.strip().splitlines()[-1])
+    if 'running at normal priority' in result.stderr:
+        print(f'note: {extra}: SCHED_FIFO refused, so that row ran at normal priority')
     return report
 
 
@@ -116,6 +120,8 @@ def main() -> int:
     try:
         rows.append(('real time, one CPU-bound process beside',
                      [bringup('--rtf', '1.0') for _ in range(RUNS)]))
+        rows.append(('  the same, bringup at SCHED_FIFO 50',
+                     [bringup('--rtf', '1.0', '--sched-fifo', '50') for _ in range(RUNS)]))
     finally:
         stop.set()
         hog.join(timeout=5)

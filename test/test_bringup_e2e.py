@@ -41,6 +41,16 @@ def test_invalid_parameter_is_a_clear_error_not_a_traceback(colcon_ws):
     assert 'Traceback' not in out
 
 
+def test_sched_fifo_is_refused_for_a_sim_that_is_not_paced(colcon_ws):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    for pace in (['--lockstep'], ['--rtf', '0']):
+        result = subprocess.run([str(exe), '--sched-fifo', '50', *pace],
+                                env=sourced_env(colcon_ws), capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 2, result.stdout + result.stderr
+        assert '--sched-fifo is for a paced sim' in result.stderr
+
+
 @pytest.fixture(scope='module')
 def recorded_run(colcon_ws, tmp_path_factory):
     """

@@ -32,6 +32,7 @@ from asoc_ros.nodes.graph_start import (
 from asoc_ros.nodes.main import drop_qos_event_handlers
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
+from asoc_ros.realtime import sched_fifo
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -106,12 +107,21 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     parser.add_argument('--record', type=Path, nargs='?', const=Path('auto'), default=None,
                         metavar='BAG', help='record every topic of the run to a bag '
                         '(default name out-dir/rosbag2_<time>)')
+    parser.add_argument('--sched-fifo', type=int, default=0, metavar='PRIORITY',
+                        help='run the graph at SCHED_FIFO PRIORITY (1-99, as ros2_control '
+                        "runs its loop at 50), so other work on the CPUs can't delay it; "
+                        'needs CAP_SYS_NICE or ulimit -r; 0: normal scheduling (default)')
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
     if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0:
         parser.error('--sigma-cm must be in [0, 50], --rtf >= 0 and --planner in [0, 20]')
+    if args.sched_fifo and (args.lockstep or args.rtf == 0.0):
+        # A sim stepping as fast as it can at a real-time priority takes a whole CPU from
+        # everything else, which is the opposite of what the priority is for.
+        parser.error('--sched-fifo is for a paced sim (--rtf > 0): not with --lockstep or '
+                     '--rtf 0')
     if args.lockstep and (args.teleop or args.record is not None):
         # Teleop is paced by a person; the recorder is not in the loop, so at many times
         # real time it could miss messages of a run that would not wait for it.
@@ -229,6 +239,11 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run asoc_ros bringup``."""
     args, ros_args = parse_args(argv)
+    if args.sched_fifo:
+        # Before rclpy.init: DDS's threads, the sim's and the executor's inherit it.
+        why = sched_fifo(args.sched_fifo)
+        print(f'bringup: {why}; running at normal priority' if why else
+              f'bringup: SCHED_FIFO priority {args.sched_fifo}', file=sys.stderr)
     rclpy.init(args=['bringup', *ros_args])
     graph: Optional[Graph] = None
     recorder: Optional[Recorder] = None

@@ -1,0 +1,55 @@
+"""
+Real-time scheduling for a process that must answer at 100 Hz beside other work (no rclpy).
+
+A trusted base controller runs its control loop at a real-time priority, so a compiler or
+a planner on the same CPUs delays it by a scheduler tick at most: ros2_control's
+controller manager asks for SCHED_FIFO (priority 50 by default) and carries on with a
+warning when the system refuses.  This does the same for a Python process: call it
+before any thread is started (rclpy's DDS threads, the sim's physics thread, the
+executor's), and every thread started after it inherits the policy.
+
+It needs ``CAP_SYS_NICE`` or an ``rtprio`` limit (``ulimit -r``, ``/etc/security/
+limits.conf``); Linux caps real-time threads at 95 % of each CPU
+(``/proc/sys/kernel/sched_rt_runtime_us``), so a runaway loop cannot lock the machine.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+
+def sched_fifo(priority: int) -> Optional[str]:
+    """
+    Put the calling thread on SCHED_FIFO at ``priority``; return why not, or None.
+
+    :raises ValueError: for a priority outside the system's SCHED_FIFO range (1-99 on
+        Linux): a typo, not something to carry on from.
+    """
+    if not hasattr(os, 'sched_setscheduler'):
+        return 'SCHED_FIFO is not available on this system'
+    low, high = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not low <= priority <= high:
+        raise ValueError(f'SCHED_FIFO priority must be in [{low}, {high}], got {priority}')
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        return (f'SCHED_FIFO priority {priority} refused: this user has neither CAP_SYS_NICE '
+                f'nor an rtprio limit of {priority} (ulimit -r is {_rtprio()})')
+    except OSError as exc:
+        return f'SCHED_FIFO priority {priority} refused: {exc}'
+    return None
+
+
+def policy() -> str:
+    """Return the calling thread's scheduling policy and priority, as ``chrt -p`` names it."""
+    names = {getattr(os, n): n for n in ('SCHED_OTHER', 'SCHED_FIFO', 'SCHED_RR',
+                                         'SCHED_BATCH', 'SCHED_IDLE') if hasattr(os, n)}
+    which = os.sched_getscheduler(0)
+    return f'{names.get(which, which)} {os.sched_getparam(0).sched_priority}'
+
+
+def _rtprio() -> str:
+    import resource
+    soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
+    return 'unlimited' if soft == resource.RLIM_INFINITY else str(soft)
