@@ -64,9 +64,7 @@ class McapWriter:
         self._start = self._end = None
 
     def _add_record(self, record) -> None:
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
+        data = _encoded(record)
         self._parts.append(data)
         self._length += len(data)
 
@@ -113,9 +111,7 @@ class McapWriter:
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
 
     def _write(self, record) -> int:
-        builder = RecordBuilder()
-        record.write(builder)
-        data = builder.end()
+        data = _encoded(record)
         self.stream.write(data)
         return len(data)
 
@@ -181,3 +177,10 @@ class McapWriter:
         self._write(Footer(summary_start=summary_start,
                            summary_offset_start=summary_offset_start, summary_crc=crc))
         self.stream.write(MCAP0_MAGIC)
+
+
+def _encoded(record) -> bytes:
+    """Return one MCAP record as bytes, as ``mcap.records`` encodes it."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
