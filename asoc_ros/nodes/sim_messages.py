@@ -7,7 +7,7 @@ node state).
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Optional, Sequence
 
 from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
 from asoc_ros.sim.world import Reading
@@ -41,36 +41,59 @@ def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray
     return msg
 
 
-def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str]) -> list[WrenchStamped]:
-    """One WrenchStamped per module, in its axle frame: the load the axle carries."""
-    out = []
-    for k, frame in enumerate(frames):
-        w = WrenchStamped()
+def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str],
+                  into: Optional[list[WrenchStamped]] = None) -> list[WrenchStamped]:
+    """
+    One WrenchStamped per module, in its axle frame: the load the axle carries.
+
+    ``into``: the messages of the last step, filled again (a publisher serialises a message
+    when it publishes it, so a sim can reuse its messages: building them cost more than
+    filling them).
+    """
+    out = into if into is not None else [WrenchStamped() for _ in frames]
+    force, torque = r.axle_force.tolist(), r.axle_torque.tolist()
+    for w, frame, f, t in zip(out, frames, force, torque):
         w.header.stamp, w.header.frame_id = stamp, frame
-        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = r.axle_force[k].tolist()
-        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = r.axle_torque[k].tolist()
-        out.append(w)
+        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = f
+        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = t
     return out
 
 
-def imu(r: Reading, stamp: Time, frame: str, std: dict) -> Imu:
-    """Return the IMU, diagonal covariances from the noise std (orientation, gyro, accel)."""
-    msg = Imu()
+def imu(r: Reading, stamp: Time, frame: str, std: dict, into: Optional[Imu] = None) -> Imu:
+    """
+    Return the IMU, diagonal covariances from the noise std (orientation, gyro, accel).
+
+    ``into``: the last step's message, filled again (as in :func:`axle_wrenches`).
+    """
+    msg = into if into is not None else Imu()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     o = msg.orientation
     o.w, o.x, o.y, o.z = r.imu_orientation.tolist()
     g, a = r.imu_angular_velocity, r.imu_linear_acceleration
     msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = g.tolist()
     msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = a.tolist()
-    msg.orientation_covariance = np.diag([std['orientation'] ** 2] * 3).ravel().tolist()
-    msg.angular_velocity_covariance = np.diag([std['gyro'] ** 2] * 3).ravel().tolist()
-    msg.linear_acceleration_covariance = np.diag([std['accel'] ** 2] * 3).ravel().tolist()
+    msg.orientation_covariance = _diagonal3(std['orientation'] ** 2)
+    msg.angular_velocity_covariance = _diagonal3(std['gyro'] ** 2)
+    msg.linear_acceleration_covariance = _diagonal3(std['accel'] ** 2)
     return msg
 
 
-def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str) -> Odometry:
-    """Return the true pose and twist (twist in the body frame, as nav_msgs/Odometry has it)."""
-    msg = Odometry()
+def _diagonal3(v: float) -> list[float]:
+    return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
+
+
+def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str,
+                      into: Optional[Odometry] = None) -> Odometry:
+    """
+    Return the true pose and twist (twist in the body frame, as nav_msgs/Odometry has it).
+
+    ``into``: the last step's message, filled again (as in :func:`axle_wrenches`).
+    """
+    if into is None:
+        into = Odometry()
+        into.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+        into.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
+    msg = into
     msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, frame, child_frame
     pos, quat = raw.base_position, raw.base_orientation
     pose = msg.pose.pose
@@ -82,8 +105,6 @@ def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str) -
     tw = msg.twist.twist
     tw.linear.x, tw.linear.y, tw.linear.z = lin.tolist()
     tw.angular.x, tw.angular.y, tw.angular.z = ang.tolist()
-    msg.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
-    msg.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
     return msg
 
 

@@ -53,6 +53,9 @@ class SimOutputs:
         self._joint_msg = JointState()
         self._joint_msg.name = (list(wheel_joints) + names.alpha + names.beta
                                 + (names.suspension if suspension else []))
+        # Reused step after step (filled, not built): see sim_messages.axle_wrenches.
+        self._wrench_msgs: Optional[list] = None
+        self._imu_msg = self._odom_msg = None
 
     def messages(self, world: World, raw, noise: SensorNoise, fix: Optional[tuple], params,
                  order: np.ndarray, joints_last: bool) -> list:
@@ -69,11 +72,14 @@ class SimOutputs:
         joints = (self.joints, msgs.fill_joint_state(self._joint_msg, r, stamp, order))
         if not joints_last:
             out.append(joints)
-        out += zip(self.wrench, msgs.axle_wrenches(r, stamp, self.names.axle))
+        self._wrench_msgs = msgs.axle_wrenches(r, stamp, self.names.axle, self._wrench_msgs)
+        out += zip(self.wrench, self._wrench_msgs)
         std = noise.std if noise.enabled else QUIET
-        out.append((self.imu, msgs.imu(r, stamp, params.base_frame, std)))
-        out.append((self.odom, msgs.ground_truth_odom(raw, stamp, params.map_frame,
-                                                      params.ground_truth_frame)))
+        self._imu_msg = msgs.imu(r, stamp, params.base_frame, std, self._imu_msg)
+        out.append((self.imu, self._imu_msg))
+        self._odom_msg = msgs.ground_truth_odom(raw, stamp, params.map_frame,
+                                                params.ground_truth_frame, self._odom_msg)
+        out.append((self.odom, self._odom_msg))
         if params.publish_ground_truth_tf:
             out.append((self.tf, TFMessage(transforms=[transform_message(
                 params.map_frame, params.ground_truth_frame, raw.base_position,
