@@ -20,11 +20,15 @@ def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     # core 58.7 us against 19.4), and at real time the controller answered 61 % of joint
     # states (RMS 71.8 %) in 1 of 3 CI runs.  Keeping up with real time is measured by
     # bench/realtime_load.py; this test is about the main job working end to end.
+    # At a real-time priority where the system grants it (the recorded run below is at
+    # normal priority): granted or refused, it says which, and the run goes on.
     result = subprocess.run(
         [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5',
-         '--out-dir', str(tmp_path)],
+         '--out-dir', str(tmp_path), '--sched-fifo', '10'],
         env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
+    assert re.search(r'bringup: (SCHED_FIFO priority 10|.*refused.*normal priority)',
+                     result.stderr), result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary['rms_pct_body'] < 25.0, summary
     assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
