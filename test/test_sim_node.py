@@ -149,6 +149,31 @@ def test_bad_commands_are_rejected_while_publishing_continues(sim):
     np.testing.assert_array_equal(node.world.setpoints, 2.0)  # the last good one, held
 
 
+def test_a_step_whose_messages_fail_sends_nothing_stale_and_the_sim_goes_on(sim):
+    node, probe = sim
+    assert wait_for(lambda: probe.count['/joint_states'] > 2, 10.0)
+    real = node._messages
+    failing = {'calls': 0}
+
+    def broken(world):
+        failing['calls'] += 1
+        raise RuntimeError('a sensor model fault')
+    node._messages = broken
+    try:
+        assert wait_for(lambda: failing['calls'] > 20, 10.0)
+        wait_for(lambda: False, 0.3)  # a message already in flight arrives
+        count, stamp = probe.count['/joint_states'], probe.last['/joint_states'].header.stamp
+        calls = failing['calls']
+        wait_for(lambda: False, 0.5)  # hundreds of failed steps (free-running)
+        assert failing['calls'] > calls + 20
+        # Not one joint state meanwhile: the last good step was not said again as new.
+        assert probe.count['/joint_states'] == count
+        assert probe.last['/joint_states'].header.stamp == stamp
+    finally:
+        node._messages = real
+    assert wait_for(lambda: probe.count['/joint_states'] > count + 10, 10.0)
+
+
 def test_reset_and_pause_services(sim):
     node, probe = sim
     client_node = probe.node

@@ -254,10 +254,11 @@ class SimNode(LockstepStepping, Node):
                 if off:
                     self._stop_off_terrain(off)
                     continue
-                due = self._steps % self._publish_every == 0
-                if due and not self._compose(world):
+                outbox = self._compose(world) if self._steps % self._publish_every == 0 \
+                    else []
+                if outbox is None:
                     return  # shutting down (Ctrl-C): the context is gone
-            if due and not self._publish_outbox():
+            if outbox and not self._publish(outbox):
                 return
             rtf = self.params.real_time_factor
             if rtf > 0.0:
@@ -282,32 +283,36 @@ class SimNode(LockstepStepping, Node):
     def _send(self, world: Optional[World]) -> bool:
         # Publishes one step's sensors (world None: the last ones again); False when the
         # context is gone.  A publishing error is logged and the loop goes on.
-        return self._compose(world) and self._publish_outbox()
+        outbox = self._compose(world)
+        return outbox is not None and self._publish(outbox)
 
-    def _compose(self, world: Optional[World]) -> bool:
+    def _compose(self, world: Optional[World]) -> Optional[list]:
         # Called with the lock held: the step's messages, built from a world no command
-        # or reset can change meanwhile.
+        # or reset can change meanwhile ([] when building them failed: nothing stale is
+        # sent for them; None when the context is gone).
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
+        if world is None:
+            return self._outbox
         try:
-            if world is not None:
-                self._outbox = self._messages(world)
-                self.joint_states_sent += 1
-                if self._commands_at_send is not None \
-                        and self.commands_received > self._commands_at_send:
-                    self.answered_in_time += 1
-                self._commands_at_send = self.commands_received
+            self._outbox = self._messages(world)
         except Exception as exc:  # noqa: BLE001 - the loop must survive
             if not self.context.ok():
-                return False
+                return None
             self.get_logger().error(f'sensor messages failed: {exc}', throttle_duration_sec=1.0)
-        return True
+            return []
+        self.joint_states_sent += 1
+        if self._commands_at_send is not None \
+                and self.commands_received > self._commands_at_send:
+            self.answered_in_time += 1
+        self._commands_at_send = self.commands_received
+        return self._outbox
 
-    def _publish_outbox(self) -> bool:
+    def _publish(self, outbox: list) -> bool:
         # Without the lock in the physics loop: a wheel command arriving meanwhile is taken
         # at once instead of waiting for every sensor of the step to be serialised.
         try:
-            for pub, msg in self._outbox:
+            for pub, msg in outbox:
                 pub.publish(msg)
         except Exception as exc:  # noqa: BLE001 - the loop must survive
             if not self.context.ok():
