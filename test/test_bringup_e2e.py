@@ -45,7 +45,7 @@ def test_invalid_parameter_is_a_clear_error_not_a_traceback(colcon_ws):
     assert 'Traceback' not in out
 
 
-def test_sched_fifo_is_refused_for_a_sim_that_is_not_paced(colcon_ws):
+def test_sched_fifo_is_refused_for_an_unpaced_sim_or_a_bad_priority(colcon_ws):
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     for pace in (['--lockstep'], ['--rtf', '0']):
         result = subprocess.run([str(exe), '--sched-fifo', '50', *pace],
@@ -53,6 +53,10 @@ def test_sched_fifo_is_refused_for_a_sim_that_is_not_paced(colcon_ws):
                                 timeout=60)
         assert result.returncode == 2, result.stdout + result.stderr
         assert '--sched-fifo is for a paced sim' in result.stderr
+    result = subprocess.run([str(exe), '--sched-fifo', '100'], env=sourced_env(colcon_ws),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'a priority in [1, 99], got 100' in result.stderr
+    assert 'Traceback' not in result.stderr
 
 
 @pytest.fixture(scope='module')

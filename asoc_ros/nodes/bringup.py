@@ -117,6 +117,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     args = parser.parse_args(own)
     if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0:
         parser.error('--sigma-cm must be in [0, 50], --rtf >= 0 and --planner in [0, 20]')
+    if args.sched_fifo and not 1 <= args.sched_fifo <= 99:
+        parser.error(f'--sched-fifo must be 0 (off) or a priority in [1, 99], got '
+                     f'{args.sched_fifo}')
     if args.sched_fifo and (args.lockstep or args.rtf == 0.0):
         # A sim stepping as fast as it can at a real-time priority takes a whole CPU from
         # everything else, which is the opposite of what the priority is for.
