@@ -131,12 +131,13 @@ class AsocController:
         self.robot = robot
         self.config = config
         self.kinematics = AsocKinematics(robot)
-        self._last = np.zeros(3)
-        self._limits = (config.linear_x, config.linear_y, config.angular_z)
+        self._last = (0.0, 0.0, 0.0)
+        self._limits = tuple((axis.max_velocity, axis.max_acceleration) for axis in
+                             (config.linear_x, config.linear_y, config.angular_z))
 
     def reset(self) -> None:
         """Forgets the last command (the robot is at rest)."""
-        self._last = np.zeros(3)
+        self._last = (0.0, 0.0, 0.0)
 
     def limit(self, twist: np.ndarray, dt: float) -> np.ndarray:
         """
@@ -144,20 +145,18 @@ class AsocController:
 
         :raises ValueError: on a non-finite twist or dt <= 0.
         """
-        twist = np.asarray(twist, dtype=float)
-        if twist.shape != (3,):
-            raise ValueError(f'twist must be 3 finite values, got {twist!r}')
+        return np.array(self._limited(twist, dt))
+
+    def _limited(self, twist, dt: float) -> list:
+        values = _checked('twist', twist, (3,))
         if not dt > 0.0:
             raise ValueError(f'dt must be > 0, got {dt}')
-        values = twist.tolist()  # three floats: plain Python is cheapest
-        if not math.isfinite(values[0] + values[1] + values[2]):
-            raise ValueError(f'twist must be 3 finite values, got {twist!r}')
         out = []
-        for v, lim, prev in zip(values, self._limits, self._last.tolist()):
-            v = min(max(v, -lim.max_velocity), lim.max_velocity)
-            dv = lim.max_acceleration * dt
-            out.append(min(max(v, prev - dv), prev + dv))
-        return np.array(out)
+        for v, (v_max, a_max), prev in zip(values, self._limits, self._last):
+            v = v_max if v > v_max else -v_max if v < -v_max else v
+            dv = a_max * dt
+            out.append(prev + dv if v > prev + dv else prev - dv if v < prev - dv else v)
+        return out
 
     def command(self, command: Command, alpha: np.ndarray, dt: float,
                 yaw: Optional[float] = None, beta: Optional[np.ndarray] = None,
@@ -186,42 +185,42 @@ class AsocController:
 
         :return: The setpoints and the twist they realise.
         """
-        limited = self.limit(twist, dt)
+        # Plain Python floats throughout: with four modules each numpy call costs more than
+        # the arithmetic it does (issue 11's 20 us budget for this whole update).
+        limited = self._limited(twist, dt)
         n = self.robot.num_modules
-        alpha = np.asarray(alpha, dtype=float)
-        if alpha.shape != (n,):
-            raise ValueError(f'alpha must have shape ({n},), got {alpha.shape}')
-        total = float(alpha @ alpha)
+        alpha = _checked('alpha', alpha, (n,))
         if self.config.terrain_compensation:
-            # Clipped to max_tilt (< the kinematics' MAX_TILT), so one finiteness test is
-            # all the checking left; minimum(maximum()) is np.clip at half its cost here.
+            # Clipped to max_tilt (< the kinematics' MAX_TILT), so eq 9 needs no checks.
             tilt = self.config.max_tilt
             if beta is not None:
-                beta = np.minimum(np.maximum(np.asarray(beta, dtype=float), -tilt), tilt)
-                if beta.shape != (n,):
-                    raise ValueError(f'beta must have shape ({n},), got {beta.shape}')
-                total += float(beta @ beta)
+                beta = [tilt if b > tilt else -tilt if b < -tilt else b
+                        for b in _checked('beta', beta, (n,))]
             if gamma is not None:
-                gamma = np.minimum(np.maximum(np.asarray(gamma, dtype=float), -tilt), tilt)
-                if gamma.shape != (n, 2):
-                    raise ValueError(f'gamma must have shape ({n}, 2), got {gamma.shape}')
-                flat = gamma.reshape(-1)
-                total += float(flat @ flat)
+                gamma = [tilt if g > tilt else -tilt if g < -tilt else g
+                         for g in _checked('gamma', gamma, (n, 2))]
         else:
             beta = gamma = None
-        if not math.isfinite(total):  # a NaN or inf in alpha, beta or gamma
-            raise ValueError(f'alpha, beta and gamma must be finite, got {alpha!r}, '
-                             f'{beta!r}, {gamma!r}')
-        wheels = self.kinematics.wheel_speeds_checked(limited, alpha, beta, gamma).reshape(-1)
-        peak = float(np.abs(wheels).max())
+        wheels = self.kinematics.wheel_speed_list(limited, alpha, beta, gamma)
+        peak = max(map(abs, wheels))
         if peak <= self.config.max_wheel_speed:
             self._last = limited
             # + 0.0 turns -0.0 into 0.0: a zero twist through eq 9 gives zeros of either
             # sign, and equal setpoints must be equal bytes (replay compares bytes).
-            wheels += 0.0
-            return ControlOutput(wheels, limited, 1.0)
+            return ControlOutput(np.array(wheels) + 0.0, np.array(limited), 1.0)
         scale = self.config.max_wheel_speed / peak
         # Scaling every wheel by the same factor scales the twist: direction kept (eqs linear).
-        commanded = limited * scale
+        commanded = [v * scale for v in limited]
         self._last = commanded
-        return ControlOutput(wheels * scale + 0.0, commanded, scale)
+        return ControlOutput(np.array(wheels) * scale + 0.0, np.array(commanded), scale)
+
+
+def _checked(name: str, value, shape: tuple) -> list:
+    """Return ``value`` as a flat list of floats after checking its shape and finiteness."""
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape:
+        raise ValueError(f'{name} must have shape {shape}, got {array.shape}')
+    values = array.reshape(-1).tolist()
+    if not all(map(math.isfinite, values)):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return values

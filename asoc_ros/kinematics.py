@@ -76,6 +76,13 @@ def _tilt(name: str, value: Optional[ArrayLike], shape: tuple[int, ...]) -> np.n
         raise ValueError(f'{name} must have shape {shape}, got {array.shape}') from None
 
 
+def _floats(value) -> list:
+    """Return a flat list of Python floats (the hot paths' cheapest form for a few values)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value if isinstance(value, list) else [float(v) for v in value]
+
+
 # --------------------------------------------------------------------------- eqs 1-5
 
 def dh_transform(d: ArrayLike, zeta: ArrayLike, a: ArrayLike, xi: ArrayLike) -> np.ndarray:
@@ -327,6 +334,8 @@ class AsocKinematics:
         self.link_map = a.reshape(-1, 3)
         self._link_map_pinv = np.linalg.pinv(self.link_map)
         self._half_split = 0.5 * robot.l_split / robot.l_offset
+        # Eq 6's lever arm of each module, as floats for wheel_speeds_checked.
+        self._arms = tuple(zip(a[:, 0, 2].tolist(), a[:, 1, 2].tolist()))
 
     def _angles(self, alpha, beta, gamma):
         n = self.robot.num_modules
@@ -368,28 +377,40 @@ class AsocKinematics:
             gamma = self._checked_tilt('gamma', gamma, (n, 2))
         return self.wheel_speeds_checked(twist, alpha, beta, gamma)
 
-    def wheel_speeds_checked(self, twist: np.ndarray, alpha: np.ndarray,
-                             beta: Optional[np.ndarray] = None,
-                             gamma: Optional[np.ndarray] = None) -> np.ndarray:
+    def wheel_speeds_checked(self, twist, alpha, beta=None, gamma=None) -> np.ndarray:
         """
         Return :meth:`wheel_speeds` of arguments the caller has already checked.
 
-        Float arrays of the right shapes, finite, tilts under ``MAX_TILT``: the controller
-        checks (and clips) its inputs once and calls this.
+        Sequences of floats (or float arrays) of the right shapes, finite, tilts under
+        ``MAX_TILT``.
         """
-        n = self.robot.num_modules
-        half_split = self._half_split if beta is None else self._half_split * np.cos(beta)
-        links = self.link_map @ twist
-        c, s = np.cos(alpha), np.sin(alpha)
-        x, y = links[0::2], links[1::2]
-        along = c * x + s * y
-        across = half_split * (c * y - s * x)
-        out = np.empty((n, 2))
-        out[:, 0] = along + across
-        out[:, 1] = along - across
-        if gamma is not None:
-            out /= np.cos(gamma)
-        out /= self.robot.wheel_radius  # division, not a reciprocal: the same bits as eq 9 by hand
+        return np.array(self.wheel_speed_list(twist, alpha, beta, gamma)).reshape(-1, 2)
+
+    def wheel_speed_list(self, twist, alpha, beta=None, gamma=None) -> list:
+        """
+        Return :meth:`wheel_speeds_checked` as a flat list of 2N floats, wheel 1 first.
+
+        The controller checks (and clips) its inputs once and calls this.
+        """
+        # Plain floats, module by module: for a handful of modules every numpy call (about
+        # 1 us each) costs more than the arithmetic it does.  math.cos and math.sin give
+        # numpy's bits on this machine; the test compares this loop with module_inverse.
+        vx, vy, omega = _floats(twist)
+        betas = None if beta is None else _floats(beta)
+        gammas = None if gamma is None else _floats(
+            gamma.reshape(-1) if isinstance(gamma, np.ndarray) else gamma)
+        radius, half_split = self.robot.wheel_radius, self._half_split
+        out = []
+        for i, (a, (arm_x, arm_y)) in enumerate(zip(_floats(alpha), self._arms)):
+            x, y = vx + omega * arm_x, vy + omega * arm_y  # eq 6
+            c, s = math.cos(a), math.sin(a)
+            along = c * x + s * y  # eq 9's closed form, see _inverse
+            across = (half_split if betas is None else half_split * math.cos(betas[i])) * (
+                c * y - s * x)
+            v1, v2 = along + across, along - across
+            if gammas is not None:
+                v1, v2 = v1 / math.cos(gammas[2 * i]), v2 / math.cos(gammas[2 * i + 1])
+            out += (v1 / radius, v2 / radius)  # division: the same bits as eq 9 by hand
         return out
 
     @staticmethod

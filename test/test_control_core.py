@@ -215,6 +215,30 @@ def test_fig8_commands_in_either_frame_go_through_one_function():
         AsocController(robot).command(Command(Frame.INERTIAL, np.zeros(3)), alpha, 0.01)
 
 
+@pytest.mark.parametrize('bad', [
+    {'twist': [0.1, math.nan, 0.0]}, {'twist': [0.1, 0.0]}, {'alpha': np.zeros(3)},
+    {'alpha': [0.0, math.inf, 0.0, 0.0]}, {'beta': [0.0, 0.0, math.nan, 0.0]},
+    {'beta': [math.inf, 0.0, 0.0, 0.0]}, {'gamma': np.zeros((4, 3))},
+    {'gamma': np.full((4, 2), -math.inf)}, {'dt': 0.0}, {'dt': math.nan},
+])
+def test_the_controller_refuses_bad_input_and_keeps_its_last_command(bad):
+    """NaN, inf or a wrong length is a ValueError; the acceleration limit's memory stays."""
+    ctrl = AsocController(ROBOT)
+    good = {'twist': [0.5, 0.0, 0.0], 'alpha': np.zeros(4), 'dt': 0.01,
+            'beta': np.zeros(4), 'gamma': np.zeros((4, 2))}
+    first = ctrl.update(**good)
+    with pytest.raises(ValueError):
+        ctrl.update(**{**good, **bad})
+    second = ctrl.update(**good)  # one more acceleration step from the first command
+    assert second.twist[0] == pytest.approx(first.twist[0] + 0.05)
+    # Angles beyond max_tilt are clipped to it, not refused (a steep slope is real).
+    steep = ctrl.update(**{**good, 'beta': np.full(4, 1.5)})
+    np.testing.assert_array_equal(
+        steep.wheel_speeds, ctrl.kinematics.wheel_speeds(
+            steep.twist, good['alpha'], np.full(4, ctrl.config.max_tilt), good['gamma']
+        ).reshape(-1))
+
+
 def test_a_zero_twist_gives_positive_zeros_so_equal_commands_are_equal_bytes():
     alpha = np.array([0.82, -1.38, -2.75, -2.9])
     beta = np.array([0.1, -0.2, 0.05, -0.1])

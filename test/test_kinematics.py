@@ -189,3 +189,21 @@ def test_bad_input_raises_value_error(bad):
 def test_body_twist_rejects_wrong_length():
     with pytest.raises(ValueError, match='8 values'):
         AsocKinematics(ROBOT).body_twist(np.zeros(7), np.zeros(4))
+
+
+@pytest.mark.parametrize('num_modules', [3, 4, 6])
+def test_the_per_module_loop_is_the_vectorised_eqs_6_and_9(rng, num_modules):
+    """wheel_speeds (plain floats: the hot path) against link_velocity and module_inverse."""
+    robot = RobotDescription(num_modules=num_modules)
+    kin = AsocKinematics(robot)
+    for _ in range(50):
+        alpha, beta, gamma = random_state(rng, num_modules)
+        twist = rng.normal(size=3)
+        links = link_velocity(robot, twist)
+        for b, g in ((None, None), (beta, None), (None, gamma), (beta, gamma)):
+            expected = module_inverse(alpha, links, robot.l_offset, robot.l_split, b, g)
+            np.testing.assert_allclose(kin.wheel_speeds(twist, alpha, b, g) * robot.wheel_radius,
+                                       expected, rtol=1e-12, atol=1e-12)
+        # Lists, tuples and arrays are the same input.
+        assert kin.wheel_speed_list(twist.tolist(), tuple(alpha), list(beta), gamma) == \
+            kin.wheel_speeds(twist, alpha, beta, gamma).reshape(-1).tolist()
