@@ -14,6 +14,7 @@ from typing import Optional, Sequence
 
 from asoc_ros.bag.format import BagError, import_message
 from asoc_ros.bag.reader import BagMessage
+from asoc_ros.nodes.messages import throttled
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -152,8 +153,7 @@ class PlayerNode(Node):
                 except Exception as exc:  # noqa: BLE001 - shutting down, or a bad record
                     if not self.context.ok():
                         return
-                    self.get_logger().error(f'cannot publish on {m.topic}: {exc}',
-                                            throttle_duration_sec=1.0)
+                    throttled(self, 'error', f'cannot publish on {m.topic}: {exc}', 1.0)
                     continue
                 self.published += 1
             if not self.loop:

@@ -20,8 +20,8 @@ from asoc_ros.node_parameters import ControllerParameters, Trigger
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (  # noqa: F401 - is_watchdog: for the bag tools
-    checked, inclination_from_msg, is_watchdog, JointStateView, stamp_to_msg, time_of,
-    WATCHDOG_LABEL, wheel_joint_names, yaw_from_quaternion
+    checked, inclination_from_msg, is_watchdog, JointStateView, stamp_to_msg, throttled,
+    time_of, WATCHDOG_LABEL, wheel_joint_names, yaw_from_quaternion
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.safety import Clocks, Freshness, stamp_error
@@ -126,7 +126,7 @@ class ControllerNode(Node):
         """Refuses a message whose stamp is far from the node clock (throttled error)."""
         error = stamp_error(time_of(stamp), self.clocks.ros(), self.params.stamp_tolerance)
         if error:
-            self.get_logger().error(f'ignored {what}: {error}', throttle_duration_sec=2.0)
+            throttled(self, 'error', f'ignored {what}: {error}', 2.0)
             return False
         return True
 
@@ -164,7 +164,7 @@ class ControllerNode(Node):
     def _reject(self, why: str) -> None:
         self.rejected += 1
         self.inputs.drop('command')  # wheels to zero
-        self.get_logger().error(f'rejected {why}: wheels to zero', throttle_duration_sec=1.0)
+        throttled(self, 'error', f'rejected {why}: wheels to zero', 1.0)
         if self._on_cmd_vel and self._joints_seen:
             self._stop()  # at once: no joint state has to come first
 
@@ -275,8 +275,7 @@ class ControllerNode(Node):
             return
         yaw = fresh('odom', self.params.odom_timeout)
         if command.frame is Frame.INERTIAL and yaw is None:
-            self.get_logger().error('inertial command but no fresh odom: wheels to zero',
-                                    throttle_duration_sec=2.0)
+            throttled(self, 'error', 'inertial command but no fresh odom: wheels to zero', 2.0)
             self._stop()
             return
         joints = self.joints
@@ -291,7 +290,7 @@ class ControllerNode(Node):
         try:
             out = self.controller.command(command, joints.alpha, dt, yaw, beta, gamma)
         except ValueError as exc:
-            self.get_logger().error(f'control update failed: {exc}', throttle_duration_sec=1.0)
+            throttled(self, 'error', f'control update failed: {exc}', 1.0)
             self._stop()
             return
         self._publish(out.wheel_speeds, out.twist)

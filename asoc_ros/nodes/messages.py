@@ -8,8 +8,10 @@ quaternions, and logging bad input instead of dying.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional
+import sys
+from typing import Callable, Hashable, Optional
 
+from asoc_ros.log_throttle import Throttle, with_count
 from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
 from geometry_msgs.msg import TransformStamped
@@ -134,17 +136,38 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
+def throttled(node: Node, severity: str, text: str, period: float,
+              key: Optional[Hashable] = None) -> None:
+    """
+    Log ``text`` at ``severity`` at most once per ``period`` s (steady clock).
+
+    rclpy's own ``throttle_duration_sec`` costs about 0.25 ms per call, suppressed or not
+    (see :mod:`asoc_ros.log_throttle`).  ``key`` tells apart messages from one line; by
+    default the calling line is the key, as in rclpy.
+    """
+    if key is None:
+        caller = sys._getframe(1)
+        key = (caller.f_code, caller.f_lineno)
+    throttle = getattr(node, '_asoc_log_throttle', None)
+    if throttle is None:
+        throttle = Throttle()
+        node._asoc_log_throttle = throttle
+    suppressed = throttle.admit(key, period)
+    if suppressed is not None:
+        getattr(node.get_logger(), severity)(with_count(text, suppressed))
+
+
 def checked(node: Node, what: str, fn: Callable, *args):
     """
     Run ``fn(*args)``, logging bad input instead of raising.
 
-    A ValueError is logged, throttled, as ``ignored <what>: <reason>`` and gives None, so a
-    callback never dies on input.
+    A ValueError is logged, throttled per ``what``, as ``ignored <what>: <reason>`` and
+    gives None, so a callback never dies on input.
     """
     try:
         result = fn(*args)
     except ValueError as exc:
-        node.get_logger().error(f'ignored {what}: {exc}', throttle_duration_sec=5.0)
+        throttled(node, 'error', f'ignored {what}: {exc}', 5.0, key=('ignored', what))
         return None
     return True if result is None else result
 

@@ -21,7 +21,7 @@ from asoc_ros.node_parameters import OdometryParameters
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
-    checked, inclination_from_msg, JointStateView, time_of, transform_message,
+    checked, inclination_from_msg, JointStateView, throttled, time_of, transform_message,
     yaw_from_quaternion
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
@@ -123,7 +123,7 @@ class OdometryNode(Node):
             self.estimator.correct(pose.position.x, pose.position.y,
                                    yaw_from_quaternion(pose.orientation), cov)
         except ValueError as exc:
-            self.get_logger().error(f'ignored position fix: {exc}', throttle_duration_sec=5.0)
+            throttled(self, 'error', f'ignored position fix: {exc}', 5.0)
 
     def _take_pending_fix(self, stamp: float) -> None:
         if self._pending_fix is not None and self._pending_fix[1] <= stamp:
@@ -146,8 +146,7 @@ class OdometryNode(Node):
         dt = stamp - self._last_stamp
         self._last_stamp = stamp
         if dt > 1.0:
-            self.get_logger().warning(f'{dt:.2f} s gap in joint_states: not integrating it',
-                                      throttle_duration_sec=5.0)
+            throttled(self, 'warning', f'{dt:.2f} s gap in joint_states: not integrating it', 5.0)
             return
         gamma = None
         if self._terrain is not None and self._terrain[1] is not None and \
@@ -161,7 +160,7 @@ class OdometryNode(Node):
                 None if rates is None else float(rates[2]), specific_force=force,
                 attitude=attitude, angular_velocity=rates)
         except ValueError as exc:
-            self.get_logger().error(f'odometry update failed: {exc}', throttle_duration_sec=5.0)
+            throttled(self, 'error', f'odometry update failed: {exc}', 5.0)
             return
         self._take_pending_fix(stamp)
         self._slip_max = max(self._slip_max, solution.slip)

@@ -32,7 +32,7 @@ from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg
+from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg, throttled
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
@@ -154,10 +154,10 @@ class SimNode(LockstepStepping, Node):
         limit = self.robot.max_wheel_speed
         if np.max(np.abs(command)) > limit:
             # What a motor driver does: saturate at the drive's limit, and say so.
-            self.get_logger().warning(
+            throttled(
+                self, 'warning',
                 f'wheel command {float(np.max(np.abs(command))):.3g} rad/s beyond the drive '
-                f'limit robot.max_wheel_speed = {limit} rad/s: clamped',
-                throttle_duration_sec=2.0)
+                f'limit robot.max_wheel_speed = {limit} rad/s: clamped', 2.0)
             command = np.clip(command, -limit, limit)
         with self._lock:
             if self._off_terrain:
@@ -173,8 +173,8 @@ class SimNode(LockstepStepping, Node):
 
     def _reject(self, why: str) -> None:
         self._commands_rejected += 1
-        self.get_logger().error(f'rejected wheel command ({why}); holding the last good one',
-                                throttle_duration_sec=1.0)
+        throttled(self, 'error',
+                  f'rejected wheel command ({why}); holding the last good one', 1.0)
 
     def _on_reset(self, request, response):
         try:
@@ -245,9 +245,8 @@ class SimNode(LockstepStepping, Node):
                 if self.watchdog.expired(world.time, time.monotonic()):
                     self._command[:] = 0.0  # brake every wheel: command timed out
                     self.command_timeouts += 1
-                    self.get_logger().warning(
-                        f'no wheel command for {self.params.command_timeout} s: braking',
-                        throttle_duration_sec=5.0)
+                    throttled(self, 'warning', f'no wheel command for '
+                              f'{self.params.command_timeout} s: braking', 5.0)
                 world.step(self._command)
                 self._steps += 1
                 off = world.off_terrain()
@@ -299,7 +298,7 @@ class SimNode(LockstepStepping, Node):
         except Exception as exc:  # noqa: BLE001 - the loop must survive
             if not self.context.ok():
                 return None
-            self.get_logger().error(f'sensor messages failed: {exc}', throttle_duration_sec=1.0)
+            throttled(self, 'error', f'sensor messages failed: {exc}', 1.0)
             return []
         self.joint_states_sent += 1
         if self._commands_at_send is not None \
@@ -317,7 +316,7 @@ class SimNode(LockstepStepping, Node):
         except Exception as exc:  # noqa: BLE001 - the loop must survive
             if not self.context.ok():
                 return False
-            self.get_logger().error(f'publishing failed: {exc}', throttle_duration_sec=1.0)
+            throttled(self, 'error', f'publishing failed: {exc}', 1.0)
         if self.lockstep is not None:
             self.lockstep.published()
         return True

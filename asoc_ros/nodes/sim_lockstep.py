@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from asoc_ros.nodes.messages import throttled
 from asoc_ros.sim.lockstep import Action
 
 
@@ -33,15 +34,15 @@ class LockstepStepping:
             if action is Action.PUBLISH:
                 self._send(self.world)
             elif action is Action.REPUBLISH:
-                self.get_logger().info(f'lockstep: waiting for the first wheel command; '
-                                       f'step t = {self.world.time:.3f} s said again',
-                                       throttle_duration_sec=10.0)
+                throttled(self, 'info', 'lockstep: waiting for the first wheel command; '
+                          f'step t = {self.world.time:.3f} s said again', 10.0)
                 self._send(None)
             elif action is Action.BRAKE:
-                self.get_logger().error(
+                throttled(
+                    self, 'error',
                     f'lockstep: no wheel command answered step t = {self.world.time:.3f} s '
                     f'within lockstep_timeout = {self.lockstep.timeout} s: braking every '
-                    'wheel and stepping on', throttle_duration_sec=5.0)
+                    'wheel and stepping on', 5.0)
                 self._command[:] = 0.0
                 self.command_timeouts += 1
                 self._advance()

@@ -18,7 +18,7 @@ from typing import Optional
 
 from asoc_ros.node_parameters import StatePublisherParameters
 from asoc_ros.nodes.main import run_node
-from asoc_ros.nodes.messages import checked, LATCHED, time_of, transform_message
+from asoc_ros.nodes.messages import checked, LATCHED, throttled, time_of, transform_message
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.tf_tree import fixed_transforms, moving_transforms, parse_joints
 from asoc_ros.urdf import build_urdf
@@ -60,8 +60,7 @@ class StatePublisherNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         if len(msg.position) != len(msg.name):
-            self.get_logger().error('ignored joint_states: position and name lengths differ',
-                                    throttle_duration_sec=5.0)
+            throttled(self, 'error', 'ignored joint_states: position and name lengths differ', 5.0)
             return
         stamp = time_of(msg.header.stamp)
         frequency = self.params.publish_frequency

@@ -16,7 +16,7 @@ from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
-    checked, inclination_from_msg, inclination_to_msg, JointStateView, time_of
+    checked, inclination_from_msg, inclination_to_msg, JointStateView, throttled, time_of
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
@@ -63,7 +63,7 @@ class TerrainEstimatorNode(Node):
         try:
             inclination_from_msg(msg, self.robot.num_modules)
         except ValueError as exc:
-            self.get_logger().error(f'ignored ground truth: {exc}', throttle_duration_sec=5.0)
+            throttled(self, 'error', f'ignored ground truth: {exc}', 5.0)
             return
         self.pub.publish(msg)
 
@@ -90,8 +90,8 @@ class TerrainEstimatorNode(Node):
         timeout = self.params.wrench_timeout
         fresh = [w is not None and abs(stamp - w[1]) <= timeout for w in self._wrench]
         if not all(fresh):
-            self.get_logger().warning('axle wrenches missing or stale: terrain estimate held',
-                                      throttle_duration_sec=5.0)
+            throttled(self, 'warning',
+                      'axle wrenches missing or stale: terrain estimate held', 5.0)
             gamma = self.estimator.gamma
         else:
             force = np.stack([w[0] for w in self._wrench])
@@ -100,7 +100,7 @@ class TerrainEstimatorNode(Node):
                 gamma = self.estimator.update(force, j.wheel_effort, j.alpha, j.beta,
                                               self._orientation, min(dt, 0.1))
             except ValueError as exc:
-                self.get_logger().error(f'estimate failed: {exc}', throttle_duration_sec=5.0)
+                throttled(self, 'error', f'estimate failed: {exc}', 5.0)
                 return
         msg_out = inclination_to_msg(self.joints.beta, gamma)
         self.pub.publish(msg_out)
