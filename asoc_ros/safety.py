@@ -176,9 +176,11 @@ def check_joint_values(**arrays: np.ndarray) -> None:
     """
     for name, values in arrays.items():
         values = np.asarray(values, dtype=float)
+        limit = JOINT_LIMITS[name]
+        if (np.abs(values) <= limit).all():  # NaN fails <=: one test for the usual case
+            continue
         if not np.all(np.isfinite(values)):
             raise ValueError(f'joint_states holds non-finite {name} values')
-        limit = JOINT_LIMITS[name]
         if values.size and float(np.max(np.abs(values))) > limit:
             raise ValueError(f'{name} {float(np.max(np.abs(values))):.3g} beyond the '
                              f'physical bound {limit:.3g}: sensor fault')

@@ -7,6 +7,8 @@ pytestmark = pytest.mark.unit
 
 
 class FakeClock:
+    """A steady clock the test sets."""
+
     def __init__(self):
         self.t = 100.0
 

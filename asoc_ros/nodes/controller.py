@@ -12,6 +12,8 @@ JointGroupVelocityController) and the limited command on
 
 from __future__ import annotations
 
+import array
+import math
 import time
 from typing import Optional
 
@@ -94,6 +96,11 @@ class ControllerNode(Node):
             trigger=self._on_joint_update)
         self.pub_wheels = self.create_publisher(Float64MultiArray, WHEELS, 10)
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
+        # Filled and sent every update: building them anew costs more than the control law
+        # (rclpy serialises on publish, so reusing them is safe).
+        self._wheels_msg = Float64MultiArray()
+        self._out_msg = TwistStamped()
+        self._out_msg.header.frame_id = 'base_link'
         if params.trigger is Trigger.TIMER:
             self.create_timer(1.0 / params.update_rate, self._update)
         # The watchdog runs on the steady clock: a dead, paused or reset sim stops /clock
@@ -149,15 +156,16 @@ class ControllerNode(Node):
         self._on_twist(msg.twist, Frame.BODY)
 
     def _on_twist(self, msg: Twist, frame: Frame) -> None:
-        twist = np.array([msg.linear.x, msg.linear.y, msg.angular.z])
-        if not np.all(np.isfinite(twist)):
-            self._reject(f'non-finite {frame.value} command {twist.tolist()}')
+        values = [msg.linear.x, msg.linear.y, msg.angular.z]
+        if not all(map(math.isfinite, values)):
+            self._reject(f'non-finite {frame.value} command {values}')
             return
-        if np.max(np.abs(twist)) > self.params.command_reject_above:
-            self._reject(f'absurd {frame.value} command {twist.tolist()} '
+        if max(map(abs, values)) > self.params.command_reject_above:
+            self._reject(f'absurd {frame.value} command {values} '
                          f'(> command_reject_above = {self.params.command_reject_above})')
             return
-        self.inputs.put('command', Command(frame, twist), self._now(), self.clocks.steady())
+        self.inputs.put('command', Command(frame, np.array(values)), self._now(),
+                        self.clocks.steady())
         if self._on_cmd_vel and self._joints_seen:
             self._update()
 
@@ -217,13 +225,14 @@ class ControllerNode(Node):
     # ------------------------------------------------------------------ update
 
     def _publish(self, wheels: np.ndarray, twist: np.ndarray) -> None:
-        self.pub_wheels.publish(Float64MultiArray(data=wheels[self._order].tolist()))
-        out = TwistStamped()
+        # An array.array is taken as it is; a list is checked value by value in Python.
+        self._wheels_msg.data = array.array('d', wheels[self._order].tobytes())
+        self.pub_wheels.publish(self._wheels_msg)
+        out = self._out_msg
         out.header.stamp = (stamp_to_msg(self._sensor_time) if self._sensor_clock
                             and self._sensor_time is not None
                             else self.get_clock().now().to_msg())
-        out.header.frame_id = 'base_link'
-        out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = (float(v) for v in twist)
+        out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = twist.tolist()
         self.pub_out.publish(out)
 
     def _stop(self) -> None:

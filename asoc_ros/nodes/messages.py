@@ -99,6 +99,18 @@ class JointStateView:
         self.wheel_names = wheel_joint_names(num_modules)
         self.alpha = self.beta = self.wheel_velocity = self.wheel_effort = None
         self.stamp: Optional[float] = None
+        self._names: Optional[list] = None  # the names the indices below were found for
+        self._indices = ()
+
+    def _find(self, names) -> tuple:
+        index = {name: i for i, name in enumerate(names)}
+        missing = [n for n in self.alpha_names + self.beta_names + self.wheel_names
+                   if n not in index]
+        if missing:
+            more = '...' if len(missing) > 4 else ''
+            raise ValueError(f'joint_states lacks {missing[:4]}{more}')
+        return tuple(np.array([index[n] for n in group], dtype=np.intp)
+                     for group in (self.alpha_names, self.beta_names, self.wheel_names))
 
     def update(self, msg, stamp: float) -> None:
         """
@@ -106,21 +118,17 @@ class JointStateView:
 
         :raises ValueError: when a joint is missing or a value is not finite (nothing stored).
         """
-        index = {name: i for i, name in enumerate(msg.name)}
-        missing = [n for n in self.alpha_names + self.beta_names + self.wheel_names
-                   if n not in index]
-        if missing:
-            more = '...' if len(missing) > 4 else ''
-            raise ValueError(f'joint_states lacks {missing[:4]}{more}')
-        if len(msg.position) != len(msg.name) or len(msg.velocity) != len(msg.name):
+        names = msg.name
+        if names != self._names:  # a driver sends the same names every time: found once
+            self._indices = self._find(names)
+            self._names = list(names)
+        n = len(names)
+        if len(msg.position) != n or len(msg.velocity) != n:
             raise ValueError('joint_states position/velocity length differs from name')
-        pos, vel = np.asarray(msg.position), np.asarray(msg.velocity)
-        has_effort = len(msg.effort) == len(msg.name)
-        eff = np.asarray(msg.effort) if has_effort else np.zeros(len(msg.name))
-        a = pos[[index[n] for n in self.alpha_names]]
-        b = pos[[index[n] for n in self.beta_names]]
-        wi = [index[n] for n in self.wheel_names]
-        wv, we = vel[wi], eff[wi]
+        pos, vel = np.asarray(msg.position, dtype=float), np.asarray(msg.velocity, dtype=float)
+        eff = np.asarray(msg.effort, dtype=float) if len(msg.effort) == n else np.zeros(n)
+        ia, ib, iw = self._indices
+        a, b, wv, we = pos[ia], pos[ib], vel[iw], eff[iw]
         check_joint_values(alpha=a, beta=b, wheel_velocity=wv, wheel_effort=we)
         self.alpha, self.beta, self.wheel_velocity, self.wheel_effort = a, b, wv, we
         self.stamp = stamp
