@@ -9,7 +9,9 @@ Benchmark: the controller's cost and latency.
    the controller node (trigger: joint_states) at 100 Hz and 500 Hz, p50 and p99, beside a
    bare rclpy echo node (JointState in, Float64MultiArray out) measured the same way in
    the same run.  Publisher, nodes and the measuring subscriber live in one process, each
-   node on its own executor thread; messages still go through DDS.
+   node on its own executor thread; messages still go through DDS.  The controller runs
+   as ``ros2 run`` and bringup run it (without rclpy's QoS-event handlers); the echo is
+   rclpy's defaults.  Target (issue 11): p99 at 500 Hz <= 1.5x the echo's.
 Run: ``./run.sh bench controller``.
 """
 import os
@@ -69,6 +71,8 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
         node = ControllerNode(context=context, parameter_overrides=[
             Parameter('trigger', value='joint_states'),
             Parameter('joint_state_timeout', value=1.0)])
+        from asoc_ros.nodes.main import drop_qos_event_handlers
+        drop_qos_event_handlers(node)  # as run_node and bringup run it
     else:
         node = rclpy.create_node('echo', context=context)
         pub = node.create_publisher(Float64MultiArray, '/wheel_velocity_controller/commands', 10)
@@ -141,12 +145,16 @@ def main() -> int:
     print(f'  target: controller.update mean <= 20 us: {"ok" if ok else "MISSED"}')
     print('\njoint_states -> wheel command latency over DDS (microseconds):')
     print(f'{"rate":>7} | {"controller p50":>14} | {"p99":>8} | {"answered":>8} | '
-          f'{"echo p50":>9} | {"p99":>8} | {"answered":>8}')
+          f'{"echo p50":>9} | {"p99":>8} | {"answered":>8} | p99 ratio')
     for rate in (100.0, 500.0):
         c50, c99, cfrac = latency(rate, True)
         e50, e99, efrac = latency(rate, False)
         print(f'{rate:>5.0f}Hz | {c50:>14.0f} | {c99:>8.0f} | {cfrac:>7.0%} | '
-              f'{e50:>9.0f} | {e99:>8.0f} | {efrac:>7.0%}')
+              f'{e50:>9.0f} | {e99:>8.0f} | {efrac:>7.0%} | {c99 / e99:8.2f}x')
+        if rate == 500.0:
+            met = c99 <= 1.5 * e99 and cfrac >= 0.99
+            print(f'  target: 500 Hz p99 <= 1.5x the echo, >= 99 % answered: '
+                  f'{"ok" if met else "MISSED"}')
         # A latency of commands that never came is no figure: say so, fail the run.
         if cfrac < 0.5 or efrac < 0.5:
             print(f'  MISSED: only {cfrac:.0%} (controller) / {efrac:.0%} (echo) of joint '

@@ -80,7 +80,14 @@ class Rig:
 @pytest.fixture
 def rig(ros_context):
     from asoc_ros.nodes.controller import ControllerNode
+    from asoc_ros.nodes.main import drop_qos_event_handlers
+    from rclpy.event_handler import EventHandler
     controller = ControllerNode(context=ros_context)
+    # As run_node and bringup run it: without rclpy's QoS-event waitables (each publisher
+    # and subscription had some), and it must work and be destroyed cleanly without them.
+    entities = len([*controller.publishers, *controller.subscriptions])
+    assert drop_qos_event_handlers(controller) >= entities
+    assert not any(isinstance(w, EventHandler) for w in controller.waitables)
     rig = Rig(ros_context)
     spinner = Spinner(ros_context, controller, rig.node)
     assert wait_for(lambda: rig.count > 5 and rig.matched(), 10.0)

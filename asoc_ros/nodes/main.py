@@ -22,7 +22,8 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
     instead of rclpy's handler shutting the context down at once: the node is destroyed
     first (the sim joins its physics thread), then the context, so no thread of the node
     publishes on a context being torn down (that raced to a segfault).  Any other exception
-    is a bug and is raised.
+    is a bug and is raised.  The node runs without rclpy's QoS-event handlers, as in
+    bringup (:func:`drop_qos_event_handlers`).
     """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -40,6 +41,7 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
         except (ValueError, rclpy.exceptions.ParameterException) as exc:
             rclpy.logging.get_logger('asoc_ros').error(f'cannot start: {exc}')
             return 1
+        drop_qos_event_handlers(node)
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)  # wakes to see the stop flag
@@ -68,7 +70,8 @@ def drop_qos_event_handlers(node: Node) -> int:
     rclpy gives each one handlers that only log an incompatible QoS or type of a peer
     (which the peer logs too).  They are waitables, rebuilt into the wait set at every
     executor wake: with bringup's whole graph in one executor, about 100 of them cost 30 %
-    of a lockstep step (measured: 6.6 -> 4.7 ms).  Returns how many were removed.
+    of a lockstep step (measured: 6.6 -> 4.7 ms); the controller alone wakes in 159 us
+    without its 16, 325 us with them.  Returns how many were removed.
     """
     removed = 0
     for entity in [*node.publishers, *node.subscriptions]:
