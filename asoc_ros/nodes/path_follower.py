@@ -43,12 +43,14 @@ class PathFollowerNode(Node):
         self.follower: Optional[PathFollower] = None
         self._pose: Optional[np.ndarray] = None
         self._truth: Optional[np.ndarray] = None
+        self._truth_stamp: Optional[float] = None
         self._first_odom: Optional[float] = None
         self._t0: Optional[float] = None
         self._frame = 'map'
         self._on_odom_stamp = params.trigger is FollowerTrigger.ODOM
         self._stamp: Optional[float] = None  # of the last odom (trigger odom: the clock)
-        self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': []}
+        # t: path time of each command's odom pose; t_true: of the ground truth scored.
+        self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': [], 't_true': []}
         self.finished = False
         self.result: Optional[dict] = None
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -88,6 +90,7 @@ class PathFollowerNode(Node):
 
     def _on_truth(self, msg: Odometry) -> None:
         self._truth = self._pose_of(msg)
+        self._truth_stamp = time_of(msg.header.stamp)
 
     def _trajectory(self, x0: float, y0: float) -> Trajectory:
         if len(self.waypoints) > 1:
@@ -107,7 +110,9 @@ class PathFollowerNode(Node):
                                             self._shape_plan.shifted((x0, y0)))
         else:
             self.follower = PathFollower(trajectory, self.follower_config)
-        self._t0 = now
+        # Path time counts from the pose the path starts at (a timer tick sees the odom of
+        # the step before it; with trigger odom the two are the same).
+        self._t0 = self._stamp
         self.pub_plan.publish(self._plan(trajectory))
         self.get_logger().info(f'following a {trajectory.length:.1f} m path at '
                                f'{self.speed} m/s ({trajectory.duration:.1f} s), reference '
@@ -141,12 +146,16 @@ class PathFollowerNode(Node):
                     self.pub.publish(Twist())
                 return
             self._start(now)
-        t = now - self._t0
         traj = self.follower.trajectory
-        if t > traj.duration + 1.0:
+        if now - self._t0 > traj.duration + 1.0:
             self.pub.publish(Twist())
             self._finish()
             return
+        # The reference at the time the pose was true (its stamp), not at the tick: compared
+        # with the desired point 10 ms later, a pose 10 ms old looks 1.5 cm behind at
+        # 1.5 m/s, and feedback on that phantom error cost 2 % of the headless RMS (a
+        # headless trial with the pose one step old: 6.98 % at its stamp, 7.13 % at the tick).
+        t = self._stamp - self._t0
         v, omega = self.follower.command(t, self._pose)
         cmd = Twist()
         cmd.linear.x, cmd.linear.y, cmd.angular.z = float(v[0]), float(v[1]), float(omega)
@@ -154,6 +163,8 @@ class PathFollowerNode(Node):
         self.trace['t'].append(t)
         self.trace['estimated'].append(self._pose[:2].tolist())
         self.trace['true'].append(None if self._truth is None else self._truth[:2].tolist())
+        self.trace['t_true'].append(None if self._truth is None else
+                                    self._truth_stamp - self._t0)
 
     def _finish(self) -> None:
         traj = self.follower.trajectory
@@ -162,7 +173,10 @@ class PathFollowerNode(Node):
                   'odom': tracking_errors(t, np.array(self.trace['estimated']), traj,
                                           self.robot.body_length).as_dict()}
         if all(p is not None for p in self.trace['true']) and self.trace['true']:
-            result['ground_truth'] = tracking_errors(t, np.array(self.trace['true']), traj,
+            # Scored at the truth's own stamps: against the desired point of the tick, a
+            # truth one step old added 3.7 % to the RMS of a headless trial (6.84 -> 7.09).
+            result['ground_truth'] = tracking_errors(np.array(self.trace['t_true']),
+                                                     np.array(self.trace['true']), traj,
                                                      self.robot.body_length).as_dict()
         self.result = result
         scored = result.get('ground_truth', result['odom'])
