@@ -13,7 +13,6 @@ from asoc_ros.path import FollowerConfig, PathFollower, square
 from conftest import Spinner, wait_for
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
