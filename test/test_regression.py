@@ -151,3 +151,16 @@ def test_compare_commands_pairs_by_stamp_and_measures_the_gap():
     assert (c.recorded, c.live, c.compared, c.exact) == (3, 3, 2, 1)
     assert c.max_abs == pytest.approx(0.5)
     assert c.p50_abs == pytest.approx(0.25)
+
+
+def test_caught_publications_are_snapshots_of_a_reused_message():
+    """A node that fills one message object again and again: each publish is kept as sent."""
+    from asoc_ros.bag.regression import _Replayed
+    from std_msgs.msg import Float64MultiArray
+    store = []
+    publish = _Replayed._catcher(store)
+    msg = Float64MultiArray()
+    for value in (1.0, 2.0):
+        msg.data = [value, -value]
+        publish(msg)
+    assert [list(m.data) for m in store] == [[1.0, -1.0], [2.0, -2.0]]

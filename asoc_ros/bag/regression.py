@@ -172,10 +172,19 @@ class _Replayed:
             if topic in NOT_COMPARED:
                 continue
             self.outputs[topic] = []
-            pub.publish = self.outputs[topic].append  # caught, never sent
+            pub.publish = self._catcher(self.outputs[topic])
         self.journal: list[tuple[tuple[str, int], list[tuple[str, int]]]] = []
         self.done = 0
         self.delivered: dict[str, int] = {}
+
+    @staticmethod
+    def _catcher(store: list):
+        # Caught, never sent, but taken as publish takes it: serialised at the call.  A
+        # node may fill one message object again and again (the controller does), so
+        # keeping the object would keep only its last contents.
+        def catch(msg) -> None:
+            store.append(deserialize_message(serialize_message(msg), type(msg)))
+        return catch
 
     def deliver(self, topic: str, msg) -> None:
         for msg_type, callback in self.callbacks.get(topic, ()):
