@@ -12,6 +12,10 @@ Benchmark: the controller's cost and latency.
    node on its own executor thread; messages still go through DDS.  The controller runs
    as ``ros2 run`` and bringup run it (without rclpy's QoS-event handlers); the echo is
    rclpy's defaults.  Target (issue 11): p99 at 500 Hz <= 1.5x the echo's.
+3. The node's callbacks called directly (no DDS, no executor): a joint state and a
+   cmd_vel taken, and a stale-stamped joint state refused (it logs a throttled error),
+   beside one call of rclpy's own ``throttle_duration_sec`` logging, which the nodes
+   no longer use for that reason (``asoc_ros/log_throttle.py``).
 Run: ``./run.sh bench controller``.
 """
 import os
@@ -136,6 +140,54 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     return np.percentile(lat, 50), np.percentile(lat, 99), len(lat) / expected
 
 
+def callback_times(calls: int = 3000) -> dict:
+    """Microseconds per call of the controller node's callbacks, in-process."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+    from geometry_msgs.msg import Twist
+    from asoc_ros.control import Frame
+    from asoc_ros.nodes.controller import ControllerNode
+    from asoc_ros.nodes.main import drop_qos_event_handlers
+    context = Context()
+    rclpy.init(context=context)
+    node = ControllerNode(context=context, parameter_overrides=[
+        Parameter('trigger', value='joint_states'), Parameter('joint_state_timeout', value=1.0)])
+    drop_qos_event_handlers(node)
+    msg = JointState()
+    msg.name = JointNames(4).joint_states
+    msg.position, msg.velocity, msg.effort = [0.0] * 16, [0.0] * 16, [0.0] * 16
+    twist = Twist()
+    twist.linear.x = 0.2
+
+    def taken():
+        node._on_twist(twist, Frame.BODY)
+        msg.header.stamp = node.get_clock().now().to_msg()
+        node._on_joints(msg)
+
+    stale = JointState()
+    stale.name, stale.position, stale.velocity = msg.name, msg.position, msg.velocity
+    logger = node.get_logger()
+    functions = (('joint state + cmd_vel taken', taken),
+                 ('stale joint state refused', lambda: node._on_joints(stale)),
+                 ('rclpy throttled log call', lambda: logger.error(
+                     'x', throttle_duration_sec=1e6)))
+    out = {}
+    try:
+        for name, fn in functions:
+            for _ in range(100):
+                fn()
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            out[name] = (time.perf_counter() - t0) / calls * 1e6
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+    return out
+
+
 def main() -> int:
     core = core_times()
     ok = core['controller.update'][0] <= 20.0
@@ -143,6 +195,9 @@ def main() -> int:
     for name, (mean, p99) in core.items():
         print(f'  {name:>24}: mean {mean:6.1f}  p99 {p99:6.1f}')
     print(f'  target: controller.update mean <= 20 us: {"ok" if ok else "MISSED"}')
+    print('\ncontroller node callbacks in-process (no DDS), microseconds per call:')
+    for name, micros in callback_times().items():
+        print(f'  {name:>28}: {micros:7.1f}')
     print('\njoint_states -> wheel command latency over DDS (microseconds):')
     print(f'{"rate":>7} | {"controller p50":>14} | {"p99":>8} | {"answered":>8} | '
           f'{"echo p50":>9} | {"p99":>8} | {"answered":>8} | p99 ratio')
