@@ -79,7 +79,7 @@ def _tilt(name: str, value: Optional[ArrayLike], shape: tuple[int, ...]) -> np.n
 def _floats(value) -> list:
     """Return a flat list of Python floats (the hot paths' cheapest form for a few values)."""
     if isinstance(value, np.ndarray):
-        return value.tolist()
+        return value.ravel().tolist()
     return value if isinstance(value, list) else [float(v) for v in value]
 
 
@@ -334,7 +334,7 @@ class AsocKinematics:
         self.link_map = a.reshape(-1, 3)
         self._link_map_pinv = np.linalg.pinv(self.link_map)
         self._half_split = 0.5 * robot.l_split / robot.l_offset
-        # Eq 6's lever arm of each module, as floats for wheel_speeds_checked.
+        # Eq 6's lever arm of each module, as floats for wheel_speed_list.
         self._arms = tuple(zip(a[:, 0, 2].tolist(), a[:, 1, 2].tolist()))
 
     def _angles(self, alpha, beta, gamma):
@@ -397,8 +397,7 @@ class AsocKinematics:
         # numpy's bits on this machine; the test compares this loop with module_inverse.
         vx, vy, omega = _floats(twist)
         betas = None if beta is None else _floats(beta)
-        gammas = None if gamma is None else _floats(
-            gamma.reshape(-1) if isinstance(gamma, np.ndarray) else gamma)
+        gammas = None if gamma is None else _floats(gamma)
         radius, half_split = self.robot.wheel_radius, self._half_split
         out = []
         for i, (a, (arm_x, arm_y)) in enumerate(zip(_floats(alpha), self._arms)):

@@ -151,10 +151,9 @@ class PathFollowerNode(Node):
             self.pub.publish(Twist())
             self._finish()
             return
-        # The reference at the time the pose was true (its stamp), not at the tick: compared
-        # with the desired point 10 ms later, a pose 10 ms old looks 1.5 cm behind at
-        # 1.5 m/s, and feedback on that phantom error cost 2 % of the headless RMS (a
-        # headless trial with the pose one step old: 6.98 % at its stamp, 7.13 % at the tick).
+        # Path time from the pose's stamp, not from when the tick happens to run: with the
+        # odom a steady step behind the tick the commands are the same either way, but
+        # they no longer depend on how the executor orders the tick against the odom.
         t = self._stamp - self._t0
         v, omega = self.follower.command(t, self._pose)
         cmd = Twist()
