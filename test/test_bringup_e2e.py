@@ -13,7 +13,9 @@ import pytest
 pytestmark = pytest.mark.e2e
 
 
-def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
+def test_bringup_tracks_the_square_as_the_headless_trial_does(colcon_ws, tmp_path):
+    from asoc_ros.experiments import run_trial, TrialConfig
+    from asoc_ros.planning import PlannerConfig
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     env = sourced_env(colcon_ws)
     # At half real time: on 2026-12-17 the VM ran about 3x slower than before (controller
@@ -23,14 +25,23 @@ def test_bringup_tracks_the_square_on_rough_terrain(colcon_ws, tmp_path):
     # At a real-time priority where the system grants it (the recorded run below is at
     # normal priority): granted or refused, it says which, and the run goes on.
     result = subprocess.run(
-        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5',
+        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5', '--chain',
          '--out-dir', str(tmp_path), '--sched-fifo', '10'],
         env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert re.search(r'bringup: (SCHED_FIFO priority 10|.*refused.*normal priority)',
                      result.stderr), result.stderr
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    assert summary['rms_pct_body'] < 25.0, summary
+    report = json.loads((tmp_path / 'report.json').read_text())
+    # The path starts at the sim's first state, t = 0, as the trial's does (it started a
+    # second or more later before, after the follower's start_delay, which alone moved a
+    # headless trial from 6.84 to 6.5-8.3 % depending on when).
+    assert report['start_s'] == 0.0, report['start_s']
+    headless = run_trial(TrialConfig(sigma_cm=3.0, seed=1, planner_acceleration=PlannerConfig(
+        ).acceleration)).metrics.rms_pct_body
+    # In lockstep's order (--chain) the same experiment as the trial: 6.07 and 6.00 %
+    # against 5.95 % in two runs on 2026-12-17; a missed step or two moves it a little.
+    assert abs(summary['rms_pct_body'] - headless) < 0.1 * headless, (summary, headless)
     assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
 
 
@@ -56,6 +67,15 @@ def test_sched_fifo_is_refused_for_an_unpaced_sim_or_a_bad_priority(colcon_ws):
     result = subprocess.run([str(exe), '--sched-fifo', '100'], env=sourced_env(colcon_ws),
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 2 and 'a priority in [1, 99], got 100' in result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_chain_is_refused_for_a_recorded_run(colcon_ws):
+    exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
+    result = subprocess.run([str(exe), '--chain', '--record'], env=sourced_env(colcon_ws),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert '--chain: not with --record' in result.stderr
     assert 'Traceback' not in result.stderr
 
 

@@ -11,6 +11,8 @@ tracking error and writes a PNG of desired vs actual path (like the paper's Fig.
 With ``--lockstep`` the sim steps only when the graph has answered (sim ``lockstep``,
 controller ``trigger: cmd_vel``, follower ``trigger: odom``): as fast as the CPUs allow,
 and the same RMS in every run, that of the headless trial of the same configuration.
+``--chain`` keeps that ordering at real time.  Every run starts paused and is started
+once the graph is connected, so its path begins at t = 0 as the headless trial's does.
 """
 
 from __future__ import annotations
@@ -90,6 +92,12 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     parser.add_argument('--lockstep', action='store_true',
                         help='the sim steps when the command for its last joint state is in: '
                         'deterministic, as fast as the CPUs allow (--rtf unused)')
+    parser.add_argument('--chain', action='store_true',
+                        help="lockstep's ordering at real time: the controller answers each "
+                        'velocity command (trigger cmd_vel) and the follower each odom '
+                        '(trigger odom), so a command always follows from the joint state '
+                        'it answers; default: the controller answers each joint state with '
+                        'the last velocity command')
     parser.add_argument('--terrain-source', choices=[s.value for s in TerrainSource],
                         default=TerrainSource.GROUND_TRUTH.value,
                         help="terrain angles: the sim's ground truth (the paper's perfect "
@@ -125,6 +133,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
         # everything else, which is the opposite of what the priority is for.
         parser.error('--sched-fifo is for a paced sim (--rtf > 0): not with --lockstep or '
                      '--rtf 0')
+    if args.chain and args.record is not None:
+        parser.error('--chain: not with --record (replay as a regression needs the '
+                     'controller on joint_states)')
     if args.lockstep and (args.teleop or args.record is not None):
         # Teleop is paced by a person; the recorder is not in the loop, so at many times
         # real time it could miss messages of a run that would not wait for it.
@@ -157,12 +168,15 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     lockstep = args.lockstep
+    chained = lockstep or args.chain
     # The seeds of experiments.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
            'noise_seed': 1000 + args.seed, 'fix_seed': 2000 + args.seed,
            'real_time_factor': args.rtf, 'lockstep': lockstep,
-           'start_paused': args.record is not None or lockstep,
+           # Started once the graph is connected: the run starts at t = 0 as the
+           # headless trial's does, whatever discovery took.
+           'start_paused': True,
            'publish_ground_truth_tf': not args.no_tf}))
     from std_srvs.srv import SetBool
     graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
@@ -172,7 +186,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
     # Recorded runs carry the input journals that make replay-as-regression exact.
     journal = _params(publish_input_journal=args.record is not None)
     try:
-        trigger = Trigger.CMD_VEL if lockstep else Trigger.JOINT_STATES
+        trigger = Trigger.CMD_VEL if chained else Trigger.JOINT_STATES
         graph.estimators.append(ControllerNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, trigger=trigger.value)))
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
@@ -187,13 +201,14 @@ def make_graph(args: argparse.Namespace) -> Graph:
             from asoc_ros.nodes.teleop import TeleopNode
             graph.teleop = TeleopNode()
         else:
-            chain = _params(trigger=FollowerTrigger.ODOM.value, start_delay=0.0) \
-                if lockstep else []
-            # The path starts where the robot was put, as the headless trial's does.
+            chain = _params(trigger=FollowerTrigger.ODOM.value) if chained else []
+            # The path starts where and when the robot was put (the first odom, t = 0),
+            # as the headless trial's does: a second's rest first would shift the fixes
+            # and the noise against the corners (headless, 1.2 s later: 6.84 -> 8.30 %).
             where = sim.params
             graph.follower = PathFollowerNode(parameter_overrides=sim_time + chain + _params(
                 origin_at_start=False, origin_x=where.start_x, origin_y=where.start_y,
-                report_file=str(args.out_dir / 'report.json'),
+                report_file=str(args.out_dir / 'report.json'), start_delay=0.0,
                 **{'planner.acceleration': args.planner}))
     except Exception:
         for node in reversed(graph.nodes):  # the sim's physics thread stops with it
@@ -271,12 +286,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             executor.add_node(node)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
+        # Every node hears the sim's first joint state, as in the headless trial.
+        missing = wait_for_graph(graph.nodes)
+        if missing:
+            raise RuntimeError(f'{missing} not matched after 10 s')
         if recorder is not None:
             start_when_recording(graph.sim, graph.pause_client, recorder.process)
-        elif args.lockstep:
-            missing = wait_for_graph(graph.nodes)
-            if missing:
-                raise RuntimeError(f'lockstep: {missing} not matched after 10 s')
+        else:
             unpause(graph.pause_client)
         if graph.teleop is not None:
             graph.teleop.run_keyboard()  # returns on Ctrl-C

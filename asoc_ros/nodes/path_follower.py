@@ -168,7 +168,7 @@ class PathFollowerNode(Node):
     def _finish(self) -> None:
         traj = self.follower.trajectory
         t = np.array(self.trace['t'])
-        result = {'path_length_m': traj.length, 'speed_mps': self.speed,
+        result = {'path_length_m': traj.length, 'speed_mps': self.speed, 'start_s': self._t0,
                   'odom': tracking_errors(t, np.array(self.trace['estimated']), traj,
                                           self.robot.body_length).as_dict()}
         if all(p is not None for p in self.trace['true']) and self.trace['true']:

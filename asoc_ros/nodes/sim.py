@@ -36,6 +36,7 @@ from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg, throttled
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
+from asoc_ros.nodes.sim_paced import PacedStepping
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.lockstep import LockstepGate
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
@@ -50,7 +51,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 
-class SimNode(LockstepStepping, Node):
+class SimNode(LockstepStepping, PacedStepping, Node):
     """The hardware-emulation node.  Keyword arguments go to ``rclpy.node.Node``."""
 
     def __init__(self, **kwargs) -> None:
@@ -88,6 +89,8 @@ class SimNode(LockstepStepping, Node):
         self._commands_at_send: Optional[int] = None
         self._paused = params.start_paused
         self._steps = 0
+        self._period = config.control_period  # of one world.step
+        self._announce = True  # the start state is sent before the first step
         self.command_timeouts = 0  # how often the brake fired
         self._off_terrain: Optional[str] = None  # why the robot was stopped, until ~/reset
 
@@ -187,6 +190,7 @@ class SimNode(LockstepStepping, Node):
                 self.watchdog.disarm()
                 self.fixes.reset()
                 self._pace_reset = True
+                self._announce = True
                 if self.lockstep is not None:
                     self.lockstep.restart()  # the poll publishes the new start
                 if self._off_terrain:
@@ -229,45 +233,6 @@ class SimNode(LockstepStepping, Node):
         response.success = True
         response.message = 'paused' if self._paused else 'running'
         return response
-
-    # ------------------------------------------------------------------ physics loop
-
-    def _loop(self) -> None:
-        self._pace_reset = True
-        wall0 = sim0 = 0.0
-        while self._running:
-            if self._paused:
-                time.sleep(0.01)
-                continue
-            with self._lock:
-                world = self.world
-                # Old in sim time *and* in wall time (asoc_ros/sim/watchdog.py says why).
-                if self.watchdog.expired(world.time, time.monotonic()):
-                    self._command[:] = 0.0  # brake every wheel: command timed out
-                    self.command_timeouts += 1
-                    throttled(self, 'warning', f'no wheel command for '
-                              f'{self.params.command_timeout} s: braking', 5.0)
-                world.step(self._command)
-                self._steps += 1
-                off = world.off_terrain()
-                if off:
-                    self._stop_off_terrain(off)
-                    continue
-                outbox = self._compose(world) if self._steps % self._publish_every == 0 \
-                    else []
-                if outbox is None:
-                    return  # shutting down (Ctrl-C): the context is gone
-            if outbox and not self._publish(outbox):
-                return
-            rtf = self.params.real_time_factor
-            if rtf > 0.0:
-                if self._pace_reset:
-                    wall0, sim0, self._pace_reset = time.monotonic(), self.world.time, False
-                ahead = (self.world.time - sim0) / rtf - (time.monotonic() - wall0)
-                if ahead > 0:
-                    time.sleep(ahead)
-                elif ahead < -0.5:  # cannot keep up: don't try to catch up in a burst
-                    self._pace_reset = True
 
     def _stop_off_terrain(self, why: str) -> None:
         # Called with the lock held: brake, pause, say it once; ~/reset recovers.
