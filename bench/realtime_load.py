@@ -12,13 +12,17 @@ A row runs the loaded case again with bringup at a real-time priority (``--sched
 50``, what ros2_control's controller manager asks for; the bench says when the system
 refuses it).  The last row is the launch file's layout instead of bringup's one process:
 every node a process of its own, started together (issue 11 item 6 asks which wins; the
-sim's counts are not reported across processes).
+sim's counts are not reported across processes).  Every run starts at t = 0, as the
+headless trial: bringup starts its sim once its graph is matched, and the bench starts the
+launch layout's once every edge is discovered.  The loaded rows compare the controller
+answering each joint state (the default) with lockstep's ordering (``--chain``).
 Target: >= 99 % of joint states answered in time at 100 Hz under load and the RMS within
 15 % of headless.  Run: ``./run.sh bench realtime``.
 """
 import json
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -34,6 +38,7 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 
 SIGMA_CM, SEED = 3.0, 0
 RUNS = 3
+LOADED_RUNS = 5  # issue 11 item 6: the RMS over 5 runs
 
 
 def _spin(stop) -> None:
@@ -59,6 +64,82 @@ def bringup(*extra: str) -> dict:
     return report
 
 
+#: topic -> (publishing nodes, subscribing nodes) of the graph (bringup's, --no-tf).
+EDGES = {
+    '/clock': ({'sim'}, {'controller', 'odometry', 'path_follower', 'terrain_estimator'}),
+    '/cmd_vel_inertial': ({'path_follower'}, {'controller'}),
+    '/ground_truth/odom': ({'sim'}, {'path_follower'}),
+    '/ground_truth/terrain_inclination': ({'sim'}, {'terrain_estimator'}),
+    '/imu/data': ({'sim'}, {'odometry'}),
+    '/joint_states': ({'sim'}, {'controller', 'odometry'}),
+    '/odom': ({'odometry'}, {'controller', 'path_follower'}),
+    '/position_fix': ({'sim'}, {'odometry'}),
+    '/terrain_inclination': ({'terrain_estimator'}, {'controller', 'odometry'}),
+    '/wheel_velocity_controller/commands': ({'controller'}, {'sim'}),
+}
+
+
+def start_when_connected(timeout: float = 60.0) -> None:
+    """
+    Unpause the launch layout's sim once every edge of the graph is discovered.
+
+    Seen from a node of the bench's own, which is as close as another process gets to
+    bringup's matching of its publishers and subscriptions.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import SetBool
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('bench_start', context=context)
+    try:
+        deadline = time.monotonic() + timeout
+        while True:
+            missing = [topic for topic, (pubs, subs) in EDGES.items()
+                       if not pubs <= {i.node_name for i in node.get_publishers_info_by_topic(
+                           topic)} or not subs <= {i.node_name for i in
+                                                   node.get_subscriptions_info_by_topic(topic)}]
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'the launch layout: {missing} not connected in {timeout} s')
+            time.sleep(0.05)
+        client = node.create_client(SetBool, '/sim/pause')
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise RuntimeError('the launch layout: no /sim/pause service')
+        future = client.call_async(SetBool.Request(data=False))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.spin_until_future_complete(future, timeout_sec=10.0)
+        executor.shutdown()
+        if not future.done() or not future.result().success:
+            raise RuntimeError('the launch layout: the sim did not start')
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+
+
+def _stop(procs: list) -> int:
+    """
+    Stop node processes one by one as ros2 launch does (SIGINT, then SIGKILL after 10 s).
+
+    Returns how many had to be killed.  Stopped all at once, a node sometimes hangs for
+    good in Fast DDS 2.14's participant teardown (its main thread in
+    ``DomainParticipant::set_listener`` while a discovery thread waits on a lock; seen
+    once on 2026-12-17, gdb backtraces in the issue's note).
+    """
+    killed = 0
+    for proc in procs:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+            killed += 1
+    return killed
+
+
 def launch_layout() -> dict:
     """Return the follower's report of the graph run as the launch file runs it."""
     from asoc_ros.nodes.graph_start import settled_start
@@ -75,19 +156,23 @@ def launch_layout() -> dict:
         nodes = {
             'sim': ['-p', f'terrain.sigma:={SIGMA_CM / 100.0}', '-p', f'terrain.seed:={SEED}',
                     '-p', f'noise_seed:={1000 + SEED}', '-p', f'fix_seed:={2000 + SEED}',
-                    '-p', 'real_time_factor:=1.0', '-p', 'publish_ground_truth_tf:=false'],
+                    '-p', 'real_time_factor:=1.0', '-p', 'publish_ground_truth_tf:=false',
+                    '-p', 'start_paused:=true'],
             'controller': [*sim_time, '-p', 'trigger:=joint_states'],
             'odometry': [*sim_time, '-p', 'publish_tf:=false', '-p', f'initial_x:={x0}',
                          '-p', f'initial_y:={y0}', '-p', f'initial_yaw:={yaw0}'],
-            'terrain_estimator': sim_time,
+            # bringup's terrain source (the node's default is the force sensors)
+            'terrain_estimator': [*sim_time, '-p', 'source:=ground_truth'],
             'path_follower': [*sim_time, '-p', 'origin_at_start:=false', '-p', 'origin_x:=0.0',
-                              '-p', 'origin_y:=0.0', '-p', f'report_file:={report}'],
+                              '-p', 'origin_y:=0.0', '-p', f'report_file:={report}',
+                              '-p', 'start_delay:=0.0'],
         }
         start = time.monotonic()
         procs = [subprocess.Popen([sys.executable, '-m', 'asoc_ros.executables', name,
                                    '--ros-args', *args], stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL) for name, args in nodes.items()]
         try:
+            start_when_connected()  # at t = 0, as bringup and the trial start
             while time.monotonic() - start < 600:  # the follower writes it when done
                 try:
                     with open(report) as f:
@@ -98,13 +183,22 @@ def launch_layout() -> dict:
             else:
                 raise RuntimeError('the launch layout did not finish the path in 600 s')
         finally:
-            for proc in procs:
-                proc.terminate()
-            for proc in procs:
-                proc.wait(timeout=30)
+            stuck = _stop(procs)
+    if stuck:
+        print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
+              "DDS's participant teardown and were killed (as ros2 launch escalates)")
     result['wall_s'] = time.monotonic() - start
     result['summary'] = {'answered_pct': None}
     return result
+
+
+def _verdict(reports: list, headless: float) -> str:
+    answered = [r['summary']['answered_pct'] for r in reports]
+    mean = sum(r['ground_truth']['rms_pct_body'] for r in reports) / len(reports)
+    misses = [] if min(answered) >= 99.0 else [f'{min(answered):.1f} % answered']
+    if mean > 1.15 * headless:
+        misses.append(f'RMS {(mean - headless) / headless * 100:+.1f} %')
+    return 'met' if not misses else 'not met (' + ', '.join(misses) + ')'
 
 
 def main() -> int:
@@ -113,22 +207,27 @@ def main() -> int:
                                      planner_acceleration=planned)).metrics.rms_pct_body
     ticks = int(round((square().duration + TAIL_S) / 0.01)) + 1  # 100 Hz, both ends
     rows = [('lockstep', [bringup('--lockstep')])]
-    rows.append(('real time, idle', [bringup('--rtf', '1.0') for _ in range(RUNS)]))
+    for order, extra in (('', ()), (', chain', ('--chain',))):
+        rows.append((f'real time, idle{order}', [bringup('--rtf', '1.0', *extra)
+                                                 for _ in range(RUNS)]))
+    loaded = []
     stop = multiprocessing.Event()
     hog = multiprocessing.Process(target=_spin, args=(stop,), daemon=True)
     hog.start()
     try:
-        rows.append(('real time, one CPU-bound process beside',
-                     [bringup('--rtf', '1.0') for _ in range(RUNS)]))
-        rows.append(('  the same, bringup at SCHED_FIFO 50',
-                     [bringup('--rtf', '1.0', '--sched-fifo', '50') for _ in range(RUNS)]))
+        for name, extra in (('real time, one CPU-bound process beside', ()),
+                            ('  the same, chain', ('--chain',)),
+                            ('  the same, chain, SCHED_FIFO 50', ('--chain', '--sched-fifo',
+                                                                  '50'))):
+            rows.append((name, [bringup('--rtf', '1.0', *extra) for _ in range(LOADED_RUNS)]))
+            loaded.append(rows[-1])
     finally:
         stop.set()
         hog.join(timeout=5)
     layout = [launch_layout() for _ in range(RUNS)]
     rows.append(('real time, idle, every node its own process', layout))
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
-          f'{RUNS} real-time runs per row')
+          f'{RUNS} real-time runs per row, {LOADED_RUNS} loaded')
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
           f'{"answered in time":>22} {"follower ticks":>15}')
     for name, reports in rows:
@@ -141,6 +240,9 @@ def main() -> int:
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% {told} '
               f'{min(scored):8.1f}-{max(scored):.1f}%')
+    for name, reports in loaded:
+        print(f'target under load ({name.strip()}): >= 99 % answered in every run, mean RMS '
+              f'within 15 % of headless: {_verdict(reports, headless)}')
     return 0
 
 

@@ -53,16 +53,18 @@ class PathFollowerNode(Node):
         self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': [], 't_true': []}
         self.finished = False
         self.result: Optional[dict] = None
+        self._shape_plan = None  # the plan depends only on the path's shape: solve it now
+        if params.planner.acceleration > 0.0:
+            # Before any subscription: a node others can see takes their messages at once
+            # (solving takes a second or two; meanwhile the odom would queue and be dropped).
+            self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
+                                              params.planner.acceleration, params.planner.dt)
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Odometry, 'odom', self._on_odom, any_qos)
         if gt_topic:
             self.create_subscription(Odometry, gt_topic, self._on_truth, any_qos)
         self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
         self.pub_plan = self.create_publisher(Path, 'plan', LATCHED)
-        self._shape_plan = None  # the plan depends only on the path's shape: solve it now
-        if params.planner.acceleration > 0.0:
-            self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
-                                              params.planner.acceleration, params.planner.dt)
         if not self._on_odom_stamp:
             self.create_timer(1.0 / rate, self._tick)
 
