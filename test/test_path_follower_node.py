@@ -89,3 +89,45 @@ def test_commands_and_score_take_each_pose_at_its_own_stamp(ros_context):
         assert math.isfinite(node.result['path_length_m'])
     finally:
         spinner.stop()
+
+
+def test_with_trigger_odom_every_ground_truth_sample_is_scored_even_after_its_tick(
+        ros_context):
+    # In lockstep's order at real time (bringup --chain) the odom of a step ticks the
+    # follower before that step's ground truth arrives.  Kept per tick, the first tick
+    # had none and the report fell back to scoring the odom (4.53 % against 5.95 %
+    # headless, in the e2e test).  Every sample of the path is scored once.
+    import rclpy
+    from asoc_ros.nodes.path_follower import PathFollowerNode
+    node = PathFollowerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('side', value=SIDE),
+        Parameter('speed', value=SPEED), Parameter('start_delay', value=0.0),
+        Parameter('trigger', value='odom'), Parameter('origin_at_start', value=False),
+        Parameter('planner.acceleration', value=0.0)])
+    rig = rclpy.create_node('follower_rig', context=ros_context)
+    commands = []
+    rig.create_subscription(Twist, 'cmd_vel_inertial', commands.append, 100)
+    pub_odom = rig.create_publisher(Odometry, 'odom', 10)
+    pub_truth = rig.create_publisher(Odometry, '/ground_truth/odom', 10)
+    spinner = Spinner(ros_context, node, rig)
+    try:
+        assert wait_for(lambda: pub_odom.get_subscription_count() and
+                        pub_truth.get_subscription_count()
+                        and rig.count_publishers('cmd_vel_inertial'))
+        path = square(SIDE, SPEED)
+        steps = int(round((path.duration + 0.5) / DT))
+        for k in range(steps):
+            s = S0 + k * DT
+            x, y = path.sample(k * DT)[0]
+            before = len(commands)
+            pub_odom.publish(odometry(s, x, y))
+            assert wait_for(lambda: len(commands) > before), f'no command at step {k}'
+            pub_truth.publish(odometry(s, x, y))  # after the tick it belongs to
+            assert wait_for(lambda: near(node._truth_stamp, s))
+        node._finish()
+        assert node.result['ground_truth_samples'] == steps
+        assert node.result['ground_truth']['rms_pct_body'] < 1e-6
+        # The odom's own score is there too, and not what is reported as ground truth.
+        assert 'odom' in node.result
+    finally:
+        spinner.stop()

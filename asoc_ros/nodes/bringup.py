@@ -49,7 +49,7 @@ def plot_report(report: dict, path: Path, title: str) -> Path:
     """Desired vs actual (and estimated) path from a path_follower report."""
     trace = report['trace']
     curves = []
-    if trace['true'] and all(p is not None for p in trace['true']):
+    if trace['true']:
         curves.append((trace['true'], f'actual (RMS {report["ground_truth"]["rms_pct_body"]:.1f}'
                        ' % body)', '-'))
     curves.append((trace['estimated'], 'odometry estimate', ':'))

@@ -49,7 +49,8 @@ class PathFollowerNode(Node):
         self._frame = 'map'
         self._on_odom_stamp = params.trigger is FollowerTrigger.ODOM
         self._stamp: Optional[float] = None  # of the last odom (trigger odom: the clock)
-        # t: path time of each command's odom pose; t_true: of the ground truth scored.
+        # t: path time of each command's odom pose; t_true: of each ground-truth sample
+        # (every one of the path, not one per tick).
         self.trace: dict[str, list] = {'t': [], 'estimated': [], 'true': [], 't_true': []}
         self.finished = False
         self.result: Optional[dict] = None
@@ -93,6 +94,19 @@ class PathFollowerNode(Node):
     def _on_truth(self, msg: Odometry) -> None:
         self._truth = self._pose_of(msg)
         self._truth_stamp = time_of(msg.header.stamp)
+        self._keep_truth()
+
+    def _keep_truth(self) -> None:
+        # Every ground-truth sample of the path once, at its own stamp, as it arrives: the
+        # score does not depend on how the executor orders it against the ticks (with
+        # trigger odom at real time the first tick came before the first truth).
+        if self.follower is None or self.finished or self._truth is None:
+            return
+        t = self._truth_stamp - self._t0
+        if t < 0.0 or (self.trace['t_true'] and t <= self.trace['t_true'][-1]):
+            return
+        self.trace['t_true'].append(t)
+        self.trace['true'].append(self._truth[:2].tolist())
 
     def _trajectory(self, x0: float, y0: float) -> Trajectory:
         if len(self.waypoints) > 1:
@@ -115,6 +129,7 @@ class PathFollowerNode(Node):
         # Path time counts from the pose the path starts at (a timer tick sees the odom of
         # the step before it; with trigger odom the two are the same).
         self._t0 = self._stamp
+        self._keep_truth()  # one stamped at the start may have come before it
         self.pub_plan.publish(self._plan(trajectory))
         self.get_logger().info(f'following a {trajectory.length:.1f} m path at '
                                f'{self.speed} m/s ({trajectory.duration:.1f} s), reference '
@@ -163,9 +178,6 @@ class PathFollowerNode(Node):
         self.pub.publish(cmd)
         self.trace['t'].append(t)
         self.trace['estimated'].append(self._pose[:2].tolist())
-        self.trace['true'].append(None if self._truth is None else self._truth[:2].tolist())
-        self.trace['t_true'].append(None if self._truth is None else
-                                    self._truth_stamp - self._t0)
 
     def _finish(self) -> None:
         traj = self.follower.trajectory
@@ -173,12 +185,13 @@ class PathFollowerNode(Node):
         result = {'path_length_m': traj.length, 'speed_mps': self.speed, 'start_s': self._t0,
                   'odom': tracking_errors(t, np.array(self.trace['estimated']), traj,
                                           self.robot.body_length).as_dict()}
-        if all(p is not None for p in self.trace['true']) and self.trace['true']:
+        if self.trace['true']:
             # Scored at the truth's own stamps: against the desired point of the tick, a
             # truth one step old added 3.7 % to the RMS of a headless trial (6.84 -> 7.09).
             result['ground_truth'] = tracking_errors(np.array(self.trace['t_true']),
                                                      np.array(self.trace['true']), traj,
                                                      self.robot.body_length).as_dict()
+            result['ground_truth_samples'] = len(self.trace['true'])
         self.result = result
         scored = result.get('ground_truth', result['odom'])
         self.get_logger().info(
