@@ -14,8 +14,9 @@ refuses it).  The last row is the launch file's layout instead of bringup's one 
 every node a process of its own, started together (issue 11 item 6 asks which wins; the
 sim's counts are not reported across processes).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the
-launch layout's once every edge is discovered.  The loaded rows compare the controller
-answering each joint state (the default) with lockstep's ordering (``--chain``).
+launch layout's once every edge is discovered.  Rows compare bringup's default order for
+the path (lockstep's, ``--order chain``) with the controller answering each joint state
+at once (``--order sensor``).
 Target: >= 99 % of joint states answered in time at 100 Hz under load and the RMS within
 15 % of headless.  Run: ``./run.sh bench realtime``.
 """
@@ -158,14 +159,15 @@ def launch_layout() -> dict:
                     '-p', f'noise_seed:={1000 + SEED}', '-p', f'fix_seed:={2000 + SEED}',
                     '-p', 'real_time_factor:=1.0', '-p', 'publish_ground_truth_tf:=false',
                     '-p', 'start_paused:=true'],
-            'controller': [*sim_time, '-p', 'trigger:=joint_states'],
+            # bringup's default order for the path (--order chain)
+            'controller': [*sim_time, '-p', 'trigger:=cmd_vel'],
             'odometry': [*sim_time, '-p', 'publish_tf:=false', '-p', f'initial_x:={x0}',
                          '-p', f'initial_y:={y0}', '-p', f'initial_yaw:={yaw0}'],
             # bringup's terrain source (the node's default is the force sensors)
             'terrain_estimator': [*sim_time, '-p', 'source:=ground_truth'],
             'path_follower': [*sim_time, '-p', 'origin_at_start:=false', '-p', 'origin_x:=0.0',
                               '-p', 'origin_y:=0.0', '-p', f'report_file:={report}',
-                              '-p', 'start_delay:=0.0'],
+                              '-p', 'start_delay:=0.0', '-p', 'trigger:=odom'],
         }
         start = time.monotonic()
         procs = [subprocess.Popen([sys.executable, '-m', 'asoc_ros.executables', name,
@@ -207,7 +209,7 @@ def main() -> int:
                                      planner_acceleration=planned)).metrics.rms_pct_body
     ticks = int(round((square().duration + TAIL_S) / 0.01)) + 1  # 100 Hz, both ends
     rows = [('lockstep', [bringup('--lockstep')])]
-    for order, extra in (('', ()), (', chain', ('--chain',))):
+    for order, extra in (('', ()), (', --order sensor', ('--order', 'sensor'))):
         rows.append((f'real time, idle{order}', [bringup('--rtf', '1.0', *extra)
                                                  for _ in range(RUNS)]))
     loaded = []
@@ -216,9 +218,8 @@ def main() -> int:
     hog.start()
     try:
         for name, extra in (('real time, one CPU-bound process beside', ()),
-                            ('  the same, chain', ('--chain',)),
-                            ('  the same, chain, SCHED_FIFO 50', ('--chain', '--sched-fifo',
-                                                                  '50'))):
+                            ('  the same, --order sensor', ('--order', 'sensor')),
+                            ('  the same, SCHED_FIFO 50', ('--sched-fifo', '50'))):
             rows.append((name, [bringup('--rtf', '1.0', *extra) for _ in range(LOADED_RUNS)]))
             loaded.append(rows[-1])
     finally:

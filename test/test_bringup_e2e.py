@@ -25,12 +25,13 @@ def test_bringup_tracks_the_square_as_the_headless_trial_does(colcon_ws, tmp_pat
     # At a real-time priority where the system grants it (the recorded run below is at
     # normal priority): granted or refused, it says which, and the run goes on.
     result = subprocess.run(
-        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5', '--chain',
+        [str(exe), '--sigma-cm', '3.0', '--seed', '1', '--rtf', '0.5',
          '--out-dir', str(tmp_path), '--sched-fifo', '10'],
         env=env, capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert re.search(r'bringup: (SCHED_FIFO priority 10|.*refused.*normal priority)',
                      result.stderr), result.stderr
+    assert 'order chain' in result.stdout, result.stdout  # the path's default order
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     report = json.loads((tmp_path / 'report.json').read_text())
     # The path starts at the sim's first state, t = 0, as the trial's does (it started a
@@ -39,8 +40,9 @@ def test_bringup_tracks_the_square_as_the_headless_trial_does(colcon_ws, tmp_pat
     assert report['start_s'] == 0.0, report['start_s']
     headless = run_trial(TrialConfig(sigma_cm=3.0, seed=1, planner_acceleration=PlannerConfig(
         ).acceleration)).metrics.rms_pct_body
-    # In lockstep's order (--chain) the same experiment as the trial: 6.07 and 6.00 %
-    # against 5.95 % in two runs on 2026-12-17; a missed step or two moves it a little.
+    # In lockstep's order (--order chain, the path's default) the same experiment as the
+    # trial: 6.07 and 6.00 % against 5.95 % in two runs on 2026-12-17; a missed step or
+    # two moves it a little.
     assert abs(summary['rms_pct_body'] - headless) < 0.1 * headless, (summary, headless)
     assert (tmp_path / 'path.png').read_bytes()[:4] == b'\x89PNG'
 
@@ -70,13 +72,15 @@ def test_sched_fifo_is_refused_for_an_unpaced_sim_or_a_bad_priority(colcon_ws):
     assert 'Traceback' not in result.stderr
 
 
-def test_chain_is_refused_for_a_recorded_run(colcon_ws):
+def test_chain_order_is_refused_for_a_recorded_or_teleop_run(colcon_ws):
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    result = subprocess.run([str(exe), '--chain', '--record'], env=sourced_env(colcon_ws),
-                            capture_output=True, text=True, timeout=60)
-    assert result.returncode == 2, result.stdout + result.stderr
-    assert '--chain: not with --record' in result.stderr
-    assert 'Traceback' not in result.stderr
+    for other in (['--record'], ['--teleop']):
+        result = subprocess.run([str(exe), '--order', 'chain', *other],
+                                env=sourced_env(colcon_ws), capture_output=True, text=True,
+                                timeout=60)
+        assert result.returncode == 2, result.stdout + result.stderr
+        assert '--order chain: not with --teleop or --record' in result.stderr
+        assert 'Traceback' not in result.stderr
 
 
 @pytest.fixture(scope='module')

@@ -11,8 +11,10 @@ tracking error and writes a PNG of desired vs actual path (like the paper's Fig.
 With ``--lockstep`` the sim steps only when the graph has answered (sim ``lockstep``,
 controller ``trigger: cmd_vel``, follower ``trigger: odom``): as fast as the CPUs allow,
 and the same RMS in every run, that of the headless trial of the same configuration.
-``--chain`` keeps that ordering at real time.  Every run starts paused and is started
-once the graph is connected, so its path begins at t = 0 as the headless trial's does.
+At real time the path keeps that order too (``--order chain``, measured the most
+faithful to the trial); ``--teleop`` and ``--record`` run ``--order sensor``.  Every run
+starts paused and is started once the graph is connected, so its path begins at t = 0 as
+the headless trial's does.
 """
 
 from __future__ import annotations
@@ -92,12 +94,13 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     parser.add_argument('--lockstep', action='store_true',
                         help='the sim steps when the command for its last joint state is in: '
                         'deterministic, as fast as the CPUs allow (--rtf unused)')
-    parser.add_argument('--chain', action='store_true',
-                        help="lockstep's ordering at real time: the controller answers each "
-                        'velocity command (trigger cmd_vel) and the follower each odom '
-                        '(trigger odom), so a command always follows from the joint state '
-                        'it answers; default: the controller answers each joint state with '
-                        'the last velocity command')
+    parser.add_argument('--order', choices=('auto', 'chain', 'sensor'), default='auto',
+                        help="chain: lockstep's order at real time, the follower answers "
+                        'each odom and the controller each velocity command, so a command '
+                        'always follows from the joint state it answers; sensor: the '
+                        'controller answers each joint state at once with the last velocity '
+                        "command (ros2_control's order, the least latency); auto (default): "
+                        'chain for the path, sensor with --teleop or --record')
     parser.add_argument('--terrain-source', choices=[s.value for s in TerrainSource],
                         default=TerrainSource.GROUND_TRUTH.value,
                         help="terrain angles: the sim's ground truth (the paper's perfect "
@@ -133,9 +136,14 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
         # everything else, which is the opposite of what the priority is for.
         parser.error('--sched-fifo is for a paced sim (--rtf > 0): not with --lockstep or '
                      '--rtf 0')
-    if args.chain and args.record is not None:
-        parser.error('--chain: not with --record (replay as a regression needs the '
-                     'controller on joint_states)')
+    if args.order == 'chain' and (args.teleop or args.record is not None):
+        # Replay as a regression needs the controller on joint_states; teleop's commands
+        # come at a person's rate, not one per step.
+        parser.error('--order chain: not with --teleop or --record')
+    if args.lockstep and args.order == 'sensor':
+        parser.error('--lockstep runs in chain order: not with --order sensor')
+    if args.order == 'auto':
+        args.order = 'sensor' if args.teleop or args.record is not None else 'chain'
     if args.lockstep and (args.teleop or args.record is not None):
         # Teleop is paced by a person; the recorder is not in the loop, so at many times
         # real time it could miss messages of a run that would not wait for it.
@@ -168,7 +176,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     lockstep = args.lockstep
-    chained = lockstep or args.chain
+    chained = lockstep or args.order == 'chain'
     # The seeds of experiments.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
@@ -245,7 +253,8 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
     print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time '
           f'({simulated / max(wall, 1e-9):.2f}x real time'
-          f'{", lockstep" if args.lockstep else ""}); {answered:.1f} % of {sent} joint '
+          f'{", lockstep" if args.lockstep else ", order " + args.order}); '
+          f'{answered:.1f} % of {sent} joint '
           'states answered by a wheel command before the next one')
     print(f'Path plot: {png}')
     print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
