@@ -176,7 +176,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     lockstep = args.lockstep
-    chained = lockstep or args.order == 'chain'
+    chained = args.order == 'chain'  # parse_args resolved auto (lockstep: always chain)
     # The seeds of experiments.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
