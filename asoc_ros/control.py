@@ -119,6 +119,23 @@ class ControlOutput:
     saturation: float
 
 
+#: The controller's update interval is clipped to this range, s: a stalled or jumping
+#: clock must not turn the acceleration limit off (0.1 s) or blow it up (1e-4 s).
+UPDATE_INTERVAL_RANGE = (1e-4, 0.1)
+
+
+def update_interval(last: Optional[float], now: float, nominal: float) -> float:
+    """
+    Return the interval the acceleration limit spans at an update at time ``now``.
+
+    The time since the last update (``last``), clipped to :data:`UPDATE_INTERVAL_RANGE`;
+    the first update after a start or a reset is taken as one ``nominal`` period.  The
+    controller node and the headless trial both call this, on the same stamps.
+    """
+    dt = nominal if last is None else now - last
+    return min(max(dt, UPDATE_INTERVAL_RANGE[0]), UPDATE_INTERVAL_RANGE[1])
+
+
 class AsocController:
     """
     Stateful controller: keeps the last commanded twist for acceleration limiting.

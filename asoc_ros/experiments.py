@@ -26,7 +26,7 @@ import sys
 import time
 from typing import Callable, Optional, Sequence
 
-from asoc_ros.control import AsocController, Command, ControllerConfig, Frame
+from asoc_ros.control import AsocController, Command, ControllerConfig, Frame, update_interval
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
@@ -41,6 +41,7 @@ from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise, Sensor
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
+from asoc_ros.wire import wire_stamp, wire_yaw
 import numpy as np
 from tqdm import tqdm
 
@@ -153,33 +154,46 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     dt = sim_config.control_period
     steps = int(round((trajectory.duration + TAIL_S) / dt))
     times, true_xy, est_xy, gamma_err = [], [], [], []
+    # What the nodes do with the messages of each step, so that the lockstep graph
+    # computes these very numbers (test_lockstep_e2e): times are stamps read back from
+    # their messages, intervals are differences of stamps, headings pass through
+    # quaternions, and the odometry integrates joint state k with the terrain angles of
+    # joint state k - 1 (the terrain estimator answers the same joint state as the
+    # odometry node, so its answer comes after).
+    t_last = gamma_last = None
     for _ in range(steps):
         reading = noise(world.read())
-        t = reading.stamp
+        t = wire_stamp(reading.stamp)
         true_beta, true_gamma = world.terrain_inclination()
         if config.terrain_source is TerrainSource.FORCE:
             gamma = estimator.update(reading.axle_force, reading.wheel_effort, reading.alpha,
-                                     reading.beta, reading.imu_orientation, dt)
+                                     reading.beta, reading.imu_orientation,
+                                     dt if t_last is None else t - t_last)
         else:
             gamma = true_gamma
         gamma_err.append(np.abs(gamma - true_gamma).mean())
         beta = reading.beta  # the axle roll joint's encoder
-        if t > 0.0:
-            odometry.predict(reading.wheel_velocity, reading.alpha, dt, beta, gamma,
-                             float(reading.imu_angular_velocity[2]),
+        if t_last is not None:
+            odometry.predict(reading.wheel_velocity, reading.alpha, t - t_last, beta,
+                             gamma_last, float(reading.imu_angular_velocity[2]),
                              specific_force=reading.imu_linear_acceleration,
                              attitude=reading.imu_orientation,
                              angular_velocity=reading.imu_angular_velocity)
         pose = reading.base_position
-        fix = fixes.sample(t, float(pose[0]), float(pose[1]), yaw_of(reading.base_orientation))
+        # The sim samples its fixes at the raw physics stamp.
+        fix = fixes.sample(reading.stamp, float(pose[0]), float(pose[1]),
+                           yaw_of(reading.base_orientation))
         if fix is not None:
-            odometry.correct(fix[0], fix[1], fix[2], fix[3])
-        state = (np.array([pose[0], pose[1], yaw_of(reading.base_orientation)])
-                 if config.perfect_state else odometry.pose)
+            odometry.correct(fix[0], fix[1], wire_yaw(fix[2]), fix[3])
+        x, y, yaw = ((pose[0], pose[1], yaw_of(reading.base_orientation))
+                     if config.perfect_state else odometry.pose)
+        state = np.array([x, y, wire_yaw(float(yaw))])
         velocity, omega = follower.command(t, state)
         out = controller.command(Command(Frame.INERTIAL, np.array([*velocity, omega])),
-                                 reading.alpha, dt, float(state[2]), beta, gamma)
+                                 reading.alpha, update_interval(t_last, t, dt),
+                                 float(state[2]), beta, gamma)
         world.step(out.wheel_speeds)
+        t_last, gamma_last = t, gamma
         if on_step is not None:
             on_step(world, t)
         times.append(t)

@@ -297,3 +297,18 @@ def test_joint_states_stamped_far_in_the_past_are_refused(graph):
         time.sleep(0.01)
     late = rig.wheels_since(start + 0.4)
     assert late and all(is_watchdog(m) for m in late)  # none was taken as fresh
+
+
+def test_the_message_helpers_round_as_the_headless_trial_does():
+    # The headless trial reproduces the graph bit for bit only if asoc_ros.wire is what
+    # the nodes' message helpers do.
+    from asoc_ros.geometry import yaw_quaternion
+    from asoc_ros.nodes.messages import time_of, yaw_from_quaternion
+    from asoc_ros.wire import wire_stamp, wire_yaw
+    from geometry_msgs.msg import Quaternion
+    for k in range(1, 1500):
+        raw = k * 0.01 - 0.002
+        assert time_of(stamp_to_msg(raw)) == wire_stamp(raw)
+    for yaw in (k * 1e-3 - 1.0 for k in range(2000)):
+        w, x, y, z = yaw_quaternion(yaw)
+        assert yaw_from_quaternion(Quaternion(w=w, x=x, y=y, z=z)) == wire_yaw(yaw)

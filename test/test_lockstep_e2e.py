@@ -36,9 +36,10 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     assert first['rms_pct_body'] == second['rms_pct_body']
     assert first['contour_rms_pct_body'] == second['contour_rms_pct_body']
     assert first['answered_pct'] >= 99.9 and second['answered_pct'] >= 99.9
-    # The same configuration headless: the same seeds, the same nodes' cores.
+    # The same configuration headless: the same seeds, the same nodes' cores, the same
+    # rounding of stamps and headings on the wire: the same numbers to the last digit.
     headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
                                      planner_acceleration=PlannerConfig().acceleration))
-    relative = abs(first['rms_pct_body'] - headless.metrics.rms_pct_body) \
-        / headless.metrics.rms_pct_body
-    assert relative <= 0.01, (first, headless.metrics.rms_pct_body)
+    assert first['rms_pct_body'] == headless.metrics.rms_pct_body, \
+        (first, headless.metrics.rms_pct_body)
+    assert first['contour_rms_pct_body'] == headless.metrics.contour_rms_pct_body

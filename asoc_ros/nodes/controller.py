@@ -17,7 +17,7 @@ import math
 import time
 from typing import Optional
 
-from asoc_ros.control import AsocController, Command, Frame
+from asoc_ros.control import AsocController, Command, Frame, update_interval
 from asoc_ros.node_parameters import ControllerParameters, Trigger
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
@@ -269,11 +269,8 @@ class ControllerNode(Node):
             self._observe_time(now)
         if self._last_update is not None and now == self._last_update:
             return  # the (sim) clock has not moved: one command per joint state at most
-        # The first update after a start or reset is taken as one nominal period long.
-        dt = (1.0 / self.params.update_rate if self._last_update is None
-              else now - self._last_update)
+        dt = update_interval(self._last_update, now, 1.0 / self.params.update_rate)
         self._last_update = now
-        dt = min(max(dt, 1e-4), 0.1)
         steady = self.clocks.steady()
         fresh = lambda name, timeout: self.inputs.fresh(name, now, steady, timeout)  # noqa: E731
         if fresh('joints', self.params.joint_state_timeout) is None:

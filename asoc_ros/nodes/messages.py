@@ -7,13 +7,13 @@ quaternions, and logging bad input instead of dying.
 
 from __future__ import annotations
 
-import math
 import sys
 from typing import Callable, Hashable, Optional
 
 from asoc_ros.log_throttle import Throttle, with_count
 from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import check_joint_values, check_tilt, yaw_of_quaternion
+from asoc_ros.wire import stamp_parts, stamp_seconds
 from geometry_msgs.msg import TransformStamped
 import numpy as np
 from rclpy.node import Node
@@ -79,8 +79,8 @@ def inclination_from_msg(msg: Float64MultiArray, num_modules: int,
 def stamp_to_msg(seconds: float):
     """``builtin_interfaces/Time`` from float seconds."""
     from builtin_interfaces.msg import Time
-    sec = int(math.floor(seconds))
-    return Time(sec=sec, nanosec=min(int(round((seconds - sec) * 1e9)), 999_999_999))
+    sec, nanosec = stamp_parts(seconds)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 class JointStateView:
@@ -191,7 +191,7 @@ def is_watchdog(msg) -> bool:
 
 def time_of(stamp) -> float:
     """Float seconds of a ``builtin_interfaces/Time``."""
-    return stamp.sec + stamp.nanosec * 1e-9
+    return stamp_seconds(stamp.sec, stamp.nanosec)
 
 
 def yaw_from_quaternion(q) -> float:
