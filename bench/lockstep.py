@@ -7,7 +7,8 @@ For each configuration (terrain sigma, seed) in one run:
 * ``bringup --lockstep`` three times: RMS of each (the same to the last digit when the
   run is deterministic), wall time and real-time factor;
 * the headless trial of the same configuration (``experiments``' run_trial, the same
-  seeds): RMS and the lockstep's relative difference to it;
+  seeds): RMS, the lockstep's relative difference to it, and whether the two are the
+  same float to the last bit (``bits``);
 * ``bringup`` in real time once (the baseline: the graph as it runs today).
 
 Targets (issue 11, item 5): lockstep identical in 3 runs, within 1 % relative of the
@@ -51,7 +52,7 @@ def main() -> int:
     planner = PlannerConfig().acceleration
     print(f'lockstep vs headless vs real time ({RUNS} lockstep runs per row; RMS % body)')
     print(f'{"sigma":>6} {"seed":>4} | {"lockstep RMS (each run)":>28} {"same":>5} '
-          f'{"rtf":>5} | {"headless":>8} {"diff":>7} | {"real time":>9} {"diff":>7}')
+          f'{"rtf":>5} | {"headless":>8} {"diff":>7} {"bits":>5} | {"real time":>9} {"diff":>7}')
     ok = True
     for sigma, seed in CONFIGS:
         runs = [bringup(sigma, seed, '--lockstep') for _ in range(RUNS)]
@@ -64,7 +65,8 @@ def main() -> int:
         live_diff = (live - headless) / headless * 100.0
         rtf = min(r[2] for r in runs)
         print(f'{sigma:6.1f} {seed:4d} | {" ".join(f"{v:8.4f}" for v in rms):>28} '
-              f'{"yes" if same else "NO":>5} {rtf:5.2f} | {headless:8.4f} {diff:+6.2f}% | '
+              f'{"yes" if same else "NO":>5} {rtf:5.2f} | {headless:8.4f} {diff:+6.2f}% '
+              f'{"same" if rms[0] == headless else "diff":>5} | '
               f'{live:9.4f} {live_diff:+6.2f}%')
         ok &= same and abs(diff) <= 1.0 and rtf > 1.0
     print('targets (identical, |diff| <= 1 %, rtf > 1):', 'met' if ok else 'NOT met')
