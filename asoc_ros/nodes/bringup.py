@@ -33,7 +33,7 @@ from asoc_ros.node_parameters import FollowerTrigger, TerrainSource, Trigger
 from asoc_ros.nodes.graph_start import (
     Recorder, settled_start, start_when_recording, unpause, wait_for_graph
 )
-from asoc_ros.nodes.main import drop_qos_event_handlers
+from asoc_ros.nodes.main import drop_qos_event_handlers, teardown_deadline
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 from asoc_ros.realtime import sched_fifo
@@ -320,9 +320,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             spinner.join(timeout=5.0)
         if recorder is not None:
             recorder.stop()
-        for node in reversed(graph.nodes if graph else []):
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with teardown_deadline():
+            for node in reversed(graph.nodes if graph else []):
+                node.destroy_node()
+            rclpy.try_shutdown()
     return status
 
 

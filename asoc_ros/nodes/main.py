@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
+import sys
 import threading
-from typing import Callable, Optional, Sequence
+from typing import Callable, Iterator, Optional, Sequence
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
@@ -12,8 +15,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+#: Seconds the node's teardown may take before the process leaves without it.
+TEARDOWN_TIMEOUT_S = 5.0
 
-def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = None) -> int:
+
+def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = None,
+             teardown_timeout: float = TEARDOWN_TIMEOUT_S) -> int:
     """
     Jazzy ``main`` pattern: init, spin, clean shutdown on Ctrl-C, SIGTERM or external shutdown.
 
@@ -24,6 +31,11 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
     publishes on a context being torn down (that raced to a segfault).  Any other exception
     is a bug and is raised.  The node runs without rclpy's QoS-event handlers, as in
     bringup (:func:`drop_qos_event_handlers`).
+
+    A teardown that takes longer than ``teardown_timeout`` seconds is logged as an error
+    and the process exits with status 1 without it, as ``ros2 launch`` kills a node that
+    does not stop: Fast DDS 2.14's participant teardown was seen to deadlock once
+    (doc/sim.md), and a driver that never exits cannot be restarted.
     """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -51,10 +63,36 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
         if rclpy.ok():
             raise
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with teardown_deadline(teardown_timeout):
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return 0
+
+
+@contextlib.contextmanager
+def teardown_deadline(timeout: float = TEARDOWN_TIMEOUT_S) -> Iterator[None]:
+    """
+    Run a teardown (nodes destroyed, context shut down) within ``timeout`` seconds.
+
+    Past it, one error line goes to stderr and the process exits with status 1 at once:
+    the state the teardown would release is the process's own, and the OS releases it.
+    """
+    watchdog = threading.Timer(timeout, _teardown_hung, (timeout,))
+    watchdog.daemon = True
+    watchdog.start()
+    try:
+        yield
+    finally:
+        watchdog.cancel()
+
+
+def _teardown_hung(timeout: float) -> None:
+    # rclpy's logger may be what hangs: write the line ourselves, then leave at once.
+    print(f'[ERROR] [asoc_ros]: node teardown still running after {timeout:g} s '
+          '(DDS participant teardown hung?): exiting without it', file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os._exit(1)
 
 
 def _rcl_reason(exc: Exception) -> str:
