@@ -27,6 +27,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from types import SimpleNamespace
 
@@ -87,6 +88,7 @@ def start_when_connected(timeout: float = 60.0) -> None:
     Seen from a node of the bench's own, which is as close as another process gets to
     bringup's matching of its publishers and subscriptions.
     """
+    from asoc_ros.nodes.graph_start import unpause
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import SetBool
@@ -105,16 +107,17 @@ def start_when_connected(timeout: float = 60.0) -> None:
             if time.monotonic() > deadline:
                 raise RuntimeError(f'the launch layout: {missing} not connected in {timeout} s')
             time.sleep(0.05)
+        # The same call bringup makes (graph_start.unpause), with an executor spinning.
         client = node.create_client(SetBool, '/sim/pause')
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise RuntimeError('the launch layout: no /sim/pause service')
-        future = client.call_async(SetBool.Request(data=False))
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        executor.spin_until_future_complete(future, timeout_sec=10.0)
-        executor.shutdown()
-        if not future.done() or not future.result().success:
-            raise RuntimeError('the launch layout: the sim did not start')
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        try:
+            unpause(client)
+        finally:
+            executor.shutdown(timeout_sec=2.0)
+            spinner.join(timeout=5.0)
     finally:
         node.destroy_node()
         rclpy.shutdown(context=context)
