@@ -93,7 +93,7 @@ def test_commands_and_score_take_each_pose_at_its_own_stamp(ros_context):
 
 def test_with_trigger_odom_every_ground_truth_sample_is_scored_even_after_its_tick(
         ros_context):
-    # In lockstep's order at real time (bringup --chain) the odom of a step ticks the
+    # In lockstep's order at real time (bringup --order chain) the odom of a step ticks the
     # follower before that step's ground truth arrives.  Kept per tick, the first tick
     # had none and the report fell back to scoring the odom (4.53 % against 5.95 %
     # headless, in the e2e test).  Every sample of the path is scored once.
