@@ -109,7 +109,9 @@ def test_publishes_every_topic_a_real_robot_would(sim):
 
 def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
     node, probe = sim
-    assert wait_for(lambda: probe.clock() is not None, 10.0)
+    # Both topics it reads: /clock may arrive before the first ground truth (a CI run).
+    assert wait_for(lambda: probe.clock() is not None and '/ground_truth/odom' in probe.last,
+                    10.0)
 
     def x():
         return probe.last['/ground_truth/odom'].pose.pose.position.x
