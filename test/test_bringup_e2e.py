@@ -156,10 +156,37 @@ def test_offline_replay_catches_a_changed_parameter(colcon_ws, recorded_run):
     assert 'NOT reproduced' in result.stdout
 
 
-def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(recorded_run):
+def behind(bag, out, burst_ns=200_000_000):
+    """
+    Copy a bag as a recorder that fell behind in its middle third would have logged it.
+
+    It took messages in bursts, once every 200 ms (a CI run's recorder did, and the live
+    replay paced by log time then had an answer for 778 of 1 088 commands).
+    """
+    from asoc_ros.bag.format import BagWriter
+    from asoc_ros.bag.reader import read_messages
+    messages = sorted(read_messages(bag), key=lambda m: m.log_time)
+    first, last = messages[0].log_time, messages[-1].log_time
+    lo, hi = first + (last - first) // 3, first + 2 * (last - first) // 3
+    writer = BagWriter(out)
+    for m in messages:
+        if m.topic not in writer.topics:
+            writer.add_topic(m.topic, m.type_name, m.qos)
+        log_time = m.log_time
+        if lo < log_time < hi:
+            log_time = lo + ((log_time - lo) // burst_ns + 1) * burst_ns
+        writer.write(m.topic, m.data, log_time, m.publish_time, m.sequence)
+    writer.close()
+    return out
+
+
+def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(
+        recorded_run, tmp_path):
     from asoc_ros.bag.live_replay import replay_live
     bag, params = recorded_run
-    live = replay_live(bag, ['--ros-args', '--params-file', str(params)])
+    # Paced by the publishers' own times, so the recorder's bursts are not played.
+    live = replay_live(behind(bag, tmp_path / 'behind'),
+                       ['--ros-args', '--params-file', str(params)])
     print(live.summary())
     assert live.compared >= 0.95 * live.recorded, live
     # Measured p50 0.03-0.11 rad/s, p99 1.8-3.3 rad/s (wheel speeds reach 30 rad/s): the

@@ -4,6 +4,7 @@ Replay as regression: input journals, re-timing, and the offline harness's error
 The full round trip (a recorded bringup run reproduced bit for bit offline, and closely
 over DDS) is in test_bringup_e2e.py; these are the parts, on small made-up inputs.
 """
+import dataclasses
 import threading
 
 from asoc_ros.bag.format import BagError, BagWriter, QosProfile
@@ -164,3 +165,33 @@ def test_caught_publications_are_snapshots_of_a_reused_message():
         msg.data = [value, -value]
         publish(msg)
     assert [list(m.data) for m in store] == [[1.0, -1.0], [2.0, -2.0]]
+
+
+def test_a_player_by_publish_time_undoes_a_recorders_bursts(ros_context):
+    from asoc_ros.bag.player import PlayerNode
+    js = 'sensor_msgs/msg/JointState'
+    # A recorder that fell behind logged three joint states at once, the last two in
+    # the order it happened to take them; their publishers sent them 10 ms apart.
+    messages = [bag_message('/joint_states', js, JointState(), 500_000_000, seq)
+                for seq in (1, 3, 2)]
+    messages = [dataclasses.replace(m, publish_time=10_000_000 * m.sequence) for m in messages]
+    player = PlayerNode(messages, timing='publish', start_paused=True, context=ros_context)
+    try:
+        assert [m.sequence for m in player.messages] == [1, 2, 3]
+    finally:
+        player.destroy_node()
+    with pytest.raises(ValueError, match='not with publish timing'):
+        PlayerNode(messages, timing='publish', clock_hz=100.0, context=ros_context)
+    with pytest.raises(ValueError, match='timing must be one of'):
+        PlayerNode(messages, timing='wall', context=ros_context)
+    # The journal's re-timing moves the time that is played.
+    journal = bag_message('/controller/input_journal', 'std_msgs/msg/UInt64MultiArray',
+                          journal_msg([('input:/cmd_vel', 1), ('trigger:/joint_states', 2)]),
+                          600_000_000, 1)
+    command = dataclasses.replace(bag_message(
+        '/cmd_vel', 'std_msgs/msg/Float64MultiArray', Float64MultiArray(data=[1.0]),
+        500_000_000, 1), publish_time=25_000_000)
+    played = journal_timed([*messages, command, journal], 'publish')
+    timed = {(m.topic, m.sequence): m for m in played}
+    assert timed[('/cmd_vel', 1)].publish_time == 20_000_000 - 1000
+    assert timed[('/cmd_vel', 1)].log_time == 500_000_000

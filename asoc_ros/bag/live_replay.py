@@ -87,37 +87,41 @@ def compare_commands(recorded: dict[int, np.ndarray],
                              float(diffs.max())) if common else (math.inf,) * 3))
 
 
-def journal_timed(messages: Sequence[BagMessage]) -> list[BagMessage]:
+def journal_timed(messages: Sequence[BagMessage], timing: str = 'log') -> list[BagMessage]:
     """
     Return the messages, each input re-timed to just before its trigger.
 
     The trigger is the one the input was first taken with (by the input journals), so a
     player puts every input where the recording's nodes took it rather than where the
-    recorder happened to log it.  Messages no journal names keep their log time.
+    recorder happened to log it (or its publisher sent it).  ``timing`` names the time
+    re-timed (:data:`asoc_ros.bag.player.TIMINGS`: ``log_time`` or ``publish_time``).
+    Messages no journal names keep their times.
     """
+    field = f'{timing}_time'
     by_topic: dict[str, dict[int, BagMessage]] = {}
     for m in messages:
         by_topic.setdefault(m.topic, {})[m.sequence] = m
-    before: dict[tuple[str, int], int] = {}  # (topic, seq) -> new log time
+    before: dict[tuple[str, int], int] = {}  # (topic, seq) -> new time
     for name in REGRESSION_NODES:
         last: dict[str, int] = {}
         for jm in sorted(by_topic.get(f'/{name}/input_journal', {}).values(),
                          key=lambda m: m.sequence):
-            trigger, inputs = parse_journal(deserialize_message(jm.data, UInt64MultiArray))
+            trigger, inputs, _ = parse_journal(deserialize_message(jm.data, UInt64MultiArray))
             trigger_msg = by_topic.get(trigger[0], {}).get(trigger[1])
             if trigger_msg is None:
                 continue
-            t = trigger_msg.log_time - 1000  # 1 us before the trigger
+            t = getattr(trigger_msg, field) - 1000  # 1 us before the trigger
             for topic, seq in inputs:
                 for q in range(last.get(topic, 0) + 1, seq + 1):
                     before[(topic, q)] = min(before.get((topic, q), t), t)
                 last[topic] = max(last.get(topic, 0), seq)
-    return [dataclasses.replace(m, log_time=before[(m.topic, m.sequence)])
+    return [dataclasses.replace(m, **{field: before[(m.topic, m.sequence)]})
             if (m.topic, m.sequence) in before else m for m in messages]
 
 
 def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0,
-                timeout: float = 300.0, journal_timing: bool = True) -> LiveComparison:
+                timeout: float = 300.0, journal_timing: bool = True,
+                timing: str = 'publish') -> LiveComparison:
     """
     Replay a bag's sensor and command topics over DDS into fresh nodes.
 
@@ -125,8 +129,11 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
     as separate processes would have); their wheel commands are compared with the recorded
     ones.
 
-    With ``journal_timing`` each input is played just before the trigger the recording's
-    node took it with (:func:`journal_timed`); otherwise at its recorded log time.
+    Paced by the publish times (``timing``, see :class:`asoc_ros.bag.player.PlayerNode`):
+    in a CI run whose recorder fell behind, the log times' bursts overflowed the live
+    nodes' queues and only 778 of 1 088 recorded commands had a live answer.  With
+    ``journal_timing`` each input is played just before the trigger the recording's node
+    took it with (:func:`journal_timed`); otherwise at its recorded time.
 
     :raises BagError: for an unreadable bag, or one without wheel commands.
     """
@@ -160,9 +167,9 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         probe.create_subscription(Float64MultiArray, WHEELS, got[WHEELS].append, qos)
         probe.create_subscription(TwistStamped, CMD_OUT, got[CMD_OUT].append, qos)
-        played = journal_timed(messages) if journal_timing else messages
+        played = journal_timed(messages, timing) if journal_timing else messages
         player = PlayerNode(select(played, topics=inputs), rate=rate, start_paused=True,
-                            context=context)
+                            timing=timing, context=context)
         nodes += [probe, player]
         for node in nodes:
             executor = SingleThreadedExecutor(context=context)

@@ -49,26 +49,47 @@ def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bo
     return False
 
 
+#: What a player paces by: the recorder's receive time (rosbag2's default), or each
+#: message's publish (send) time.
+TIMINGS = ('log', 'publish')
+
+
 class PlayerNode(Node):
     """
     Publishes bag messages on their (remapped) topics with the recorded timing.
 
-    :param messages: Time-ordered messages (see :func:`select`).
+    ``timing='log'`` paces by the time the recorder logged each message, as ``ros2 bag
+    play`` does.  A recorder that fell behind (a slow machine, a full queue) logged its
+    backlog in bursts, and a burst played back overflows its subscribers' queues.
+    ``timing='publish'`` paces by each message's publish time (the DDS source timestamp
+    the recorder kept): the publishers' own timing, what the recorded nodes received
+    modulo transport.  The two are different clocks (the log time may be sim time), so
+    /clock is only offered with the log time.
+
+    :param messages: Messages (see :func:`select`), played in the order of ``timing``.
     :param rate: Playback speed factor (> 0).
     :param loop: Start over at the end.
     :param remap: Topic renames, old -> new.
     :param clock_hz: Publish /clock with bag time at this rate (0 = no clock).
     :param start_paused: Wait for ``~/resume``.
+    :param timing: One of :data:`TIMINGS`.
     :param kwargs: Passed to ``rclpy.node.Node``.
+
+    :raises ValueError: for a rate <= 0, an unknown timing, or /clock with publish timing.
     """
 
     def __init__(self, messages: Sequence[BagMessage], rate: float = 1.0, loop: bool = False,
                  remap: Optional[dict] = None, clock_hz: float = 0.0,
-                 start_paused: bool = False, **kwargs) -> None:
-        super().__init__('replay', **kwargs)
+                 start_paused: bool = False, timing: str = 'log', **kwargs) -> None:
         if not rate > 0:
             raise ValueError(f'rate must be > 0, got {rate}')
-        self.messages = list(messages)
+        if timing not in TIMINGS:
+            raise ValueError(f'timing must be one of {TIMINGS}, got {timing!r}')
+        if timing == 'publish' and clock_hz > 0:
+            raise ValueError("/clock is the bag's log time: not with publish timing")
+        super().__init__('replay', **kwargs)
+        self._time = (lambda m: m.log_time) if timing == 'log' else (lambda m: m.publish_time)
+        self.messages = sorted(messages, key=self._time)
         self.rate, self.loop = rate, loop
         self.remap = remap or {}
         self._bag_publishers = {}
@@ -124,11 +145,11 @@ class PlayerNode(Node):
         while self._paused.is_set() and not self._stop.is_set():
             time.sleep(0.01)
         while not self._stop.is_set():
-            bag_start = self.messages[0].log_time
+            bag_start = self._time(self.messages[0])
             wall_start = time.perf_counter()
             next_clock = 0.0
             for m in self.messages:
-                offset = (m.log_time - bag_start) / 1e9 / self.rate
+                offset = (self._time(m) - bag_start) / 1e9 / self.rate
                 while self.clock_pub is not None and next_clock <= offset:
                     if not self._wait_until(wall_start + next_clock):
                         return

@@ -19,8 +19,12 @@ not taken from the bag but from the reproduced node (a chain: estimator -> odome
 controller), and both versions are compared.  A bag without journals is fed in log-time
 order instead, with recorded intermediate topics; the report says which mode ran.
 
-Longer than 350 lines by a little: the feeding order above and its report are one
-algorithm.
+Steady clock.  The controller also ages its inputs on the steady clock, and its watchdog
+runs on it.  Its journal holds the steady time of each input's last take, which the replay
+gives back to it; a watchdog stop (labelled zeros on the wheel topic, numbered among the
+updates) is replayed at its place among the updates, since it resets the acceleration
+limit the next updates start from.  A run in which the process stalled is then reproduced
+too (before, a CI run with 11 watchdog stops matched 721 of 1 088 commands).
 
 The nodes must start with the bag (``bringup --record`` holds the sim until the recorder
 listens), and get the run's parameters (``--ros-args --params-file`` the
@@ -29,13 +33,15 @@ listens), and get the run's parameters (``--ros-args --params-file`` the
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 from typing import Optional, Sequence
 
 from asoc_ros.bag.format import BagError, import_message
 from asoc_ros.bag.reader import BagMessage, read_messages
+from asoc_ros.bag.regression_report import (  # noqa: F401 - numeric_values: part of the API
+    numeric_values, RegressionReport, TopicResult
+)
 from asoc_ros.nodes.controller import is_watchdog, WHEELS
 from asoc_ros.nodes.journal import parse_journal
 from asoc_ros.safety import Clocks
@@ -44,7 +50,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
-from std_msgs.msg import UInt64MultiArray
+from std_msgs.msg import Float64MultiArray, UInt64MultiArray
 
 #: The nodes replayed, in dependency order (each only consumes the ones before it).
 REGRESSION_NODES = ('terrain_estimator', 'odometry', 'controller')
@@ -58,80 +64,6 @@ def _node_class(name: str):
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     return {'controller': ControllerNode, 'odometry': OdometryNode,
             'terrain_estimator': TerrainEstimatorNode}[name]
-
-
-def numeric_values(msg) -> list[float]:
-    """Every number in a message, fields in definition order, recursively (strings skipped)."""
-    out: list[float] = []
-    for name in msg.get_fields_and_field_types():
-        value = getattr(msg, name)
-        if hasattr(value, 'get_fields_and_field_types'):
-            out.extend(numeric_values(value))
-        elif isinstance(value, (bool, int, float)):
-            out.append(float(value))
-        elif isinstance(value, (str, bytes)):
-            continue
-        else:
-            items = list(value)
-            if items and hasattr(items[0], 'get_fields_and_field_types'):
-                for item in items:
-                    out.extend(numeric_values(item))
-            elif items and not isinstance(items[0], str):
-                out.extend(float(x) for x in items)
-    return out
-
-
-@dataclasses.dataclass
-class TopicResult:
-    """
-    One output topic: recorded vs reproduced, message by message in publish order.
-
-    :ivar topic: Topic name.
-    :ivar recorded: Messages in the bag.
-    :ivar reproduced: Messages the replayed node published.
-    :ivar identical: Pairs whose serialized bytes are equal.
-    :ivar max_abs_diff: Largest difference of any number in any compared pair (inf when a
-        pair differs in shape).
-    """
-
-    topic: str
-    recorded: int
-    reproduced: int
-    identical: int
-    max_abs_diff: float
-
-    def ok(self, tolerance: float) -> bool:
-        return self.recorded == self.reproduced > 0 and self.max_abs_diff <= tolerance
-
-
-@dataclasses.dataclass
-class RegressionReport:
-    """What an offline replay found."""
-
-    mode: str
-    results: list[TopicResult]
-    notes: list[str]
-    #: Computations (journal entries) replayed per node.
-    computations: dict[str, int] = dataclasses.field(default_factory=dict)
-
-    def ok(self, tolerance: float = 1e-9) -> bool:
-        return bool(self.results) and all(r.ok(tolerance) for r in self.results)
-
-    def result(self, topic: str) -> TopicResult:
-        return next(r for r in self.results if r.topic == topic)
-
-    def summary(self, tolerance: float = 1e-9) -> str:
-        lines = [f'offline replay ({self.mode}):']
-        for r in self.results:
-            lines.append(f'  {r.topic}: {r.reproduced} reproduced / {r.recorded} recorded, '
-                         f'{r.identical} bit-identical, max |diff| {r.max_abs_diff:.3g}'
-                         f'{"" if r.ok(tolerance) else "  MISMATCH"}')
-        lines.extend(f'  {name}: {count} computations replayed'
-                     for name, count in self.computations.items())
-        lines.extend(f'  note: {n}' for n in self.notes)
-        lines.append(f'  {"reproduced" if self.ok(tolerance) else "NOT reproduced"} '
-                     f'(tolerance {tolerance:g})')
-        return '\n'.join(lines)
 
 
 def make_node(name: str, context: Context, clocks: Optional[Clocks] = None,
@@ -175,6 +107,7 @@ class _Replayed:
             pub.publish = self._catcher(self.outputs[topic])
         self.journal: list[tuple[tuple[str, int], list[tuple[str, int]]]] = []
         self.done = 0
+        self.watchdog_stops = 0  # replayed, among the outputs on WHEELS
         self.delivered: dict[str, int] = {}
 
     @staticmethod
@@ -224,7 +157,8 @@ class OfflineReplay:
         # recorder's receive time (sim time), as close as a bag gets to when the recorded
         # node took it.  No timeout is near its limit in a healthy run, so decisions repeat.
         self.now = 0.0
-        clocks = Clocks(ros=lambda: self.now, steady=lambda: self.now)
+        self.steady = 0.0  # the journaled steady time, or the log time without one
+        clocks = Clocks(ros=lambda: self.now, steady=lambda: self.steady)
         try:
             for name in REGRESSION_NODES:
                 if name in nodes:
@@ -241,6 +175,18 @@ class OfflineReplay:
                                   f'#{journals[name][0].sequence}, not #1: its state before '
                                   'is unknown, so its outputs are not expected to match')
         self._by_seq: dict[str, dict[int, BagMessage]] = {}
+        self._stops = self._watchdog_stops() if 'controller' in self.replayed else {}
+
+    def _watchdog_stops(self) -> dict[int, int]:
+        """Watchdog stops by how many update commands came before them."""
+        stops: dict[int, int] = {}
+        updates = 0
+        for m in sorted(self.by_topic.get(WHEELS, []), key=lambda m: m.sequence):
+            if is_watchdog(deserialize_message(m.data, Float64MultiArray)):
+                stops[updates] = stops.get(updates, 0) + 1
+            else:
+                updates += 1
+        return stops
 
     # ------------------------------------------------------------------ inputs
 
@@ -274,8 +220,10 @@ class OfflineReplay:
         return self._recorded(topic, seq).log_time, producer.outputs[topic][seq - 1]
 
     def _step(self, r: _Replayed) -> None:
-        trigger, inputs = r.journal[r.done]
+        trigger, inputs, steady = r.journal[r.done]
         r.done += 1
+        if self._stops:
+            self._replay_watchdog(r)
         pending = []
         for topic, seq in inputs:
             for s in range(r.delivered.get(topic, 0) + 1, seq + 1):
@@ -284,12 +232,25 @@ class OfflineReplay:
             r.delivered[topic] = max(seq, r.delivered.get(topic, 0))
         pending.sort(key=lambda item: item[0])
         for log_time, topic, msg in pending:
-            self.now = log_time * 1e-9
-            r.deliver(topic, msg)
+            self._deliver(r, topic, msg, log_time, steady)
         log_time, msg = self._input(*trigger)
         r.delivered[trigger[0]] = trigger[1]
+        self._deliver(r, trigger[0], msg, log_time, steady)
+
+    def _deliver(self, r: _Replayed, topic: str, msg, log_time: int, steady: dict) -> None:
         self.now = log_time * 1e-9
-        r.deliver(trigger[0], msg)
+        # Every message on a topic in one interval gets the steady time of the last one
+        # taken: the node keeps only the last (an older bag: the log time).
+        self.steady = steady.get(topic, self.now)
+        r.deliver(topic, msg)
+
+    def _replay_watchdog(self, r: _Replayed) -> None:
+        """Replay the watchdog stops recorded before the update this step may send."""
+        if r.name != 'controller':
+            return
+        for _ in range(self._stops.pop(len(r.outputs[WHEELS]) - r.watchdog_stops, 0)):
+            r.node.watchdog_stop()
+            r.watchdog_stops += 1
 
     # ------------------------------------------------------------------ run
 
@@ -340,10 +301,15 @@ class OfflineReplay:
             recorded = [deserialize_message(rec.data, cls) for rec in recorded]
             if topic == WHEELS:  # the watchdog's zeros came from the steady clock, not a message
                 watchdog = sum(map(is_watchdog, recorded))
+                replayed = sum(map(is_watchdog, reproduced))
                 recorded = [m for m in recorded if not is_watchdog(m)]
+                reproduced = [m for m in reproduced if not is_watchdog(m)]
                 if watchdog:
                     self.notes.append(f'{watchdog} watchdog zero commands in the bag (no '
-                                      'joint_states for joint_state_timeout) not compared')
+                                      'joint_states for joint_state_timeout), '
+                                      f'{replayed} replayed at their place among the '
+                                      'updates (they reset the acceleration limit), not '
+                                      'compared')
             for rec_msg, out in zip(recorded, reproduced):
                 # Re-serialized, so alignment padding (whatever bytes the C serializer
                 # left there) does not count as a difference.

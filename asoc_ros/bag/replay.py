@@ -6,6 +6,7 @@ Publishes the recorded serialized bytes with the recorded timing and QoS:
     replay run1 --rate 2 --loop --start-offset 3 --topics /joint_states /imu/data
     replay run1 --exclude-regex '/ground_truth/.*' --remap /cmd_vel:=/cmd_vel_old
     replay run1 --clock 100 --start-paused      # then call ~/resume (std_srvs/Trigger)
+    replay run1 --by-publish-time               # the publishers' timing, not the recorder's
     replay run1 --offline --ros-args --params-file out/bringup/parameters.yaml
                                                 # replay as regression (asoc_ros.bag.regression)
 """
@@ -43,6 +44,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         metavar='HZ', help='publish /clock (default 100 Hz when given)')
     parser.add_argument('--start-paused', action='store_true',
                         help='wait for the ~/resume service')
+    parser.add_argument('--by-publish-time', action='store_true',
+                        help="pace by each message's publish (send) time instead of the "
+                        'time the recorder logged it: a recorder that fell behind logged '
+                        'bursts (not with --clock)')
     parser.add_argument('--offline', action='store_true',
                         help='replay as regression: feed the bag through the estimator, '
                         'odometry and controller code (no DDS) and compare their outputs '
@@ -57,6 +62,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return regress_main([str(args.bag), '--tolerance', str(args.tolerance), *ros_args])
     if args.rate <= 0 or args.start_offset < 0 or args.clock < 0:
         parser.error('--rate must be > 0, --start-offset and --clock >= 0')
+    if args.by_publish_time and args.clock:
+        parser.error("--clock publishes the bag's log time: not with --by-publish-time")
     try:
         remap = parse_remaps(args.remap)
         messages = select(list(read_messages(args.bag)), args.topics, args.exclude_regex,
@@ -71,7 +78,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     node = None
     try:
-        node = PlayerNode(messages, args.rate, args.loop, remap, args.clock, args.start_paused)
+        node = PlayerNode(messages, args.rate, args.loop, remap, args.clock, args.start_paused,
+                          'publish' if args.by_publish_time else 'log')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not node.done.is_set():

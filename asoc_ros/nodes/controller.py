@@ -59,7 +59,10 @@ class ControllerNode(Node):
         self._on_joint_update = params.trigger is Trigger.JOINT_STATES
         self._on_cmd_vel = params.trigger is Trigger.CMD_VEL
         self._sensor_clock = self._on_joint_update or self._on_cmd_vel
-        self.journal = InputJournal(self, params.publish_input_journal)
+        self.clocks = clocks or Clocks(ros=lambda: self.get_clock().now().nanoseconds * 1e-9,
+                                       steady=time.monotonic)
+        # With the steady times: they decide whether an input is fresh, as its stamp does.
+        self.journal = InputJournal(self, params.publish_input_journal, self.clocks.steady)
         if self.journal.enabled and not self._on_joint_update:
             raise ValueError('publish_input_journal needs trigger: joint_states (timer '
                              'updates depend on when /clock arrives, which no bag can tell)')
@@ -68,9 +71,6 @@ class ControllerNode(Node):
             raise ValueError(f'wheel_joints must name each of {wheel_joint_names(n)} once')
         self._order = np.array([wheel_joint_names(n).index(j) for j in self.wheel_joints])
         self.controller = AsocController(self.robot, params.control)
-
-        self.clocks = clocks or Clocks(ros=lambda: self.get_clock().now().nanoseconds * 1e-9,
-                                       steady=time.monotonic)
         self.inputs = Freshness(params.time_jump_threshold)
         self.joints = JointStateView(n)
         self._last_update: Optional[float] = None
@@ -106,7 +106,7 @@ class ControllerNode(Node):
         # The watchdog runs on the steady clock: a dead, paused or reset sim stops /clock
         # and /joint_states together, and a ros2_control velocity controller would hold
         # the last command for ever.  Zeros at a low rate until joint states return.
-        self.create_timer(1.0 / params.watchdog_rate, self._watchdog,
+        self.create_timer(1.0 / params.watchdog_rate, self.watchdog,
                           clock=RclClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f'controller on {params.trigger.value}'
@@ -239,16 +239,22 @@ class ControllerNode(Node):
         self.controller.reset()
         self._publish(np.zeros(self.robot.num_wheels), np.zeros(3))
 
-    def _watchdog_stop(self) -> None:
-        # Only the wheel command: it is what stops the base.  Labelled, so a replay can
-        # tell these (driven by the steady clock, not by any message) from the updates.
+    def watchdog_stop(self) -> None:
+        """
+        Send the watchdog's zero wheel command and forget the last command.
+
+        Only the wheel command: it is what stops the base.  Labelled, so a replay can tell
+        these (driven by the steady clock, not by any message) from the updates, and call
+        this at the same place among them: the reset changes what the next update sends.
+        """
         self.controller.reset()
         msg = Float64MultiArray(data=[0.0] * self.robot.num_wheels)
         msg.layout.dim = [MultiArrayDimension(label=WATCHDOG_LABEL, size=self.robot.num_wheels,
                                               stride=self.robot.num_wheels)]
         self.pub_wheels.publish(msg)
 
-    def _watchdog(self) -> None:
+    def watchdog(self) -> None:
+        """Zero wheel commands while no joint_states arrived for joint_state_timeout."""
         arrived = self._joints_arrived
         timeout = self.params.joint_state_timeout
         if arrived is not None and self.clocks.steady() - arrived <= timeout:
@@ -261,7 +267,7 @@ class ControllerNode(Node):
                 self.get_logger().error(
                     f'no joint_states for {timeout} s (sim or drivers dead, paused or '
                     'reset): sending zero wheel commands until they return')
-        self._watchdog_stop()
+        self.watchdog_stop()
 
     def _update(self) -> None:
         now = self._now()

@@ -6,7 +6,7 @@ Replay as regression (:mod:`asoc_ros.bag.regression`) feeds them back in that or
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple, Optional
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -27,18 +27,27 @@ class InputJournal:
     stores the same numbers in the MCAP ``sequence`` field, so an offline replay can give
     the node exactly those messages in that order.  Costs one small message per trigger.
 
+    A node whose decisions also depend on the steady clock (the controller ages its
+    inputs on it, so a stalled process stops the wheels) passes that clock: each entry
+    then also holds, labelled ``steady:<topic>``, the steady time in ns at which the last
+    message on each topic was taken, which no recorder can see either.
+
     :param node: The node.
     :param enabled: Publish the journal (parameter ``publish_input_journal``); when False the
         subscriptions are plain ones.
+    :param steady: The node's steady clock (float seconds), journaled when given.
     """
 
     TOPIC = '~/input_journal'
 
-    def __init__(self, node: Node, enabled: bool) -> None:
+    def __init__(self, node: Node, enabled: bool,
+                 steady: Optional[Callable[[], float]] = None) -> None:
         self.node = node
         self.enabled = enabled
+        self._steady = steady
         self._labels: list[str] = []
         self._seq: list[int] = []
+        self._taken: list[int] = []  # steady ns of the last take, per topic
         self._pub = node.create_publisher(UInt64MultiArray, self.TOPIC, QoSProfile(depth=100)) \
             if enabled else None
 
@@ -54,10 +63,13 @@ class InputJournal:
         name = self.node.resolve_topic_name(topic)
         self._labels.append(f'{"trigger" if trigger else "input"}:{name}')
         self._seq.append(0)
+        self._taken.append(0)
 
         def journaled(msg, info) -> None:
             seq = info.get('publication_sequence_number')
             self._seq[slot] = seq if seq is not None else 0
+            if self._steady is not None:
+                self._taken[slot] = max(0, round(self._steady() * 1e9))
             callback(msg)
             if trigger:
                 self._publish()
@@ -66,25 +78,45 @@ class InputJournal:
 
     def _publish(self) -> None:
         msg = UInt64MultiArray()
+        labels, data = list(self._labels), list(self._seq)
+        if self._steady is not None:
+            labels += [f'steady:{label.split(":", 1)[1]}' for label in self._labels]
+            data += self._taken
         msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
-                          for label in self._labels]
-        msg.data = self._seq
+                          for label in labels]
+        msg.data = data
         self._pub.publish(msg)
 
 
-def parse_journal(msg) -> tuple[tuple[str, int], list[tuple[str, int]]]:
+class JournalEntry(NamedTuple):
     """
-    Return an ``~/input_journal`` message as ``((trigger topic, seq), [(input topic, seq)...])``.
+    One ``~/input_journal`` message.
+
+    :ivar trigger: (trigger topic, sequence number).
+    :ivar inputs: [(input topic, sequence number of the last message taken), ...].
+    :ivar steady: Steady time (s) of the last take per topic, when the node journals it.
+    """
+
+    trigger: tuple[str, int]
+    inputs: list[tuple[str, int]]
+    steady: dict[str, float]
+
+
+def parse_journal(msg) -> JournalEntry:
+    """
+    Return an ``~/input_journal`` message as a :class:`JournalEntry`.
 
     :raises ValueError: when no dimension is labelled ``trigger:``.
     """
-    trigger, inputs = None, []
+    trigger, inputs, steady = None, [], {}
     for dim, seq in zip(msg.layout.dim, msg.data):
         kind, topic = dim.label.split(':', 1)
         if kind == 'trigger':
             trigger = (topic, int(seq))
+        elif kind == 'steady':
+            steady[topic] = int(seq) * 1e-9
         else:
             inputs.append((topic, int(seq)))
     if trigger is None:
         raise ValueError('an input journal entry without a trigger topic')
-    return trigger, inputs
+    return JournalEntry(trigger, inputs, steady)
