@@ -4,9 +4,11 @@ Replay as regression of a run in which the controller's process stalled.
 A stall is decided on the steady clock, which no message carries: the watchdog's zeros
 (joint states late by more than joint_state_timeout) reset the acceleration limit, and a
 command older than cmd_vel_timeout on the steady clock stops the wheels however fresh its
-stamp.  A controller is recorded here offline -- its journal on, its callbacks called
-with the sequence numbers a DDS reader would get, its clocks ours -- through two stalls,
-and the offline replay must give every command bit for bit.  Each mechanism is also taken
+stamp.  And a recorder that fell behind logs messages at its own, later, clock, against
+which their stamps look old.  A controller is recorded here offline -- its journal on,
+its callbacks called with the sequence numbers a DDS reader would get, its clocks ours --
+through two stalls and a lagging recorder, and the offline replay must give every command
+bit for bit.  Each mechanism is also taken
 out of the bag once, and the replay must then say the run is not reproduced: the checks
 above could not pass without it.
 """
@@ -29,6 +31,7 @@ pytestmark = pytest.mark.node
 
 STEP_NS = 10_000_000
 WATCHDOG_STALL_AT, COMMAND_STALL_AT, STEPS = 40, 70, 110
+RECORDER_BEHIND = range(85, 100)  # steps the recorder logged 0.7 s late
 
 
 def type_name(msg) -> str:
@@ -39,7 +42,7 @@ class Recording:
     """A journaled controller driven by hand; every message in and out kept as a bag's."""
 
     def __init__(self, context) -> None:
-        self.t_ns, self.steady = 0, 1000.0
+        self.t_ns, self.steady, self.lag_ns = 0, 1000.0, 0
         clocks = Clocks(ros=lambda: self.t_ns * 1e-9, steady=lambda: self.steady)
         self.node = ControllerNode(context=context, clocks=clocks, parameter_overrides=[
             Parameter('publish_input_journal', value=True),
@@ -52,8 +55,9 @@ class Recording:
 
     def _keep(self, topic: str, msg) -> int:
         seq = self.sequence[topic] = self.sequence.get(topic, 0) + 1
+        log_time = self.t_ns + self.lag_ns
         self.messages.append(BagMessage(topic, type_name(msg), serialize_message(msg),
-                                        self.t_ns, self.t_ns, QosProfile(), seq))
+                                        log_time, log_time, QosProfile(), seq))
         return seq
 
     def _recorder(self, topic: str):
@@ -76,6 +80,7 @@ class Recording:
         for k in range(STEPS):
             self.t_ns = k * STEP_NS
             self.steady += 0.01
+            self.lag_ns = 700_000_000 if k in RECORDER_BEHIND else 0
             if k == WATCHDOG_STALL_AT:  # no joint states for 0.31 s: two watchdog stops
                 for _ in range(3):  # at 0.11 (not yet), 0.21 and 0.31 s
                     self.steady += 0.1
@@ -140,17 +145,18 @@ def test_without_the_watchdog_stops_the_replay_fails(recorded, tmp_path):
     assert report.result(WHEELS).identical < STEPS - 5, report.summary()
 
 
-def test_without_the_journaled_steady_times_the_replay_fails(recorded, tmp_path):
-    def without_steady(m: BagMessage) -> BagMessage:
+@pytest.mark.parametrize('clock', ['steady', 'ros'])
+def test_without_the_journaled_clocks_the_replay_fails(recorded, tmp_path, clock):
+    def without(m: BagMessage) -> BagMessage:
         if not m.topic.endswith('/input_journal'):
             return m
         msg = deserialize_message(m.data, UInt64MultiArray)
-        keep = [i for i, d in enumerate(msg.layout.dim) if not d.label.startswith('steady:')]
+        keep = [i for i, d in enumerate(msg.layout.dim) if not d.label.startswith(clock + ':')]
         assert len(keep) < len(msg.layout.dim)  # it was there
         data = list(msg.data)
         msg.layout.dim = [msg.layout.dim[i] for i in keep]
         msg.data = [data[i] for i in keep]
         return dataclasses.replace(m, data=serialize_message(msg))
-    write_bag(tmp_path / 'bag', [without_steady(m) for m in recorded])
+    write_bag(tmp_path / 'bag', [without(m) for m in recorded])
     report = regress(tmp_path / 'bag', nodes=['controller'])
     assert not report.ok(0.0), report.summary()

@@ -106,7 +106,7 @@ def journal_timed(messages: Sequence[BagMessage], timing: str = 'log') -> list[B
         last: dict[str, int] = {}
         for jm in sorted(by_topic.get(f'/{name}/input_journal', {}).values(),
                          key=lambda m: m.sequence):
-            trigger, inputs, _ = parse_journal(deserialize_message(jm.data, UInt64MultiArray))
+            trigger, inputs, *_ = parse_journal(deserialize_message(jm.data, UInt64MultiArray))
             trigger_msg = by_topic.get(trigger[0], {}).get(trigger[1])
             if trigger_msg is None:
                 continue

@@ -19,11 +19,11 @@ not taken from the bag but from the reproduced node (a chain: estimator -> odome
 controller), and both versions are compared.  A bag without journals is fed in log-time
 order instead, with recorded intermediate topics; the report says which mode ran.
 
-Steady clock.  The controller also ages its inputs on the steady clock, and its watchdog
-runs on it.  Its journal holds the steady time of each input's last take, which the replay
-gives back to it; a watchdog stop (labelled zeros on the wheel topic, numbered among the
-updates) is replayed at its place among the updates, since it resets the acceleration
-limit the next updates start from.  A run in which the process stalled is then reproduced
+Clocks.  The controller also ages its inputs on the steady clock, its watchdog runs on it,
+and it checks stamps against its ROS clock.  Its journal holds both clocks at each input's
+last take, which the replay gives back to it; a watchdog stop (labelled zeros on the
+wheel topic, numbered among the updates) is replayed at its place among the updates, since
+it resets the acceleration limit the next updates start from.  A run in which the process stalled is then reproduced
 too (before, a CI run with 11 watchdog stops matched 721 of 1 088 commands).
 
 The nodes must start with the bag (``bringup --record`` holds the sim until the recorder
@@ -143,7 +143,9 @@ class OfflineReplay:
         self.by_topic: dict[str, list[BagMessage]] = {}
         for m in sorted(messages, key=lambda m: m.log_time):
             self.by_topic.setdefault(m.topic, []).append(m)
-        journals = {n: self.by_topic.get(f'/{n}/input_journal', []) for n in REGRESSION_NODES}
+        # In the order the node published them: a recorder that fell behind logged some late.
+        journals = {n: sorted(self.by_topic.get(f'/{n}/input_journal', []),
+                              key=lambda m: m.sequence) for n in REGRESSION_NODES}
         self.mode = 'input journals' if any(journals.values()) else 'log order (no journals)'
         if nodes is None:
             nodes = [n for n in REGRESSION_NODES if journals[n]] or list(REGRESSION_NODES)
@@ -220,7 +222,7 @@ class OfflineReplay:
         return self._recorded(topic, seq).log_time, producer.outputs[topic][seq - 1]
 
     def _step(self, r: _Replayed) -> None:
-        trigger, inputs, steady = r.journal[r.done]
+        trigger, inputs, steady, ros = r.journal[r.done]
         r.done += 1
         if self._stops:
             self._replay_watchdog(r)
@@ -232,16 +234,18 @@ class OfflineReplay:
             r.delivered[topic] = max(seq, r.delivered.get(topic, 0))
         pending.sort(key=lambda item: item[0])
         for log_time, topic, msg in pending:
-            self._deliver(r, topic, msg, log_time, steady)
+            self._deliver(r, topic, msg, log_time, steady, ros)
         log_time, msg = self._input(*trigger)
         r.delivered[trigger[0]] = trigger[1]
-        self._deliver(r, trigger[0], msg, log_time, steady)
+        self._deliver(r, trigger[0], msg, log_time, steady, ros)
 
-    def _deliver(self, r: _Replayed, topic: str, msg, log_time: int, steady: dict) -> None:
-        self.now = log_time * 1e-9
-        # Every message on a topic in one interval gets the steady time of the last one
-        # taken: the node keeps only the last (an older bag: the log time).
-        self.steady = steady.get(topic, self.now)
+    def _deliver(self, r: _Replayed, topic: str, msg, log_time: int, steady: dict,
+                 ros: dict) -> None:
+        # Every message on a topic in one interval gets the clocks of the last one taken:
+        # the node keeps only the last.  Without journaled clocks (an older bag, or a node
+        # that decides on its messages alone): the log time.
+        self.now = ros.get(topic, log_time * 1e-9)
+        self.steady = steady.get(topic, log_time * 1e-9)
         r.deliver(topic, msg)
 
     def _replay_watchdog(self, r: _Replayed) -> None:

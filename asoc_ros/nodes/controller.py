@@ -61,8 +61,8 @@ class ControllerNode(Node):
         self._sensor_clock = self._on_joint_update or self._on_cmd_vel
         self.clocks = clocks or Clocks(ros=lambda: self.get_clock().now().nanoseconds * 1e-9,
                                        steady=time.monotonic)
-        # With the steady times: they decide whether an input is fresh, as its stamp does.
-        self.journal = InputJournal(self, params.publish_input_journal, self.clocks.steady)
+        # With the clocks: they decide whether an input is fresh, as its stamp does.
+        self.journal = InputJournal(self, params.publish_input_journal, self.clocks)
         if self.journal.enabled and not self._on_joint_update:
             raise ValueError('publish_input_journal needs trigger: joint_states (timer '
                              'updates depend on when /clock arrives, which no bag can tell)')

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple, Optional
 
+from asoc_ros.safety import Clocks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from std_msgs.msg import MultiArrayDimension, UInt64MultiArray
@@ -27,27 +28,28 @@ class InputJournal:
     stores the same numbers in the MCAP ``sequence`` field, so an offline replay can give
     the node exactly those messages in that order.  Costs one small message per trigger.
 
-    A node whose decisions also depend on the steady clock (the controller ages its
-    inputs on it, so a stalled process stops the wheels) passes that clock: each entry
-    then also holds, labelled ``steady:<topic>``, the steady time in ns at which the last
-    message on each topic was taken, which no recorder can see either.
+    A node whose decisions also depend on its clocks (the controller ages its inputs on
+    the steady clock, so a stalled process stops the wheels, and checks stamps against
+    its ROS clock) passes them: each entry then also holds, labelled ``steady:<topic>``
+    and ``ros:<topic>``, the two clocks in ns when the last message on each topic was
+    taken, which no recorder can see either (its log time is its own clock).
 
     :param node: The node.
     :param enabled: Publish the journal (parameter ``publish_input_journal``); when False the
         subscriptions are plain ones.
-    :param steady: The node's steady clock (float seconds), journaled when given.
+    :param clocks: The node's clocks, journaled when given.
     """
 
     TOPIC = '~/input_journal'
 
-    def __init__(self, node: Node, enabled: bool,
-                 steady: Optional[Callable[[], float]] = None) -> None:
+    def __init__(self, node: Node, enabled: bool, clocks: Optional[Clocks] = None) -> None:
         self.node = node
         self.enabled = enabled
-        self._steady = steady
+        self._clocks = clocks
         self._labels: list[str] = []
         self._seq: list[int] = []
-        self._taken: list[int] = []  # steady ns of the last take, per topic
+        self._steady: list[int] = []  # ns at the last take, per topic
+        self._ros: list[int] = []
         self._pub = node.create_publisher(UInt64MultiArray, self.TOPIC, QoSProfile(depth=100)) \
             if enabled else None
 
@@ -63,13 +65,15 @@ class InputJournal:
         name = self.node.resolve_topic_name(topic)
         self._labels.append(f'{"trigger" if trigger else "input"}:{name}')
         self._seq.append(0)
-        self._taken.append(0)
+        self._steady.append(0)
+        self._ros.append(0)
 
         def journaled(msg, info) -> None:
             seq = info.get('publication_sequence_number')
             self._seq[slot] = seq if seq is not None else 0
-            if self._steady is not None:
-                self._taken[slot] = max(0, round(self._steady() * 1e9))
+            if self._clocks is not None:
+                self._steady[slot] = max(0, round(self._clocks.steady() * 1e9))
+                self._ros[slot] = max(0, round(self._clocks.ros() * 1e9))
             callback(msg)
             if trigger:
                 self._publish()
@@ -79,9 +83,10 @@ class InputJournal:
     def _publish(self) -> None:
         msg = UInt64MultiArray()
         labels, data = list(self._labels), list(self._seq)
-        if self._steady is not None:
-            labels += [f'steady:{label.split(":", 1)[1]}' for label in self._labels]
-            data += self._taken
+        if self._clocks is not None:
+            topics = [label.split(':', 1)[1] for label in self._labels]
+            labels += [f'steady:{t}' for t in topics] + [f'ros:{t}' for t in topics]
+            data += self._steady + self._ros
         msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
                           for label in labels]
         msg.data = data
@@ -95,11 +100,13 @@ class JournalEntry(NamedTuple):
     :ivar trigger: (trigger topic, sequence number).
     :ivar inputs: [(input topic, sequence number of the last message taken), ...].
     :ivar steady: Steady time (s) of the last take per topic, when the node journals it.
+    :ivar ros: ROS time (s) of the last take per topic, when the node journals it.
     """
 
     trigger: tuple[str, int]
     inputs: list[tuple[str, int]]
     steady: dict[str, float]
+    ros: dict[str, float]
 
 
 def parse_journal(msg) -> JournalEntry:
@@ -108,15 +115,15 @@ def parse_journal(msg) -> JournalEntry:
 
     :raises ValueError: when no dimension is labelled ``trigger:``.
     """
-    trigger, inputs, steady = None, [], {}
+    trigger, inputs, clocks = None, [], {'steady': {}, 'ros': {}}
     for dim, seq in zip(msg.layout.dim, msg.data):
         kind, topic = dim.label.split(':', 1)
         if kind == 'trigger':
             trigger = (topic, int(seq))
-        elif kind == 'steady':
-            steady[topic] = int(seq) * 1e-9
+        elif kind in clocks:
+            clocks[kind][topic] = int(seq) * 1e-9
         else:
             inputs.append((topic, int(seq)))
     if trigger is None:
         raise ValueError('an input journal entry without a trigger topic')
-    return JournalEntry(trigger, inputs, steady)
+    return JournalEntry(trigger, inputs, clocks['steady'], clocks['ros'])
