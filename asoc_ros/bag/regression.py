@@ -23,8 +23,9 @@ Clocks.  The controller also ages its inputs on the steady clock, its watchdog r
 and it checks stamps against its ROS clock.  Its journal holds both clocks at each input's
 last take, which the replay gives back to it; a watchdog stop (labelled zeros on the
 wheel topic, numbered among the updates) is replayed at its place among the updates, since
-it resets the acceleration limit the next updates start from.  A run in which the process stalled is then reproduced
-too (before, a CI run with 11 watchdog stops matched 721 of 1 088 commands).
+it resets the acceleration limit the next updates start from.  A run in which the process
+stalled is then reproduced too (before, a CI run with 11 watchdog stops matched 721 of
+1 088 commands).
 
 The nodes must start with the bag (``bringup --record`` holds the sim until the recorder
 listens), and get the run's parameters (``--ros-args --params-file`` the
