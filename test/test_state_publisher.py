@@ -93,7 +93,8 @@ def test_description_and_tf_place_every_link_where_mujoco_has_it(ros_context):
         for _ in range(150):
             world.step(np.tile([4.0, 6.0], robot.num_modules))
         mujoco.mj_forward(world.model, world.data)
-        assert wait_for(lambda: listener.pub.get_subscription_count() > 0, 10.0)
+        assert wait_for(lambda: listener.pub.get_subscription_count() > 0
+                        and node.pub_tf.get_subscription_count() > 0, 10.0)
         listener.pub.publish(state_of(world, 12.5))
         assert wait_for(lambda: listener.tf_count() >= 1, 10.0)
         transforms = listener.tf[0].transforms
@@ -126,7 +127,8 @@ def test_rigid_robot_has_static_mounts_and_bad_states_are_ignored(ros_context):
         assert sorted(t.child_frame_id for t in listener.static.transforms) == [
             f'r1/asoc_{n}_carriage' for n in range(1, 5)]
         assert {t.header.frame_id for t in listener.static.transforms} == {'r1/base_link'}
-        assert wait_for(lambda: listener.pub.get_subscription_count() > 0, 10.0)
+        assert wait_for(lambda: listener.pub.get_subscription_count() > 0
+                        and node.pub_tf.get_subscription_count() > 0, 10.0)
         names = JointNames(4).joint_states
 
         def send(t, value=0.1):
@@ -150,3 +152,28 @@ def test_rigid_robot_has_static_mounts_and_bad_states_are_ignored(ros_context):
         spinner.stop()
         node.destroy_node()
         listener.node.destroy_node()
+
+
+def test_tf_is_composed_only_while_someone_subscribes(ros_context):
+    from asoc_ros.nodes.state_publisher import StatePublisherNode
+    node = StatePublisherNode(context=ros_context,
+                              parameter_overrides=[Parameter('publish_frequency', value=0.0)])
+    sent = []
+    publish = node.pub_tf.publish
+    node.pub_tf.publish = lambda msg: (sent.append(msg), publish(msg))
+    on_joints = next(s.callback for s in node.subscriptions if s.topic_name == '/joint_states')
+    names = JointNames(4).joint_states
+    msg = JointState(name=names, position=[0.1] * len(names))
+    try:
+        on_joints(msg)  # nobody subscribes /tf: nothing is composed
+        assert sent == []
+        listener = Listener(ros_context)
+        assert wait_for(lambda: node.pub_tf.get_subscription_count() > 0, 10.0)
+        on_joints(msg)
+        assert len(sent) == 1 and len(sent[0].transforms) == len(names)
+        listener.node.destroy_node()
+        assert wait_for(lambda: node.pub_tf.get_subscription_count() == 0, 10.0)
+        on_joints(msg)
+        assert len(sent) == 1
+    finally:
+        node.destroy_node()

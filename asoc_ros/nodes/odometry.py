@@ -190,8 +190,8 @@ class OdometryNode(Node):
         msg.twist.covariance = np.diag([slip ** 2, slip ** 2, 1e3, 1e3, 1e3,
                                         (slip / self.robot.body_radius) ** 2]).ravel().tolist()
         self.pub_odom.publish(msg)
-        if self.pub_tf is not None:
-            p = self.params
+        if self.pub_tf is not None and self.pub_tf.get_subscription_count() > 0:
+            p = self.params  # (nobody subscribed: a volatile topic, nobody misses it)
             self.pub_tf.publish(TFMessage(transforms=[
                 _planar(p.map_frame, p.odom_frame, est.map_from_odom(), stamp),
                 _planar(p.odom_frame, p.base_frame, est.dead_reckoning, stamp)]))

@@ -6,7 +6,9 @@
   ``robot.*`` parameters;
 * publishes the fixed joints once on ``/tf_static`` (transient local) and, for every
   ``/joint_states`` (at most ``publish_frequency`` per second), the moving joints on
-  ``/tf``, stamped with the joint state's stamp.
+  ``/tf``, stamped with the joint state's stamp -- while anyone subscribes ``/tf``: the
+  transforms are nobody's input here, and composing a message nobody takes cost every
+  step of the graph (doc/sim.md).
 
 The same topics, QoS and frame names as ``robot_state_publisher`` fed this URDF, so the
 launch file can use the real one on a full Jazzy install and nothing downstream notices.
@@ -40,6 +42,10 @@ class StatePublisherNode(Node):
         self.urdf = build_urdf(self.robot)
         self.joints = parse_joints(self.urdf)
         self._last_stamp: Optional[float] = None
+        # One TransformStamped per moving joint, filled anew for every /tf message: building
+        # 16 of them cost 0.76 of the 0.94 ms a joint state took (rclpy serialises at
+        # publish, so reusing them is safe).
+        self._moving: dict[str, TransformStamped] = {}
         self.pub_description = self.create_publisher(String, '/robot_description', LATCHED)
         self.pub_static = self.create_publisher(TFMessage, '/tf_static', LATCHED)
         self.pub_tf = self.create_publisher(TFMessage, '/tf', 100)
@@ -62,6 +68,8 @@ class StatePublisherNode(Node):
         if len(msg.position) != len(msg.name):
             throttled(self, 'error', 'ignored joint_states: position and name lengths differ', 5.0)
             return
+        if self.pub_tf.get_subscription_count() == 0:
+            return  # nobody listens: a volatile topic, so nobody misses anything
         stamp = time_of(msg.header.stamp)
         frequency = self.params.publish_frequency
         if (frequency > 0 and self._last_stamp is not None
@@ -73,7 +81,18 @@ class StatePublisherNode(Node):
             return
         self._last_stamp = stamp
         self.pub_tf.publish(TFMessage(transforms=[
-            self._message(joint, xyz, q, msg.header.stamp) for joint, xyz, q in transforms]))
+            self._filled(joint, xyz, q, msg.header.stamp) for joint, xyz, q in transforms]))
+
+    def _filled(self, joint, xyz, q, stamp) -> TransformStamped:
+        out = self._moving.get(joint.name)
+        if out is None:
+            out = self._moving[joint.name] = self._message(joint, xyz, q, stamp)
+            return out
+        out.header.stamp = stamp
+        t, r = out.transform.translation, out.transform.rotation
+        t.x, t.y, t.z = float(xyz[0]), float(xyz[1]), float(xyz[2])
+        r.w, r.x, r.y, r.z = float(q[0]), float(q[1]), float(q[2]), float(q[3])
+        return out
 
 
 def main(args=None) -> int:
