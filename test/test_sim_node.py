@@ -16,6 +16,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
+from tf2_msgs.msg import TFMessage
 
 pytestmark = pytest.mark.node
 
@@ -26,7 +27,8 @@ class Probe(TopicWatcher):
     TOPICS = {'/joint_states': JointState, '/asoc_1/axle_wrench': WrenchStamped,
               '/asoc_4/axle_wrench': WrenchStamped, '/imu/data': Imu,
               '/ground_truth/odom': Odometry, '/position_fix': PoseWithCovarianceStamped,
-              '/ground_truth/terrain_inclination': Float64MultiArray, '/clock': Clock}
+              '/ground_truth/terrain_inclination': Float64MultiArray, '/clock': Clock,
+              '/tf': TFMessage}
 
     def __init__(self, context):
         super().__init__(context, self.TOPICS, name='probe')
@@ -97,6 +99,9 @@ def test_publishes_every_topic_a_real_robot_would(sim):
     assert 20.0 < wrench.wrench.force.z < 120.0  # carries a share of 22 kg
     odom = probe.last['/ground_truth/odom']
     assert (odom.header.frame_id, odom.child_frame_id) == ('map', 'base_link_ground_truth')
+    # Its own frame on /tf (composed while someone subscribes, as here), never base_link.
+    (truth,) = probe.last['/tf'].transforms
+    assert (truth.header.frame_id, truth.child_frame_id) == ('map', 'base_link_ground_truth')
     beta, gamma = inclination_from_msg(probe.last['/ground_truth/terrain_inclination'], 4)
     assert beta.shape == (4,) and gamma.shape == (4, 2)
     imu = probe.last['/imu/data']

@@ -80,7 +80,7 @@ class SimOutputs:
         self._odom_msg = msgs.ground_truth_odom(raw, stamp, params.map_frame,
                                                 params.ground_truth_frame, self._odom_msg)
         out.append((self.odom, self._odom_msg))
-        if params.publish_ground_truth_tf:
+        if params.publish_ground_truth_tf and self.tf.get_subscription_count() > 0:
             out.append((self.tf, TFMessage(transforms=[transform_message(
                 params.map_frame, params.ground_truth_frame, raw.base_position,
                 raw.base_orientation, stamp)])))
