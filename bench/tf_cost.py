@@ -5,7 +5,9 @@ Benchmark: what /tf costs the main job, with and without it in the same run.
 Runs ``bringup`` (the square on sigma = 3 cm terrain, real time) in its own process, with
 the state publisher and the transforms (the default) and with ``--no-tf`` as the baseline,
 alternated twice each, and prints the CPU time (user + system of the process) of each.
-Run: ``./run.sh bench tf``.
+The nodes compose /tf only while someone subscribes it, so "with /tf" runs twice: alone,
+and with a /tf subscriber in this process (as RViz or Foxglove would be; its own CPU is
+not the main job's and is not counted).  Run: ``./run.sh bench tf``.
 """
 import json
 import os
@@ -13,6 +15,7 @@ import resource
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 REPEATS = 2
@@ -33,14 +36,60 @@ def run(extra, out_dir):
     return cpu, wall, summary['rms_pct_body']
 
 
+class TfListener:
+    """A /tf subscriber, on or off, spinning in a thread of this process; counts messages."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        rclpy.init()
+        self.node = rclpy.create_node('tf_cost_listener')
+        self.received = 0
+        self.sub = None
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def listen(self, on: bool) -> None:
+        from tf2_msgs.msg import TFMessage
+        if on and self.sub is None:
+            self.sub = self.node.create_subscription(TFMessage, '/tf', self._count, 100)
+        elif not on and self.sub is not None:
+            self.node.destroy_subscription(self.sub)
+            self.sub = None
+
+    def _count(self, msg) -> None:
+        self.received += 1
+
+    def close(self) -> None:
+        import rclpy
+        self.executor.shutdown(timeout_sec=2.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def main() -> int:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
-    runs = {'without /tf (baseline)': [], 'with /tf': []}
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(REPEATS):  # alternated, so a slow spell of the VM hits both
-            runs['without /tf (baseline)'].append(run(['--no-tf'], os.path.join(tmp, f'a{k}')))
-            runs['with /tf'].append(run([], os.path.join(tmp, f'b{k}')))
+    configurations = [('without /tf (baseline)', ['--no-tf'], False),
+                      ('with /tf, nobody subscribed', [], False),
+                      ('with /tf and a subscriber', [], True)]
+    runs = {label: [] for label, _, _ in configurations}
+    listener = TfListener()
+    received = []
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for k in range(REPEATS):  # alternated, so a slow spell of the VM hits all
+                for i, (label, extra, subscribed) in enumerate(configurations):
+                    listener.listen(subscribed)
+                    before = listener.received
+                    runs[label].append(run(extra, os.path.join(tmp, f'{i}_{k}')))
+                    if subscribed:
+                        received.append(listener.received - before)
+    finally:
+        listener.close()
+    print(f'/tf messages the subscriber got per run: {received}')
     cpu = {}
     for label, results in runs.items():
         cpus = [r[0] for r in results]
@@ -49,10 +98,14 @@ def main() -> int:
         rms = ', '.join(f'{r[2]:.2f}' for r in results)
         print(f'main job {label:23}: {cpu[label]:6.2f} s CPU mean of {len(cpus)} '
               f'({", ".join(f"{c:.2f}" for c in cpus)}; of a core: {shares}); RMS {rms} %')
-    base, tf = cpu['without /tf (baseline)'], cpu['with /tf']
-    print(f'/tf costs {tf - base:+.2f} s CPU ({100 * (tf / base - 1):+.1f} %) for the state '
-          'publisher (20 Hz), the odometry transforms and the sim ground truth (100 Hz each)')
-    return 0 if base > 0 and tf > 0 else 1
+    base = cpu['without /tf (baseline)']
+    for label in ('with /tf, nobody subscribed', 'with /tf and a subscriber'):
+        print(f'{label}: /tf costs {cpu[label] - base:+.2f} s CPU '
+              f'({100 * (cpu[label] / base - 1):+.1f} %)')
+    print('(the state publisher at 20 Hz, the odometry transforms and the sim ground truth '
+          'at 100 Hz each)')
+    # A subscriber that got nothing measured nothing: say so with the exit status.
+    return 0 if base > 0 and all(n > 100 for n in received) else 1
 
 
 if __name__ == '__main__':
