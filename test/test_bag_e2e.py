@@ -199,6 +199,10 @@ def test_ros_args_pass_through_and_a_failed_start_leaves_nothing(tmp_path):
     result = run('asoc_ros.bag.replay', str(played), '-r', '20', '--ros-args', '-r',
                  '__node:=player_x')
     assert result.returncode == 0 and 'published 100 of 100' in result.stdout, result.stderr
+    result = run('asoc_ros.bag.replay', str(played), '-r', '20', '--by-publish-time')
+    assert result.returncode == 0 and 'published 100 of 100' in result.stdout, result.stderr
+    result = run('asoc_ros.bag.replay', str(played), '--by-publish-time', '--clock')
+    assert result.returncode == 2 and 'not with --by-publish-time' in result.stderr
     bad_params = tmp_path / 'params.yaml'
     bad_params.write_text('controller: [ros__parameters\n')
     failed = tmp_path / 'never'

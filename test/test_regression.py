@@ -9,6 +9,7 @@ import threading
 
 from asoc_ros.bag.format import BagError, BagWriter, QosProfile
 from asoc_ros.bag.live_replay import compare_commands, journal_timed
+from asoc_ros.bag.player import has_publish_times
 from asoc_ros.bag.reader import BagMessage
 from asoc_ros.bag.regression import numeric_values, regress
 from asoc_ros.nodes.journal import InputJournal
@@ -184,6 +185,11 @@ def test_a_player_by_publish_time_undoes_a_recorders_bursts(ros_context):
         PlayerNode(messages, timing='publish', clock_hz=100.0, context=ros_context)
     with pytest.raises(ValueError, match='timing must be one of'):
         PlayerNode(messages, timing='wall', context=ros_context)
+    # A message whose publish time is its log time has none of its own: no mixed clocks.
+    without = [*messages, bag_message('/joint_states', js, JointState(), 600_000_000, 4)]
+    assert has_publish_times(messages) and not has_publish_times(without)
+    with pytest.raises(ValueError, match='no publish time of their own'):
+        PlayerNode(without, timing='publish', context=ros_context)
     # The journal's re-timing moves the time that is played.
     journal = bag_message('/controller/input_journal', 'std_msgs/msg/UInt64MultiArray',
                           journal_msg([('input:/cmd_vel', 1), ('trigger:/joint_states', 2)]),

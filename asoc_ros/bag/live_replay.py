@@ -15,7 +15,7 @@ import time
 from typing import Sequence
 
 from asoc_ros.bag.format import BagError, import_message
-from asoc_ros.bag.player import PlayerNode, select
+from asoc_ros.bag.player import has_publish_times, PlayerNode, select
 from asoc_ros.bag.reader import BagMessage, read_messages
 from asoc_ros.bag.regression import make_node, REGRESSION_NODES
 from asoc_ros.nodes.controller import is_watchdog, WHEELS
@@ -121,7 +121,7 @@ def journal_timed(messages: Sequence[BagMessage], timing: str = 'log') -> list[B
 
 def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0,
                 timeout: float = 300.0, journal_timing: bool = True,
-                timing: str = 'publish') -> LiveComparison:
+                timing: str = 'auto') -> LiveComparison:
     """
     Replay a bag's sensor and command topics over DDS into fresh nodes.
 
@@ -129,8 +129,9 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
     as separate processes would have); their wheel commands are compared with the recorded
     ones.
 
-    Paced by the publish times (``timing``, see :class:`asoc_ros.bag.player.PlayerNode`):
-    in a CI run whose recorder fell behind, the log times' bursts overflowed the live
+    Paced by the publish times where the bag has them (``timing`` ``'auto'``, else ``'log'``
+    or ``'publish'``; see :class:`asoc_ros.bag.player.PlayerNode`): in a CI run whose
+    recorder fell behind, the log times' bursts overflowed the live
     nodes' queues and only 778 of 1 088 recorded commands had a live answer.  With
     ``journal_timing`` each input is played just before the trigger the recording's node
     took it with (:func:`journal_timed`); otherwise at its recorded time.
@@ -167,6 +168,8 @@ def replay_live(bag: Path | str, ros_args: Sequence[str] = (), rate: float = 1.0
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         probe.create_subscription(Float64MultiArray, WHEELS, got[WHEELS].append, qos)
         probe.create_subscription(TwistStamped, CMD_OUT, got[CMD_OUT].append, qos)
+        if timing == 'auto':
+            timing = 'publish' if has_publish_times(select(messages, topics=inputs)) else 'log'
         played = journal_timed(messages, timing) if journal_timing else messages
         player = PlayerNode(select(played, topics=inputs), rate=rate, start_paused=True,
                             timing=timing, context=context)

@@ -54,6 +54,17 @@ def wait_until(wall_target: float, stop: Optional[threading.Event] = None) -> bo
 TIMINGS = ('log', 'publish')
 
 
+def has_publish_times(messages: Sequence[BagMessage]) -> bool:
+    """
+    Return True when every message carries a publish time of its own.
+
+    A recorder that got no source timestamp writes the log time there instead (ours does,
+    as rosbag2 did before it recorded send times); paced by those, a player would mix the
+    sender's clock with the recorder's, which may be sim time.
+    """
+    return bool(messages) and all(m.publish_time != m.log_time for m in messages)
+
+
 class PlayerNode(Node):
     """
     Publishes bag messages on their (remapped) topics with the recorded timing.
@@ -75,7 +86,8 @@ class PlayerNode(Node):
     :param timing: One of :data:`TIMINGS`.
     :param kwargs: Passed to ``rclpy.node.Node``.
 
-    :raises ValueError: for a rate <= 0, an unknown timing, or /clock with publish timing.
+    :raises ValueError: for a rate <= 0, an unknown timing, or publish timing with /clock
+        or without publish times (:func:`has_publish_times`).
     """
 
     def __init__(self, messages: Sequence[BagMessage], rate: float = 1.0, loop: bool = False,
@@ -87,6 +99,9 @@ class PlayerNode(Node):
             raise ValueError(f'timing must be one of {TIMINGS}, got {timing!r}')
         if timing == 'publish' and clock_hz > 0:
             raise ValueError("/clock is the bag's log time: not with publish timing")
+        if timing == 'publish' and messages and not has_publish_times(messages):
+            raise ValueError('some messages have no publish time of their own (the recorder '
+                             'wrote their log time there): play them by log time')
         super().__init__('replay', **kwargs)
         self._time = (lambda m: m.log_time) if timing == 'log' else (lambda m: m.publish_time)
         self.messages = sorted(messages, key=self._time)
