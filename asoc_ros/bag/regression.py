@@ -44,7 +44,7 @@ from asoc_ros.bag.regression_report import (  # noqa: F401 - numeric_values: par
     numeric_values, RegressionReport, TopicResult
 )
 from asoc_ros.nodes.controller import is_watchdog, WHEELS
-from asoc_ros.nodes.journal import parse_journal
+from asoc_ros.nodes.journal import JournalEntry, parse_journal
 from asoc_ros.safety import Clocks
 import numpy as np
 import rclpy
@@ -106,7 +106,7 @@ class _Replayed:
                 continue
             self.outputs[topic] = []
             pub.publish = self._catcher(self.outputs[topic])
-        self.journal: list[tuple[tuple[str, int], list[tuple[str, int]]]] = []
+        self.journal: list[JournalEntry] = []
         self.done = 0
         self.watchdog_stops = 0  # replayed, among the outputs on WHEELS
         self.delivered: dict[str, int] = {}
@@ -156,11 +156,11 @@ class OfflineReplay:
         self.context = Context()
         rclpy.init(context=self.context, args=['replay_offline', *ros_args])
         self.replayed: dict[str, _Replayed] = {}
-        # The nodes' clocks read the log time of the message being delivered: the
-        # recorder's receive time (sim time), as close as a bag gets to when the recorded
-        # node took it.  No timeout is near its limit in a healthy run, so decisions repeat.
+        # The nodes' clocks read what the node's journal says they read when it took the
+        # message being delivered; without journaled clocks, its log time (the recorder's
+        # receive time, sim time), as close as such a bag gets.
         self.now = 0.0
-        self.steady = 0.0  # the journaled steady time, or the log time without one
+        self.steady = 0.0
         clocks = Clocks(ros=lambda: self.now, steady=lambda: self.steady)
         try:
             for name in REGRESSION_NODES:
