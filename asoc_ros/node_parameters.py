@@ -30,6 +30,8 @@ from asoc_ros.terrain_estimation import TerrainEstimatorConfig
 
 JOURNAL = ('publish ~/input_journal (which input messages each computation took), for '
            'replay as regression')
+CONTROLLER_JOURNAL = ('publish ~/input_journal (which input messages each computation took '
+                      'and the clocks it read), for replay as regression')
 WHEEL_ORDER = ('order of the 2N values in a wheel command (empty: asoc_1_wheel_1, '
                'asoc_1_wheel_2, asoc_2_wheel_1, ...)')
 
@@ -67,7 +69,7 @@ class ControllerParameters:
                              "'cmd_vel' (one command per velocity command, on the last joint "
                              "state's stamp; a joint state alone sends zeros once the velocity "
                              'command is older than cmd_vel_timeout): the lockstep chain')
-    publish_input_journal: bool = param(False, JOURNAL)
+    publish_input_journal: bool = param(False, CONTROLLER_JOURNAL)
     cmd_vel_timeout: float = param(0.5, 'a command expires this long after it arrived '
                                    '(steady and ROS clock), s', 0.01, 60.0,
                                    runtime=True, safety=True)

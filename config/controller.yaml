@@ -4,7 +4,7 @@ controller:
   ros__parameters:
     update_rate: 100.0  # wheel command rate with trigger timer (otherwise the first update's dt), Hz
     trigger: 'timer'  # 'timer' (update_rate), 'joint_states' (one command per joint state, lowest latency, on sensor time) or 'cmd_vel' (one command per velocity command, on the last joint state's stamp; a joint state alone sends zeros once the velocity command is older than cmd_vel_timeout): the lockstep chain
-    publish_input_journal: false  # publish ~/input_journal (which input messages each computation took), for replay as regression
+    publish_input_journal: false  # publish ~/input_journal (which input messages each computation took and the clocks it read), for replay as regression
     cmd_vel_timeout: 0.5  # a command expires this long after it arrived (steady and ROS clock), s
     joint_state_timeout: 0.2  # no joint_states this long: the watchdog sends zero wheel commands, s
     terrain_timeout: 0.5  # terrain_inclination age after which flat terrain is assumed, s
