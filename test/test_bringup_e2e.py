@@ -163,21 +163,15 @@ def behind(bag, out, burst_ns=200_000_000):
     It took messages in bursts, once every 200 ms (a CI run's recorder did, and the live
     replay paced by log time then had an answer for 778 of 1 088 commands).
     """
-    from asoc_ros.bag.format import BagWriter
+    import dataclasses
     from asoc_ros.bag.reader import read_messages
+    from test_regression import write_bag
     messages = sorted(read_messages(bag), key=lambda m: m.log_time)
     first, last = messages[0].log_time, messages[-1].log_time
     lo, hi = first + (last - first) // 3, first + 2 * (last - first) // 3
-    writer = BagWriter(out)
-    for m in messages:
-        if m.topic not in writer.topics:
-            writer.add_topic(m.topic, m.type_name, m.qos)
-        log_time = m.log_time
-        if lo < log_time < hi:
-            log_time = lo + ((log_time - lo) // burst_ns + 1) * burst_ns
-        writer.write(m.topic, m.data, log_time, m.publish_time, m.sequence)
-    writer.close()
-    return out
+    return write_bag(out, [dataclasses.replace(
+        m, log_time=lo + ((m.log_time - lo) // burst_ns + 1) * burst_ns)
+        if lo < m.log_time < hi else m for m in messages])
 
 
 def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(

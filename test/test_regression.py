@@ -111,12 +111,14 @@ def test_journal_timed_puts_each_input_just_before_the_trigger_that_took_it():
 
 
 def write_bag(path, messages):
+    """Write ``BagMessage`` s as they are (times, sequence numbers, QoS) to a new bag."""
     writer = BagWriter(path)
     for m in messages:
         if m.topic not in writer.topics:
-            writer.add_topic(m.topic, m.type_name)
+            writer.add_topic(m.topic, m.type_name, m.qos)
         writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
     writer.close()
+    return path
 
 
 def test_a_journal_naming_a_message_missing_from_the_bag_is_a_clear_error(tmp_path):

@@ -14,7 +14,7 @@ above could not pass without it.
 """
 import dataclasses
 
-from asoc_ros.bag.format import BagWriter, QosProfile
+from asoc_ros.bag.format import QosProfile
 from asoc_ros.bag.reader import BagMessage
 from asoc_ros.bag.regression import regress
 from asoc_ros.nodes.controller import ControllerNode, is_watchdog, WHEELS
@@ -26,6 +26,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, UInt64MultiArray
+from test_regression import write_bag
 
 pytestmark = pytest.mark.node
 
@@ -98,15 +99,6 @@ def recorded(ros_context):
     recording.run()
     recording.node.destroy_node()
     return recording.messages
-
-
-def write_bag(path, messages) -> None:
-    writer = BagWriter(path)
-    for m in messages:
-        if m.topic not in writer.topics:
-            writer.add_topic(m.topic, m.type_name)
-        writer.write(m.topic, m.data, m.log_time, m.publish_time, m.sequence)
-    writer.close()
 
 
 def wheels(messages):

@@ -50,6 +50,7 @@ class InputJournal:
         self._seq: list[int] = []
         self._steady: list[int] = []  # ns at the last take, per topic
         self._ros: list[int] = []
+        self._dims: Optional[list] = None  # the layout, built once per set of topics
         self._pub = node.create_publisher(UInt64MultiArray, self.TOPIC, QoSProfile(depth=100)) \
             if enabled else None
 
@@ -67,6 +68,7 @@ class InputJournal:
         self._seq.append(0)
         self._steady.append(0)
         self._ros.append(0)
+        self._dims = None
 
         def journaled(msg, info) -> None:
             seq = info.get('publication_sequence_number')
@@ -81,15 +83,17 @@ class InputJournal:
         return self.node.create_subscription(msg_type, topic, journaled, qos)
 
     def _publish(self) -> None:
-        msg = UInt64MultiArray()
-        labels, data = list(self._labels), list(self._seq)
-        if self._clocks is not None:
-            topics = [label.split(':', 1)[1] for label in self._labels]
-            labels += [f'steady:{t}' for t in topics] + [f'ros:{t}' for t in topics]
-            data += self._steady + self._ros
-        msg.layout.dim = [MultiArrayDimension(label=label, size=1, stride=1)
+        if self._dims is None:
+            labels = list(self._labels)
+            if self._clocks is not None:
+                topics = [label.split(':', 1)[1] for label in self._labels]
+                labels += [f'steady:{t}' for t in topics] + [f'ros:{t}' for t in topics]
+            self._dims = [MultiArrayDimension(label=label, size=1, stride=1)
                           for label in labels]
-        msg.data = data
+        msg = UInt64MultiArray()
+        msg.layout.dim = self._dims  # serialised at publish: sharing the list is safe
+        msg.data = self._seq + self._steady + self._ros if self._clocks is not None \
+            else list(self._seq)
         self._pub.publish(msg)
 
 
