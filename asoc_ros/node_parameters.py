@@ -177,8 +177,10 @@ class SimParameters:
     start_y: float = param(0.0, 'start y, m (applied on ~/reset)', runtime=True)
     start_yaw: float = param(0.0, 'start yaw, rad (applied on ~/reset)', -3.141592653589793,
                              3.141592653589793, runtime=True)
-    real_time_factor: float = param(1.0, 'sim time per wall time; 0 = as fast as possible',
-                                    0.0, 1000.0, runtime=True, safety=True)
+    real_time_factor: float = param(1.0, 'sim time per wall time; 0 = as fast as possible. '
+                                    'Paced, a held-up sim catches up and skips the states '
+                                    'already superseded', 0.0, 1000.0, runtime=True,
+                                    safety=True)
     publish_rate: float = param(100.0, 'sensor publish rate, Hz', 0.1, 1000.0)
     command_timeout: float = param(0.5, 'hold the last command this long (in sim time and in '
                                    'wall time, s), then brake every wheel', 0.01, 60.0,

@@ -7,7 +7,8 @@ another process spinning on a core, beside the headless trial of the configurati
 ``bringup --lockstep`` (the graph's own result, independent of scheduling), all in one
 run.  Per row: RMS and its difference from the headless trial, the share of the sim's
 joint states a wheel command answered before the next one (the sim's counts, as bringup
-reports them), and the share of the path follower's control ticks that got scored.
+reports them), the share of the path follower's control ticks that got scored, and how
+many states the sim skipped catching up after it was held up (it sends no bursts).
 A row runs the loaded case again with bringup at a real-time priority (``--sched-fifo
 50``, what ros2_control's controller manager asks for; the bench says when the system
 refuses it).  The last row is the launch file's layout instead of bringup's one process:
@@ -193,7 +194,7 @@ def launch_layout() -> dict:
         print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
               "DDS's participant teardown and were killed (as ros2 launch escalates)")
     result['wall_s'] = time.monotonic() - start
-    result['summary'] = {'answered_pct': None}
+    result['summary'] = {'answered_pct': None, 'joint_states_skipped': None}
     return result
 
 
@@ -233,7 +234,7 @@ def main() -> int:
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
           f'{RUNS} real-time runs per row, {LOADED_RUNS} loaded')
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
-          f'{"answered in time":>22} {"follower ticks":>15}')
+          f'{"answered in time":>22} {"follower ticks":>15} {"skipped":>8}')
     for name, reports in rows:
         rms = [r['ground_truth']['rms_pct_body'] for r in reports]
         scored = [len(r['trace']['t']) / ticks * 100 for r in reports]
@@ -241,9 +242,12 @@ def main() -> int:
         mean = sum(rms) / len(rms)
         told = (f'{min(answered):13.1f}-{max(answered):.1f}%' if None not in answered
                 else f'{"not reported":>22}')
+        # States the sim skipped catching up after a hold-up (all runs; sim_paced.py).
+        skipped = [r['summary'].get('joint_states_skipped') for r in reports]
+        skips = f'{sum(skipped):8d}' if None not in skipped else f'{"-":>8}'
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% {told} '
-              f'{min(scored):8.1f}-{max(scored):.1f}%')
+              f'{min(scored):8.1f}-{max(scored):.1f}% {skips}')
     for name, reports in loaded:
         print(f'target under load ({name.strip()}): >= 99 % answered in every run, mean RMS '
               f'within 15 % of headless: {_verdict(reports, headless)}')

@@ -229,13 +229,14 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     """Wait for the path to finish; prints the RMS error, writes the plot."""
     start = time.monotonic()
     # The sim's own counts (what it sent and got over the topics), for the report only.
-    sent0, got0 = (sim.joint_states_sent, sim.answered_in_time) if sim else (0, 0)
+    sent0, got0, skipped0 = (sim.joint_states_sent, sim.answered_in_time,
+                             sim.joint_states_skipped) if sim else (0, 0, 0)
     deadline = start + args.timeout
     while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
         time.sleep(0.02)
     wall = time.monotonic() - start
-    sent, got = (sim.joint_states_sent - sent0, sim.answered_in_time - got0) if sim \
-        else (0, 0)
+    sent, got, skipped = (sim.joint_states_sent - sent0, sim.answered_in_time - got0,
+                          sim.joint_states_skipped - skipped0) if sim else (0, 0, 0)
     answered = min(100.0, 100.0 * got / sent) if sent else 0.0
     if not follower.finished:
         print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
@@ -255,11 +256,13 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
           f'({simulated / max(wall, 1e-9):.2f}x real time'
           f'{", lockstep" if args.lockstep else ", order " + args.order}); '
           f'{answered:.1f} % of {sent} joint '
-          'states answered by a wheel command before the next one')
+          'states answered by a wheel command before the next one'
+          f'{f" ({skipped} skipped while the sim caught up)" if skipped else ""}')
     print(f'Path plot: {png}')
     print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
                       'contour_rms_pct_body': scored['contour_rms_pct_body'],
-                      'answered_pct': round(answered, 2)}))
+                      'answered_pct': round(answered, 2), 'joint_states_sent': sent,
+                      'joint_states_skipped': skipped}))
     return 0
 
 

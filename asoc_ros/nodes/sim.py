@@ -86,6 +86,7 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         self.commands_received = 0  # good wheel commands (not the watchdog's)
         self.joint_states_sent = 0
         self.answered_in_time = 0  # joint states a command followed before the next one
+        self.joint_states_skipped = 0  # paced: superseded before they were sent
         self._commands_at_send: Optional[int] = None
         self._paused = params.start_paused
         self._steps = 0

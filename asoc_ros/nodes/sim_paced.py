@@ -15,13 +15,19 @@ class PacedStepping:
     A period of physics, its sensors, then a wait until the next period is due in wall
     time (``real_time_factor``; 0: no wait).
 
+    A sim thread that was held up (the VM descheduled it, another process took its CPU)
+    steps on at once to catch up with wall time, but sends only the states still due: one
+    whose successor is already due is skipped (``joint_states_skipped``), as 100 Hz
+    hardware never sends two samples a millisecond apart.  Sent, a burst of them would ask
+    the graph to answer at ten times its rate.
+
     Uses the node's ``world``, ``watchdog``, ``_lock``, ``_command``, ``_compose``,
     ``_publish`` and ``_stop_off_terrain``.
     """
 
     def _loop(self) -> None:
         self._pace_reset = True
-        wall0 = sim0 = 0.0
+        self._wall0 = self._sim0 = 0.0
         while self._running:
             if self._paused:
                 time.sleep(0.01)
@@ -46,11 +52,11 @@ class PacedStepping:
             rtf = self.params.real_time_factor
             if rtf > 0.0:
                 if self._pace_reset:
-                    wall0, sim0, self._pace_reset = time.monotonic(), self.world.time, False
+                    self._wall0, self._sim0 = time.monotonic(), self.world.time
+                    self._pace_reset = False
                 # Paced to the *next* step: it happens one period after the state it
                 # follows was sent.
-                ahead = (self.world.time + self._period - sim0) / rtf \
-                    - (time.monotonic() - wall0)
+                ahead = self._due(self.world.time + self._period, rtf) - time.monotonic()
                 if ahead > 0:
                     time.sleep(ahead)
                 elif ahead < -0.5:  # cannot keep up: don't try to catch up in a burst
@@ -72,5 +78,23 @@ class PacedStepping:
         if off:
             self._stop_off_terrain(off)
             return False
-        return self._compose(world) if self._steps % self._publish_every == 0 \
-            else []
+        if self._steps % self._publish_every:
+            return []
+        if self._stale(world.time):
+            self.joint_states_skipped += 1
+            throttled(self, 'warning', f'the sim fell behind real time: '
+                      f'{self.joint_states_skipped} joint states skipped while it caught up',
+                      5.0)
+            return []
+        return self._compose(world)
+
+    def _due(self, sim_time: float, rtf: float) -> float:
+        # The wall time (monotonic) at which the state at sim_time is due.
+        return self._wall0 + (sim_time - self._sim0) / rtf
+
+    def _stale(self, sim_time: float) -> bool:
+        # Whether the state at sim_time is superseded: its successor is due already.
+        rtf = self.params.real_time_factor  # read once: a parameter can change it
+        if rtf <= 0.0 or self._pace_reset:
+            return False
+        return time.monotonic() >= self._due(sim_time + self._publish_every * self._period, rtf)
