@@ -11,7 +11,8 @@ reports them), the share of the path follower's control ticks that got scored, a
 many states the sim skipped catching up after it was held up (it sends no bursts).
 A row runs the loaded case again with bringup at a real-time priority (``--sched-fifo
 50``, what ros2_control's controller manager asks for; the bench says when the system
-refuses it).  The last row is the launch file's layout instead of bringup's one process:
+refuses it), and one on rclpy's SingleThreadedExecutor instead of bringup's lean one
+(``--executor rclpy``, the executor's baseline).  The last row is the launch file's layout instead of bringup's one process:
 every node a process of its own, started together (issue 11 item 6 asks which wins; the
 sim's counts are not reported across processes).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the
@@ -223,7 +224,8 @@ def main() -> int:
     try:
         for name, extra in (('real time, one CPU-bound process beside', ()),
                             ('  the same, --order sensor', ('--order', 'sensor')),
-                            ('  the same, SCHED_FIFO 50', ('--sched-fifo', '50'))):
+                            ('  the same, SCHED_FIFO 50', ('--sched-fifo', '50')),
+                            ("  the same, rclpy's executor", ('--executor', 'rclpy'))):
             rows.append((name, [bringup('--rtf', '1.0', *extra) for _ in range(LOADED_RUNS)]))
             loaded.append(rows[-1])
     finally:

@@ -33,6 +33,7 @@ from asoc_ros.node_parameters import FollowerTrigger, TerrainSource, Trigger
 from asoc_ros.nodes.graph_start import (
     Recorder, settled_start, start_when_recording, unpause, wait_for_graph
 )
+from asoc_ros.nodes.lean_executor import LeanExecutor
 from asoc_ros.nodes.main import drop_qos_event_handlers, teardown_deadline
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
@@ -122,6 +123,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='run the graph at SCHED_FIFO PRIORITY (1-99, as ros2_control '
                         "runs its loop at 50), so other work on the CPUs can't delay it; "
                         'needs CAP_SYS_NICE or ulimit -r; 0: normal scheduling (default)')
+    parser.add_argument('--executor', choices=('lean', 'rclpy'), default='lean',
+                        help="the graph's executor: lean keeps its wait set and calls "
+                             'callbacks directly (asoc_ros/nodes/lean_executor.py); rclpy is '
+                             "rclpy's SingleThreadedExecutor (default lean)")
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
@@ -292,7 +297,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # One single-threaded executor in one thread for the whole graph: measured, it
         # beats one executor thread per node (GIL contention) and rclpy's
         # multi-threaded executor (which starves timers).
-        executor = SingleThreadedExecutor()
+        executor = LeanExecutor() if args.executor == 'lean' else SingleThreadedExecutor()
         for node in graph.nodes:
             drop_qos_event_handlers(node)
             executor.add_node(node)

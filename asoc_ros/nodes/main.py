@@ -9,9 +9,10 @@ import sys
 import threading
 from typing import Callable, Iterator, Optional, Sequence
 
+from asoc_ros.nodes.lean_executor import LeanExecutor
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -47,7 +48,7 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
         signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
-        executor = SingleThreadedExecutor()
+        executor = LeanExecutor()
         try:
             node = node_factory()
         except (ValueError, rclpy.exceptions.ParameterException) as exc:

@@ -1,0 +1,232 @@
+"""
+A single-threaded executor that keeps its wait set (bringup's default, ``--executor lean``).
+
+rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` rebuilds its wait set at every
+wake: it filters every entity through its callback group, enters every handle, builds a
+new ``WaitSet``, then wraps each ready callback in a ``Task`` whose handler triggers the
+executor's guard condition twice, which wakes the next wait at once for a second full
+rebuild.  A py-spy profile of a lockstep run put 59 % of the graph's spin thread there
+(wait-set building 28 %, taking 18 %, the rest 13 %; doc/sim.md).
+
+This executor waits on the same entities and calls the same callbacks, in the same order
+(node by node: timers, subscriptions, guard conditions, clients, services), but:
+
+* it builds its entity lists and its ``WaitSet`` once, and again only after its guard
+  condition fired (rclpy triggers it when a node is added or removed and when a node
+  creates or destroys an entity, so the lists are never stale);
+* it holds every handle while it waits and dispatches, as rclpy does, so an entity another
+  thread destroys meanwhile is destroyed after the wake; one destroyed in between makes it
+  build its lists again;
+* it calls callbacks directly, since in one thread no two callbacks ever overlap and a
+  callback group has nothing to exclude.
+
+Coroutine callbacks, waitables' ``execute`` (QoS event handlers, actions) and tasks
+(``create_task``, futures' done callbacks) run as tasks, as rclpy runs them.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Callable, Optional
+
+from rclpy.exceptions import InvalidHandle
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.subscription import Subscription
+from rclpy.utilities import timeout_sec_to_nsec
+
+
+class _Entities:
+    """What the executor waits on: its lists, its wait set, and the handles it holds."""
+
+    def __init__(self, executor: 'LeanExecutor') -> None:
+        self.nodes = executor.get_nodes()
+        self.context = executor._context
+        self.guard, self.sigint = executor._guard, executor._sigint_gc
+        # Per node, in rclpy's order of dispatch.
+        self.per_node = [(list(n.timers), list(n.subscriptions), list(n.guards),
+                          list(n.clients), list(n.services)) for n in self.nodes]
+        self.waitables = [w for n in self.nodes for w in n.waitables]
+        timers, subs, guards, clients, services = (
+            sum(len(lists[i]) for lists in self.per_node) for i in range(5))
+        events = 0
+        for w in self.waitables:  # QoS event handlers, action servers and clients
+            n = w.get_num_entities()
+            subs, guards, timers = (subs + n.num_subscriptions,
+                                    guards + n.num_guard_conditions, timers + n.num_timers)
+            clients, services, events = (clients + n.num_clients,
+                                         services + n.num_services, events + n.num_events)
+        self.wait_set = _rclpy.WaitSet(subs, guards + 2, timers, clients, services, events,
+                                       self.context.handle)
+        self._held = []
+
+    def hold(self) -> bool:
+        """
+        Hold every handle (as rclpy holds them around a wait); False if one is gone.
+
+        A handle held cannot be destroyed: another thread's destroy waits for
+        :meth:`release`.  False means an entity was destroyed since the lists were made.
+        """
+        if self.guard is None or self.sigint is None:
+            return False  # the executor shut down meanwhile
+        try:
+            self.context.handle.__enter__()
+            self._held.append(self.context.handle)
+            for entity in (self.guard, self.sigint):
+                entity.handle.__enter__()
+                self._held.append(entity.handle)
+            for lists in self.per_node:
+                for entities in lists:
+                    for entity in entities:
+                        entity.handle.__enter__()
+                        self._held.append(entity.handle)
+            for waitable in self.waitables:
+                waitable.__enter__()
+                self._held.append(waitable)
+        except InvalidHandle:
+            self.release()
+            return False
+        return True
+
+    def fill(self) -> None:
+        """Put every entity into the (cleared) wait set."""
+        ws = self.wait_set
+        ws.clear_entities()
+        for timers, subs, guards, clients, services in self.per_node:
+            for s in subs:
+                ws.add_subscription(s.handle)
+            for c in clients:
+                ws.add_client(c.handle)
+            for s in services:
+                ws.add_service(s.handle)
+            for t in timers:
+                ws.add_timer(t.handle)
+            for g in guards:
+                ws.add_guard_condition(g.handle)
+        ws.add_guard_condition(self.guard.handle)
+        ws.add_guard_condition(self.sigint.handle)
+        for waitable in self.waitables:
+            waitable.add_to_wait_set(ws)
+
+    def release(self) -> None:
+        """Let go of every handle held (an entity destroyed meanwhile is destroyed now)."""
+        while self._held:
+            self._held.pop().__exit__(None, None, None)
+
+
+class LeanExecutor(SingleThreadedExecutor):
+    """rclpy's single-threaded executor with a kept wait set and direct callbacks."""
+
+    def __init__(self, *, context=None) -> None:
+        super().__init__(context=context)
+        self._entities: Optional[_Entities] = None
+
+    def _spin_once_impl(self, timeout_sec=None,
+                        wait_condition: Callable[[], bool] = lambda: False) -> None:
+        if self._is_shutdown or not self._context.ok() or wait_condition():
+            self._entities = None
+            return
+        if self._run_tasks():
+            return  # as rclpy: a task that ran is polled again before any wait
+        entities = self._entities
+        if entities is None or not entities.hold():
+            entities = self._entities = _Entities(self)
+            if not entities.hold():
+                # An entity destroyed this very instant: rclpy's own way, this once.
+                self._entities = None
+                return super()._spin_once_impl(timeout_sec, wait_condition)
+        try:
+            timeout = getattr(timeout_sec, 'timeout', timeout_sec)  # a TimeoutObject's
+            entities.fill()
+            entities.wait_set.wait(timeout_sec_to_nsec(timeout))
+            if self._is_shutdown:
+                self._entities = None
+                return
+            if not self._context.ok():
+                self._entities = None
+                raise ExternalShutdownException()  # as rclpy's spin raises it
+            ws = entities.wait_set
+            guards_ready = set(ws.get_ready_entities('guard_condition'))
+            if entities.guard.handle.pointer in guards_ready:
+                # Nodes or entities came or went, a task, a wake: new lists next time.
+                self._entities = None
+            self._dispatch(entities, ws, guards_ready)
+        finally:
+            entities.release()
+
+    def _run_tasks(self) -> bool:
+        # Tasks (create_task, coroutine callbacks) run once per wake, as rclpy runs them.
+        with self._tasks_lock:
+            tasks = [task for task, _, _ in self._tasks]
+        ran = False
+        for task in tasks:
+            if not task.executing() and not task.done():
+                ran = True
+                task()
+                if task.exception() is not None:
+                    raise task.exception()
+        with self._tasks_lock:
+            self._tasks = [entry for entry in self._tasks if not entry[0].done()]
+        return ran
+
+    def _dispatch(self, entities: _Entities, ws, guards_ready: set) -> None:
+        subs_ready = set(ws.get_ready_entities('subscription'))
+        timers_ready = set(ws.get_ready_entities('timer'))
+        clients_ready = set(ws.get_ready_entities('client'))
+        services_ready = set(ws.get_ready_entities('service'))
+        for waitable in entities.waitables:  # before the rest, as rclpy does
+            if waitable.is_ready(ws):
+                for future in waitable._futures:  # an action's: done callbacks as tasks
+                    future._set_executor(self)
+                self._run(waitable.execute(waitable.take_data()))
+        for timers, subs, guards, clients, services in entities.per_node:
+            for t in timers:
+                # is_timer_ready: rcl reports a cancelled timer ready (rclpy checks it too).
+                if t.handle.pointer in timers_ready and t.handle.is_timer_ready():
+                    t.handle.call_timer()
+                    self._run(t.callback())
+            for s in subs:
+                if s.handle.pointer in subs_ready:
+                    taken = s.handle.take_message(s.msg_type, s.raw)
+                    if taken is not None:
+                        if s._callback_type is Subscription.CallbackType.MessageOnly:
+                            self._run(s.callback(taken[0]))
+                        else:
+                            self._run(s.callback(*taken))
+            for g in guards:
+                if g.handle.pointer in guards_ready and g.callback is not None:
+                    self._run(g.callback())
+            for c in clients:
+                if c.handle.pointer in clients_ready:
+                    self._answer(c)
+            for s in services:
+                if s.handle.pointer in services_ready:
+                    self._serve(s)
+
+    @staticmethod
+    def _answer(client) -> None:
+        header, response = client.handle.take_response(client.srv_type.Response)
+        if header is None:
+            return
+        try:
+            future = client.get_pending_request(header.request_id.sequence_number)
+        except KeyError:
+            return  # the request was cancelled
+        future.set_result(response)
+
+    def _serve(self, service) -> None:
+        request, header = service.handle.service_take_request(service.srv_type.Request)
+        if header is None:
+            return
+        response = service.callback(request, service.srv_type.Response())
+        if inspect.iscoroutine(response):
+            async def serve():
+                service.send_response(await response, header)
+            self.create_task(serve)
+        else:
+            service.send_response(response, header)
+
+    def _run(self, result) -> None:
+        # An async callback's coroutine runs as rclpy runs it: as a task.
+        if inspect.iscoroutine(result):
+            self.create_task(result)

@@ -1,0 +1,154 @@
+"""
+Tier 2: the lean executor runs every kind of callback rclpy's does, and keeps up with change.
+
+It keeps its wait set between wakes and calls callbacks directly, so each test here is
+about what that could get wrong: entities created or destroyed while it spins (from its
+own thread and from another), message-info callbacks, services and clients, coroutine
+callbacks and tasks, ``spin_until_future_complete``, shutdown, and nodes with waitables
+(handed to rclpy's implementation).  The graph tests (lockstep determinism, bringup) run
+on it as well: bringup and every ``ros2 run`` node use it.
+"""
+import threading
+
+from conftest import wait_for
+import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Int32
+from std_srvs.srv import Trigger
+
+pytestmark = pytest.mark.node
+
+RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture
+def rclpy_way(monkeypatch):
+    """Count the wakes handed to rclpy's own implementation (there should be none)."""
+    from rclpy.executors import SingleThreadedExecutor
+    calls = []
+    original = SingleThreadedExecutor._spin_once_impl
+    monkeypatch.setattr(SingleThreadedExecutor, '_spin_once_impl',
+                        lambda *args, **kw: (calls.append(1), original(*args, **kw))[1])
+    return calls
+
+
+@pytest.fixture
+def spun(ros_context, rclpy_way):
+    """Return (executor, node_a, node_b) with the executor spinning in a thread."""
+    import rclpy
+    from asoc_ros.nodes.lean_executor import LeanExecutor
+    executor = LeanExecutor(context=ros_context)
+    a = rclpy.create_node('lean_a', context=ros_context)
+    b = rclpy.create_node('lean_b', context=ros_context)
+    for node in (a, b):
+        executor.add_node(node)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    yield executor, a, b
+    executor.shutdown(timeout_sec=2.0)
+    thread.join(timeout=5.0)
+    assert not thread.is_alive(), 'spin did not return after shutdown'
+    a.destroy_node()
+    b.destroy_node()
+    assert rclpy_way == []  # every wake was the lean executor's own
+
+
+def test_subscriptions_timers_and_message_info_callbacks_run(spun):
+    executor, a, b = spun
+    got, infos, ticks = [], [], []
+    b.create_subscription(Int32, 'numbers', lambda m: got.append(m.data), RELIABLE)
+    b.create_subscription(Int32, 'numbers', lambda m, info: infos.append(info), RELIABLE)
+    a.create_timer(0.01, lambda: ticks.append(1))
+    pub = a.create_publisher(Int32, 'numbers', RELIABLE)
+    assert wait_for(lambda: pub.get_subscription_count() == 2, 10.0)
+    for i in range(20):
+        pub.publish(Int32(data=i))
+    assert wait_for(lambda: len(got) == 20 and len(infos) == 20, 10.0)
+    assert got == list(range(20))  # in order, none twice
+    assert all(info['source_timestamp'] > 0 for info in infos)
+    assert wait_for(lambda: len(ticks) >= 5, 10.0)
+
+
+def test_an_entity_destroyed_while_it_spins_is_not_called_again_and_a_new_one_is(spun):
+    executor, a, b = spun
+    old, new = [], []
+    pub = a.create_publisher(Int32, 'numbers', RELIABLE)
+    sub = b.create_subscription(Int32, 'numbers', lambda m: old.append(m.data), RELIABLE)
+    assert wait_for(lambda: pub.get_subscription_count() == 1, 10.0)
+    pub.publish(Int32(data=1))
+    assert wait_for(lambda: old == [1], 10.0)
+    # Destroyed from this thread while the executor waits on it in its own.
+    assert b.destroy_subscription(sub)
+    b.create_subscription(Int32, 'numbers', lambda m: new.append(m.data), RELIABLE)
+    assert wait_for(lambda: pub.get_subscription_count() == 1, 10.0)
+    pub.publish(Int32(data=2))
+    assert wait_for(lambda: new == [2], 10.0)
+    assert old == [1]
+    # A timer that cancels itself from its own callback is not called again.
+    fired = []
+    timer = a.create_timer(0.005, lambda: (fired.append(1), timer.cancel()))
+    assert wait_for(lambda: fired, 10.0)
+    pub.publish(Int32(data=3))  # a few more wakes
+    assert wait_for(lambda: new == [2, 3], 10.0)
+    assert fired == [1]
+
+
+def test_services_clients_coroutines_and_tasks(spun):
+    executor, a, b = spun
+    a.create_service(Trigger, 'plain', lambda req, resp: _answer(resp, 'plain'))
+
+    async def slow(req, resp):
+        return _answer(resp, 'async')
+    a.create_service(Trigger, 'async', slow)
+    for name, expected in (('plain', 'plain'), ('async', 'async')):
+        client = b.create_client(Trigger, name)
+        assert client.wait_for_service(timeout_sec=10.0)
+        future = client.call_async(Trigger.Request())
+        assert wait_for(future.done, 10.0), name
+        assert future.result().message == expected
+
+    async def twice(x):
+        return 2 * x
+    task = executor.create_task(twice, 21)
+    assert wait_for(task.done, 10.0)
+    assert task.result() == 42
+
+    seen = []
+
+    async def on_message(msg):
+        seen.append(msg.data)
+    b.create_subscription(Int32, 'numbers', on_message, RELIABLE)
+    pub = a.create_publisher(Int32, 'numbers', RELIABLE)
+    assert wait_for(lambda: pub.get_subscription_count() == 1, 10.0)
+    pub.publish(Int32(data=7))
+    assert wait_for(lambda: seen == [7], 10.0)
+
+
+def _answer(response, message):
+    response.success, response.message = True, message
+    return response
+
+
+def test_spin_until_future_complete_and_a_qos_event_handler(ros_context, rclpy_way):
+    import rclpy
+    from asoc_ros.nodes.lean_executor import LeanExecutor
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    executor = LeanExecutor(context=ros_context)
+    node = rclpy.create_node('lean_c', context=ros_context)
+    executor.add_node(node)
+    incompatible = rclpy.task.Future()
+    # A reliable subscription and a best-effort publisher never match: the subscription's
+    # QoS event handler (a waitable) reports it.
+    node.create_subscription(
+        Int32, 'numbers', lambda m: None, RELIABLE, event_callbacks=SubscriptionEventCallbacks(
+            incompatible_qos=lambda event: incompatible.set_result(event.total_count)))
+    node.create_publisher(Int32, 'numbers', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    try:
+        executor.spin_until_future_complete(incompatible, timeout_sec=10.0)
+        assert incompatible.done() and incompatible.result() >= 1
+        assert rclpy_way == []  # the lean executor's own wakes ran the handler
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
