@@ -9,9 +9,10 @@ For each configuration (terrain sigma, seed) in one run:
 * the headless trial of the same configuration (``experiments``' run_trial, the same
   seeds): RMS, the lockstep's relative difference to it, and whether the two are the
   same float to the last bit (``bits``);
-* ``bringup --lockstep --executor rclpy`` once: the same graph on rclpy's own
-  SingleThreadedExecutor instead of bringup's lean one (the baseline for the executor:
-  the same RMS to the last bit, and its real-time factor beside the lean one's);
+* ``bringup --lockstep --executor rclpy`` three times, each run alternated with one of
+  the lean runs above (this VM's speed drifts within minutes): the same graph on rclpy's
+  own SingleThreadedExecutor instead of bringup's lean one, the executor's baseline: the
+  same RMS to the last bit, and its real-time factor beside the lean one's;
 * ``bringup`` in real time once (the baseline: the graph as it runs today).
 
 Targets (issue 11, item 5): lockstep identical in 3 runs, within 1 % relative of the
@@ -55,25 +56,30 @@ def main() -> int:
     planner = PlannerConfig().acceleration
     print(f'lockstep vs headless vs real time ({RUNS} lockstep runs per row; RMS % body)')
     print(f'{"sigma":>6} {"seed":>4} | {"lockstep RMS (each run)":>28} {"same":>5} '
-          f'{"rtf":>5} | {"headless":>8} {"diff":>7} {"bits":>5} | {"rclpy exec rtf":>14} '
-          f'{"same":>5} | {"real time":>9} {"diff":>7}')
+          f'{"rtf":>5} | {"headless":>8} {"diff":>7} {"bits":>5} | {"lean rtf":>14} '
+          f'{"rclpy exec rtf":>14} {"same":>5} | {"real time":>9} {"diff":>7}')
     ok = True
     for sigma, seed in CONFIGS:
-        runs = [bringup(sigma, seed, '--lockstep') for _ in range(RUNS)]
+        runs, plain = [], []
+        for _ in range(RUNS):
+            runs.append(bringup(sigma, seed, '--lockstep'))
+            plain.append(bringup(sigma, seed, '--lockstep', '--executor', 'rclpy'))
         rms = [r[0] for r in runs]
         same = len(set(rms)) == 1
         headless = run_trial(TrialConfig(sigma_cm=sigma, seed=seed,
                                          planner_acceleration=planner)).metrics.rms_pct_body
-        plain, _, plain_rtf = bringup(sigma, seed, '--lockstep', '--executor', 'rclpy')
         live, _, _ = bringup(sigma, seed, '--rtf', '1.0')
         diff = (rms[0] - headless) / headless * 100.0
         live_diff = (live - headless) / headless * 100.0
         rtf = min(r[2] for r in runs)
+        plain_same = all(p[0] == rms[0] for p in plain)
         print(f'{sigma:6.1f} {seed:4d} | {" ".join(f"{v:8.4f}" for v in rms):>28} '
               f'{"yes" if same else "NO":>5} {rtf:5.2f} | {headless:8.4f} {diff:+6.2f}% '
-              f'{"same" if rms[0] == headless else "diff":>5} | {plain_rtf:14.2f} '
-              f'{"yes" if plain == rms[0] else "NO":>5} | {live:9.4f} {live_diff:+6.2f}%')
-        ok &= same and abs(diff) <= 1.0 and rtf > 1.0 and plain == rms[0]
+              f'{"same" if rms[0] == headless else "diff":>5} | '
+              f'{"/".join(f"{r[2]:.2f}" for r in runs):>14} '
+              f'{"/".join(f"{p[2]:.2f}" for p in plain):>14} '
+              f'{"yes" if plain_same else "NO":>5} | {live:9.4f} {live_diff:+6.2f}%')
+        ok &= same and abs(diff) <= 1.0 and rtf > 1.0 and plain_same
     print('targets (identical, |diff| <= 1 %, rtf > 1, the same on either executor):',
           'met' if ok else 'NOT met')
     return 0
