@@ -152,3 +152,25 @@ def test_spin_until_future_complete_and_a_qos_event_handler(ros_context, rclpy_w
     finally:
         executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
+
+
+def test_a_task_waiting_on_a_future_does_not_keep_the_executor_awake(spun, monkeypatch):
+    import time
+    import rclpy
+    from asoc_ros.nodes import lean_executor
+    executor, a, b = spun
+    never = rclpy.task.Future()
+
+    async def waits():
+        await never
+    task = executor.create_task(waits)
+    assert wait_for(lambda: executor._tasks and executor._tasks[0][0] is task, 10.0)
+    spins = []  # every spin_once runs the tasks first
+    run_tasks = lean_executor.LeanExecutor._run_tasks
+    monkeypatch.setattr(executor, '_run_tasks', lambda: (spins.append(1), run_tasks(executor)))
+    time.sleep(0.5)  # nothing to do: the executor should sit in its wait
+    assert not task.done()
+    assert len(spins) < 20, f'{len(spins)} wakes in 0.5 s with nothing to do'
+    never.set_result(None)
+    executor.wake()  # a future without an executor wakes nobody by itself
+    assert wait_for(task.done, 10.0)

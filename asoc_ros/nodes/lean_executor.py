@@ -126,8 +126,9 @@ class LeanExecutor(SingleThreadedExecutor):
         if self._is_shutdown or not self._context.ok() or wait_condition():
             self._entities = None
             return
-        if self._run_tasks():
-            return  # as rclpy: a task that ran is polled again before any wait
+        # Tasks first, then the wait, as rclpy: a task waiting on a future is resumed at the
+        # next wake (create_task triggers the guard condition, so a new one runs at once).
+        self._run_tasks()
         entities = self._entities
         if entities is None or not entities.hold():
             entities = self._entities = _Entities(self)
@@ -154,20 +155,19 @@ class LeanExecutor(SingleThreadedExecutor):
         finally:
             entities.release()
 
-    def _run_tasks(self) -> bool:
+    def _run_tasks(self) -> None:
         # Tasks (create_task, coroutine callbacks) run once per wake, as rclpy runs them.
         with self._tasks_lock:
+            if not self._tasks:
+                return
             tasks = [task for task, _, _ in self._tasks]
-        ran = False
         for task in tasks:
             if not task.executing() and not task.done():
-                ran = True
                 task()
                 if task.exception() is not None:
                     raise task.exception()
         with self._tasks_lock:
             self._tasks = [entry for entry in self._tasks if not entry[0].done()]
-        return ran
 
     def _dispatch(self, entities: _Entities, ws, guards_ready: set) -> None:
         subs_ready = set(ws.get_ready_entities('subscription'))
