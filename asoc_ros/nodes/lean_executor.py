@@ -36,28 +36,49 @@ from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
 
+#: Entity kinds in rclpy's order of dispatch within a node, by their wait-set name.
+KINDS = ('timer', 'subscription', 'guard_condition', 'client', 'service')
+
+
 class _Entities:
-    """What the executor waits on: its lists, its wait set, and the handles it holds."""
+    """What the executor waits on: its handles, its wait set, and the dispatch order."""
 
     def __init__(self, executor: 'LeanExecutor') -> None:
-        self.nodes = executor.get_nodes()
         self.context = executor._context
         self.guard, self.sigint = executor._guard, executor._sigint_gc
-        # Per node, in rclpy's order of dispatch.
-        self.per_node = [(list(n.timers), list(n.subscriptions), list(n.guards),
-                          list(n.clients), list(n.services)) for n in self.nodes]
-        self.waitables = [w for n in self.nodes for w in n.waitables]
-        timers, subs, guards, clients, services = (
-            sum(len(lists[i]) for lists in self.per_node) for i in range(5))
+        nodes = executor.get_nodes()
+        # kind -> {handle pointer: (rank, entity)}: rank is rclpy's order of dispatch (node
+        # by node, KINDS in turn), so a wake dispatches only what is ready, in that order.
+        self.ranks = {kind: {} for kind in KINDS}
+        self.handles = {kind: [] for kind in KINDS}  # what fill adds, per kind
+        rank = 0
+        for node in nodes:
+            for kind, entities in zip(KINDS, (node.timers, node.subscriptions, node.guards,
+                                              node.clients, node.services)):
+                for entity in entities:
+                    self.ranks[kind][entity.handle.pointer] = (rank, entity)
+                    self.handles[kind].append(entity.handle)
+                    rank += 1
+        self.waitables = [w for n in nodes for w in n.waitables]
+        count = {kind: len(handles) for kind, handles in self.handles.items()}
         events = 0
         for w in self.waitables:  # QoS event handlers, action servers and clients
             n = w.get_num_entities()
-            subs, guards, timers = (subs + n.num_subscriptions,
-                                    guards + n.num_guard_conditions, timers + n.num_timers)
-            clients, services, events = (clients + n.num_clients,
-                                         services + n.num_services, events + n.num_events)
-        self.wait_set = _rclpy.WaitSet(subs, guards + 2, timers, clients, services, events,
-                                       self.context.handle)
+            count['subscription'] += n.num_subscriptions
+            count['guard_condition'] += n.num_guard_conditions
+            count['timer'] += n.num_timers
+            count['client'] += n.num_clients
+            count['service'] += n.num_services
+            events += n.num_events
+        self.wait_set = _rclpy.WaitSet(
+            count['subscription'], count['guard_condition'] + 2, count['timer'],
+            count['client'], count['service'], events, self.context.handle)
+        ws = self.wait_set
+        self._adds = [(ws.add_timer, self.handles['timer']),
+                      (ws.add_subscription, self.handles['subscription']),
+                      (ws.add_guard_condition, self.handles['guard_condition']),
+                      (ws.add_client, self.handles['client']),
+                      (ws.add_service, self.handles['service'])]
         self._held = []
 
     def hold(self) -> bool:
@@ -70,16 +91,13 @@ class _Entities:
         if self.guard is None or self.sigint is None:
             return False  # the executor shut down meanwhile
         try:
-            self.context.handle.__enter__()
-            self._held.append(self.context.handle)
-            for entity in (self.guard, self.sigint):
-                entity.handle.__enter__()
-                self._held.append(entity.handle)
-            for lists in self.per_node:
-                for entities in lists:
-                    for entity in entities:
-                        entity.handle.__enter__()
-                        self._held.append(entity.handle)
+            for handle in (self.context.handle, self.guard.handle, self.sigint.handle):
+                handle.__enter__()
+                self._held.append(handle)
+            for handles in self.handles.values():
+                for handle in handles:
+                    handle.__enter__()
+                    self._held.append(handle)
             for waitable in self.waitables:
                 waitable.__enter__()
                 self._held.append(waitable)
@@ -92,21 +110,27 @@ class _Entities:
         """Put every entity into the (cleared) wait set."""
         ws = self.wait_set
         ws.clear_entities()
-        for timers, subs, guards, clients, services in self.per_node:
-            for s in subs:
-                ws.add_subscription(s.handle)
-            for c in clients:
-                ws.add_client(c.handle)
-            for s in services:
-                ws.add_service(s.handle)
-            for t in timers:
-                ws.add_timer(t.handle)
-            for g in guards:
-                ws.add_guard_condition(g.handle)
+        for add, handles in self._adds:
+            for handle in handles:
+                add(handle)
         ws.add_guard_condition(self.guard.handle)
         ws.add_guard_condition(self.sigint.handle)
         for waitable in self.waitables:
             waitable.add_to_wait_set(ws)
+
+    def ready(self, guards_ready) -> list:
+        """Return (rank, kind, entity) of every entity ready after a wait, in rclpy's order."""
+        found = []
+        for kind in KINDS:
+            ranks = self.ranks[kind]
+            pointers = guards_ready if kind == 'guard_condition' \
+                else self.wait_set.get_ready_entities(kind)
+            for pointer in pointers:
+                hit = ranks.get(pointer)
+                if hit is not None:
+                    found.append((hit[0], kind, hit[1]))
+        found.sort(key=lambda item: item[0])
+        return found
 
     def release(self) -> None:
         """Let go of every handle held (an entity destroyed meanwhile is destroyed now)."""
@@ -169,39 +193,32 @@ class LeanExecutor(SingleThreadedExecutor):
         with self._tasks_lock:
             self._tasks = [entry for entry in self._tasks if not entry[0].done()]
 
-    def _dispatch(self, entities: _Entities, ws, guards_ready: set) -> None:
-        subs_ready = set(ws.get_ready_entities('subscription'))
-        timers_ready = set(ws.get_ready_entities('timer'))
-        clients_ready = set(ws.get_ready_entities('client'))
-        services_ready = set(ws.get_ready_entities('service'))
+    def _dispatch(self, entities: _Entities, ws, guards_ready) -> None:
         for waitable in entities.waitables:  # before the rest, as rclpy does
             if waitable.is_ready(ws):
                 for future in waitable._futures:  # an action's: done callbacks as tasks
                     future._set_executor(self)
                 self._run(waitable.execute(waitable.take_data()))
-        for timers, subs, guards, clients, services in entities.per_node:
-            for t in timers:
+        for _, kind, entity in entities.ready(guards_ready):
+            if kind == 'subscription':
+                taken = entity.handle.take_message(entity.msg_type, entity.raw)
+                if taken is not None:
+                    if entity._callback_type is Subscription.CallbackType.MessageOnly:
+                        self._run(entity.callback(taken[0]))
+                    else:
+                        self._run(entity.callback(*taken))
+            elif kind == 'timer':
                 # is_timer_ready: rcl reports a cancelled timer ready (rclpy checks it too).
-                if t.handle.pointer in timers_ready and t.handle.is_timer_ready():
-                    t.handle.call_timer()
-                    self._run(t.callback())
-            for s in subs:
-                if s.handle.pointer in subs_ready:
-                    taken = s.handle.take_message(s.msg_type, s.raw)
-                    if taken is not None:
-                        if s._callback_type is Subscription.CallbackType.MessageOnly:
-                            self._run(s.callback(taken[0]))
-                        else:
-                            self._run(s.callback(*taken))
-            for g in guards:
-                if g.handle.pointer in guards_ready and g.callback is not None:
-                    self._run(g.callback())
-            for c in clients:
-                if c.handle.pointer in clients_ready:
-                    self._answer(c)
-            for s in services:
-                if s.handle.pointer in services_ready:
-                    self._serve(s)
+                if entity.handle.is_timer_ready():
+                    entity.handle.call_timer()
+                    self._run(entity.callback())
+            elif kind == 'guard_condition':
+                if entity.callback is not None:
+                    self._run(entity.callback())
+            elif kind == 'client':
+                self._answer(entity)
+            else:
+                self._serve(entity)
 
     @staticmethod
     def _answer(client) -> None:
