@@ -65,6 +65,18 @@ def has_publish_times(messages: Sequence[BagMessage]) -> bool:
     return bool(messages) and all(m.publish_time != m.log_time for m in messages)
 
 
+def timing_error(messages: Sequence[BagMessage], timing: str, clock_hz: float = 0.0) -> str:
+    """Return why ``messages`` cannot be played with ``timing`` (and /clock), or ''."""
+    if timing not in TIMINGS:
+        return f'timing must be one of {TIMINGS}, got {timing!r}'
+    if timing == 'publish' and clock_hz > 0:
+        return "/clock is the bag's log time: not with publish timing"
+    if timing == 'publish' and messages and not has_publish_times(messages):
+        return ('some messages have no publish time of their own (the recorder wrote their '
+                'log time there): play them by log time')
+    return ''
+
+
 class PlayerNode(Node):
     """
     Publishes bag messages on their (remapped) topics with the recorded timing.
@@ -95,13 +107,9 @@ class PlayerNode(Node):
                  start_paused: bool = False, timing: str = 'log', **kwargs) -> None:
         if not rate > 0:
             raise ValueError(f'rate must be > 0, got {rate}')
-        if timing not in TIMINGS:
-            raise ValueError(f'timing must be one of {TIMINGS}, got {timing!r}')
-        if timing == 'publish' and clock_hz > 0:
-            raise ValueError("/clock is the bag's log time: not with publish timing")
-        if timing == 'publish' and messages and not has_publish_times(messages):
-            raise ValueError('some messages have no publish time of their own (the recorder '
-                             'wrote their log time there): play them by log time')
+        why = timing_error(messages, timing, clock_hz)
+        if why:
+            raise ValueError(why)
         super().__init__('replay', **kwargs)
         self._time = (lambda m: m.log_time) if timing == 'log' else (lambda m: m.publish_time)
         self.messages = sorted(messages, key=self._time)

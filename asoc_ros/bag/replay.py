@@ -22,7 +22,7 @@ import time
 from typing import Optional, Sequence
 
 from asoc_ros.bag.format import BagError
-from asoc_ros.bag.player import has_publish_times, parse_remaps, PlayerNode, select
+from asoc_ros.bag.player import parse_remaps, PlayerNode, select, timing_error
 from asoc_ros.bag.reader import read_messages
 from asoc_ros.cli import split_ros_args
 import rclpy
@@ -68,9 +68,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         remap = parse_remaps(args.remap)
         messages = select(list(read_messages(args.bag)), args.topics, args.exclude_regex,
                           args.start_offset)
-        if args.by_publish_time and not has_publish_times(messages):
-            raise ValueError('--by-publish-time: some messages have no publish time of their '
-                             'own (the recorder wrote their log time there)')
+        why = timing_error(messages, 'publish' if args.by_publish_time else 'log')
+        if why:  # before rclpy.init: PlayerNode would raise the same
+            raise ValueError(f'--by-publish-time: {why}')
     except (BagError, ValueError, re.error) as exc:
         print(f'replay: {exc}', file=sys.stderr)
         return 2
