@@ -10,8 +10,8 @@ Benchmark: the controller's cost and latency.
    bare rclpy echo node (JointState in, Float64MultiArray out) measured the same way in
    the same run.  Publisher, nodes and the measuring subscriber live in one process, each
    node on its own executor thread; messages still go through DDS.  The controller runs
-   as ``ros2 run`` and bringup run it (without rclpy's QoS-event handlers); the echo is
-   rclpy's defaults.  Target (issue 11): p99 at 500 Hz <= 1.5x the echo's.
+   as ``ros2 run`` and bringup run it (without rclpy's QoS-event handlers, on the lean
+   executor); the echo is rclpy's defaults, on rclpy's executor.  Target (issue 11): p99 at 500 Hz <= 1.5x the echo's.
 3. The node's callbacks called directly (no DDS, no executor): a joint state and a
    cmd_vel taken, and a stale-stamped joint state refused (it logs a throttled error),
    beside one call of rclpy's own ``throttle_duration_sec`` logging, which the nodes
@@ -89,8 +89,12 @@ def latency(rate_hz: float, use_controller: bool, seconds: float = 4.0):
     driver.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
                                lambda m: received.append(time.perf_counter_ns()), 100)
     executors, threads = [], []
+    from asoc_ros.nodes.lean_executor import LeanExecutor
     for n in (node, driver):
-        ex = SingleThreadedExecutor(context=context)
+        # The controller on the executor run_node and bringup give it; the echo and the
+        # driver on rclpy's.
+        kind = LeanExecutor if use_controller and n is node else SingleThreadedExecutor
+        ex = kind(context=context)
         ex.add_node(n)
         threads.append(threading.Thread(target=ex.spin, daemon=True))
         threads[-1].start()
