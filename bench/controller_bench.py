@@ -11,7 +11,8 @@ Benchmark: the controller's cost and latency.
    the same run.  Publisher, nodes and the measuring subscriber live in one process, each
    node on its own executor thread; messages still go through DDS.  The controller runs
    as ``ros2 run`` and bringup run it (without rclpy's QoS-event handlers, on the lean
-   executor); the echo is rclpy's defaults, on rclpy's executor.  Target (issue 11): p99 at 500 Hz <= 1.5x the echo's.
+   executor); the echo is rclpy's defaults, on rclpy's executor.  Target (issue 11): p99
+   at 500 Hz <= 1.5x the echo's.
 3. The node's callbacks called directly (no DDS, no executor): a joint state and a
    cmd_vel taken, and a stale-stamped joint state refused (it logs a throttled error),
    beside one call of rclpy's own ``throttle_duration_sec`` logging, which the nodes
