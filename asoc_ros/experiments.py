@@ -175,10 +175,9 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         beta = reading.beta  # the axle roll joint's encoder
         if t_last is not None:
             odometry.predict(reading.wheel_velocity, reading.alpha, t - t_last, beta,
-                             gamma_last, float(reading.imu_angular_velocity[2]),
+                             gamma_last, reading.imu_angular_velocity,
                              specific_force=reading.imu_linear_acceleration,
-                             attitude=reading.imu_orientation,
-                             angular_velocity=reading.imu_angular_velocity)
+                             attitude=reading.imu_orientation)
         pose = reading.base_position
         # The sim samples its fixes at the raw physics stamp.
         fix = fixes.sample(reading.stamp, float(pose[0]), float(pose[1]),

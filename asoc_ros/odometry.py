@@ -107,11 +107,10 @@ class OdometryEstimator:
 
     def predict(self, wheel_speeds: np.ndarray, alpha: np.ndarray, dt: float,
                 beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
-                yaw_rate: Optional[float] = None,
+                angular_velocity: Optional[np.ndarray] = None,
                 weights: Optional[np.ndarray] = None,
                 specific_force: Optional[np.ndarray] = None,
-                attitude: Optional[np.ndarray] = None,
-                angular_velocity: Optional[np.ndarray] = None) -> OdometrySolution:
+                attitude: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (midpoint rule) and grows the covariance.
 
@@ -120,16 +119,15 @@ class OdometryEstimator:
         :param dt: Interval, s (> 0).
         :param beta: Axle roll (N,), used only with terrain compensation.
         :param gamma: Wheel inclination (N, 2), used only with terrain compensation.
-        :param yaw_rate: IMU yaw rate, used when ``use_gyro``.
+        :param angular_velocity: The IMU's rates (3,), body frame, rad/s, used when
+            ``use_gyro``: the heading turns at their z component, or, with
+            ``gyro_vertical`` and ``attitude``, at their component about the world
+            vertical (what that is worth on rough terrain: doc/paper.md, the ablation).
         :param weights: Per-module weights (N,), e.g. from the axle loads, or None.
         :param specific_force: IMU linear acceleration (3,), body frame, m/s^2, used
             with ``use_accelerometer`` (with ``attitude``).
         :param attitude: IMU orientation (w, x, y, z); only its roll and pitch are used
             (gravity-referenced), the yaw is the estimate's.
-        :param angular_velocity: The IMU's rates (3,), body frame, rad/s: with
-            ``use_gyro``, ``gyro_vertical`` and ``attitude``, the heading turns at their
-            component about the world vertical instead of at ``yaw_rate`` (what it is
-            worth on rough terrain: doc/paper.md, the ablation).
 
         With the accelerometer, the velocity is a complementary filter: the IMU's
         acceleration (specific force rotated to the world by roll, pitch and the
@@ -149,16 +147,15 @@ class OdometryEstimator:
         solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma,
                                               self.config.robust_scale, weights)
         vx, vy, omega = solution.twist
-        if self.config.use_gyro and yaw_rate is not None:
-            if not math.isfinite(yaw_rate):
-                raise ValueError(f'yaw_rate must be finite, got {yaw_rate}')
-            omega = float(yaw_rate)
-            if self.config.gyro_vertical and angular_velocity is not None \
-                    and attitude is not None:
-                rates, q = np.asarray(angular_velocity, float), np.asarray(attitude, float)
-                if rates.shape != (3,) or q.shape != (4,) or not (
-                        np.isfinite(rates).all() and np.isfinite(q).all()):
-                    raise ValueError('angular_velocity must be (3,) and attitude (4,), finite')
+        if self.config.use_gyro and angular_velocity is not None:
+            rates = np.asarray(angular_velocity, float)
+            if rates.shape != (3,) or not np.isfinite(rates).all():
+                raise ValueError(f'angular_velocity must be (3,) and finite, got {rates}')
+            omega = float(rates[2])
+            if self.config.gyro_vertical and attitude is not None:
+                q = np.asarray(attitude, float)
+                if q.shape != (4,) or not np.isfinite(q).all():
+                    raise ValueError(f'attitude must be (4,) and finite, got {q}')
                 omega = vertical_rate(rates, q)
         if self.config.use_accelerometer and specific_force is not None \
                 and attitude is not None:

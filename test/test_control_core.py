@@ -260,7 +260,7 @@ def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
     # One second of 1 m/s^2 along x that the wheels do not register (a skid).
     for _ in range(100):
         for odometry in (fused, wheels_only):
-            odometry.predict(still, alpha, dt, yaw_rate=0.0,
+            odometry.predict(still, alpha, dt, angular_velocity=np.zeros(3),
                              specific_force=up + [1.0, 0.0, 0.0], attitude=level)
     # The wheels pull it back with time constant tau (and the bias estimate takes a
     # little of the skid for bias): at most tau (1 - e^(-1/tau)) after one second.
@@ -270,7 +270,8 @@ def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
     # A constant bias with the wheels at rest is learnt, and the drift it caused stops.
     bias = np.array([0.05, -0.03, 0.0])
     for _ in range(6000):
-        fused.predict(still, alpha, dt, yaw_rate=0.0, specific_force=up + bias, attitude=level)
+        fused.predict(still, alpha, dt, angular_velocity=np.zeros(3), specific_force=up + bias,
+                      attitude=level)
     np.testing.assert_allclose(fused.accel_bias[:2], bias[:2], atol=0.005)
     assert abs(fused.velocity[0]) < 0.01
     with pytest.raises(ValueError):
@@ -291,14 +292,13 @@ def test_a_tilted_gyro_turns_the_heading_at_its_rate_about_the_vertical():
     body_z = OdometryEstimator(robot, OdometryConfig(gyro_vertical=False))
     for _ in range(100):  # one second
         for odometry in (vertical, body_z):
-            odometry.predict(still, alpha, dt, yaw_rate=float(gyro[2]), attitude=attitude,
-                             angular_velocity=gyro)
+            odometry.predict(still, alpha, dt, angular_velocity=gyro, attitude=attitude)
     assert vertical.pose[2] == pytest.approx(rate, rel=1e-9)
     assert body_z.pose[2] == pytest.approx(rate * math.cos(tilt), rel=1e-9)
     # Without the attitude there is no vertical to take: the body z rate, as before.
     alone = OdometryEstimator(robot)
-    alone.predict(still, alpha, 1.0, yaw_rate=float(gyro[2]), angular_velocity=gyro)
+    alone.predict(still, alpha, 1.0, angular_velocity=gyro)
     assert alone.pose[2] == pytest.approx(rate * math.cos(tilt))
     with pytest.raises(ValueError):
-        vertical.predict(still, alpha, dt, yaw_rate=0.1, attitude=attitude,
-                         angular_velocity=[0.0, math.nan, 0.1])
+        vertical.predict(still, alpha, dt, angular_velocity=[0.0, math.nan, 0.1],
+                         attitude=attitude)

@@ -156,9 +156,8 @@ class OdometryNode(Node):
         try:
             rates, force, attitude = self._imu_at(stamp)
             solution = self.estimator.predict(
-                j.wheel_velocity, j.alpha, dt, j.beta, gamma,
-                None if rates is None else float(rates[2]), specific_force=force,
-                attitude=attitude, angular_velocity=rates)
+                j.wheel_velocity, j.alpha, dt, j.beta, gamma, rates,
+                specific_force=force, attitude=attitude)
         except ValueError as exc:
             throttled(self, 'error', f'odometry update failed: {exc}', 5.0)
             return
