@@ -185,6 +185,32 @@ def test_recorder_node_records_what_was_published(ros_context, tmp_path):
     assert times == sorted(times)
 
 
+def test_recorder_says_when_a_publisher_it_cannot_match_joins(ros_context, tmp_path):
+    """A best-effort publisher on a topic recorded reliably: one warning, none once it goes."""
+    import rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    writer = BagWriter(tmp_path / 'rec')
+    talker = Talker(ros_context)
+    recorder = RecorderNode(writer, topics=['/joint_states'], context=ros_context)
+    other = rclpy.create_node('best_effort_talker', context=ros_context)
+    spinner = Spinner(ros_context, recorder)
+    try:
+        assert wait_for(lambda: talker.js.get_subscription_count() > 0, 10.0)
+        assert all(not sub.event_handlers for sub in recorder.subscriptions)
+        # Over two discovery rounds (0.2 s each) a matched publisher is never flagged.
+        assert not wait_for(lambda: recorder.unmatched, 0.5)
+        lossy = other.create_publisher(
+            JointState, '/joint_states',
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        assert wait_for(lambda: recorder.unmatched == {'/joint_states'}, 10.0)
+        other.destroy_publisher(lossy)
+        assert wait_for(lambda: recorder.unmatched == set(), 10.0)
+    finally:
+        spinner.stop()
+        other.destroy_node()
+        writer.close()
+
+
 def test_player_publishes_everything_in_order_with_remap(ros_context, tmp_path):
     write_sample(tmp_path / 'run', n=100)
     from asoc_ros.bag.player import PlayerNode, select

@@ -27,9 +27,11 @@ from typing import Optional, Sequence
 from asoc_ros.bag.format import BagError, BagWriter, import_message, QosProfile
 from asoc_ros.bag.repair import reindex
 from asoc_ros.cli import split_ros_args
+from asoc_ros.nodes.lean_executor import LeanExecutor
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -61,18 +63,26 @@ class RecorderNode(Node):
     :param topics: Explicit topic names (recorded once they appear).
     :param all_topics: Record every topic (``-a``), except ``exclude`` and /rosout etc.
     :param exclude: Regular expression of topics not to record.
+    :param drain_backlog: Each callback takes its subscription's whole backlog (True), or
+        only the one message the executor handed it (False: the baseline of
+        ``bench record``).
     :param kwargs: Passed to ``rclpy.node.Node``.
     """
 
     def __init__(self, writer: BagWriter, topics: Sequence[str] = (), all_topics: bool = False,
-                 exclude: Optional[str] = None, **kwargs) -> None:
+                 exclude: Optional[str] = None, drain_backlog: bool = True, **kwargs) -> None:
         super().__init__('recorder', **kwargs)
+        self.drain_backlog = drain_backlog
         self.writer = writer
         self.wanted = {t if t.startswith('/') else '/' + t for t in topics}
         self.all_topics = all_topics
         self.exclude = re.compile(exclude) if exclude else None
         self._subs: dict[str, object] = {}
         self._refused: set[str] = set()
+        #: Topics with a publisher the recorder's subscription has not matched for two
+        #: discovery rounds (an incompatible QoS or type): logged once, until it matches.
+        self.unmatched: set[str] = set()
+        self._suspect: set[str] = set()
         self._lock = threading.Lock()
         self.failed: Optional[str] = None
         # Wall-clock timers: with use_sim_time a paused (or not yet started) sim would
@@ -90,6 +100,7 @@ class RecorderNode(Node):
         return self.all_topics and topic not in IMPLICIT
 
     def _discover(self) -> None:
+        self._check_matched()
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in self._refused or not self._selected(topic):
                 continue
@@ -112,10 +123,28 @@ class RecorderNode(Node):
                              else ReliabilityPolicy.RELIABLE),
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL
                             if qos.durability == 'transient_local' else DurabilityPolicy.VOLATILE))
+            # Without rclpy's QoS-event handlers: two waitables per topic that every wake
+            # puts in the wait set, for a warning _check_matched gives from the graph.
             self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info),
-                profile, raw=True)
+                cls, topic, lambda data, info, t=topic: self._on_ready(t, data, info),
+                profile, raw=True,
+                event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
             self.get_logger().info(f'recording {topic} [{type_name}]')
+
+    def _check_matched(self) -> None:
+        # A publisher in the graph that the subscription did not match: its QoS or type is
+        # incompatible and nothing of it is recorded.  Discovery matches within a round, so
+        # only a gap seen in two rounds in a row counts.
+        suspect = {topic for topic, sub in self._subs.items()
+                   if sub.get_publisher_count() < self.count_publishers(topic)}
+        for topic in sorted((suspect & self._suspect) - self.unmatched):
+            self.unmatched.add(topic)
+            self.get_logger().warning(
+                f'{topic}: {self.count_publishers(topic)} publishers, '
+                f'{self._subs[topic].get_publisher_count()} matched; the others offer an '
+                'incompatible QoS or type and are not recorded')
+        self.unmatched &= suspect
+        self._suspect = suspect
 
     def _on_message(self, topic: str, data: bytes, info: dict) -> None:
         if self.failed:
@@ -136,34 +165,36 @@ class RecorderNode(Node):
             # so (record's main prints one line and exits 1).
             self.failed = str(exc)
 
-    def drain(self) -> int:
-        """
-        Take every message waiting on every subscription and writes it; returns how many.
+    def _on_ready(self, topic: str, data: bytes, info: dict) -> None:
+        self._on_message(topic, data, info)
+        if self.drain_backlog:
+            self.drain(topic)
 
-        The executor hands a callback one message per wake-up, at roughly 250 us of Python per
-        message; taking a topic's whole backlog straight from its handle is what lets the recorder
-        keep up with 10 000+ messages per second.
+    def drain(self, topic: str) -> int:
         """
-        taken = 0
-        for topic, sub in list(self._subs.items()):
-            while True:
-                with sub.handle:
-                    result = sub.handle.take_message(sub.msg_type, True)
-                if result is None:
-                    break
-                self._on_message(topic, result[0], result[1])
-                taken += 1
+        Take every message waiting on a topic's subscription and write it; return how many.
+
+        The executor hands a callback one message per wake-up; taking the topic's whole
+        backlog straight from its handle is what lets the recorder keep up with 10 000+
+        messages per second.  Only the topic whose callback ran is drained: a graph's
+        dozens of topics each get a message or two per wake, and trying every one of them
+        cost more than the messages (6 takes per message recorded, measured in a bringup
+        run).
+        """
+        sub, taken = self._subs[topic], 0
+        while not self.failed:
+            with sub.handle:
+                result = sub.handle.take_message(sub.msg_type, True)
+            if result is None:
+                break
+            self._on_message(topic, result[0], result[1])
+            taken += 1
         return taken
 
     def spin(self, executor, should_stop) -> None:
-        """
-        Run the recorder until ``should_stop()``.
-
-        Timers and callbacks go through ``executor``, backlogs through :meth:`drain`.
-        """
+        """Run the recorder until ``should_stop()`` (checked at least every 10 ms)."""
         while not should_stop():
             executor.spin_once(timeout_sec=0.01)
-            self.drain()
 
     def _flush(self) -> None:
         with self._lock:
@@ -195,6 +226,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help='stop after this many seconds of wall time (0 = until Ctrl-C)')
     parser.add_argument('--reindex', type=Path, metavar='BAG', default=None,
                         help='rebuild BAG/metadata.yaml from its MCAP files and exit')
+    parser.add_argument('--executor', choices=('lean', 'rclpy'), default='lean',
+                        help='lean keeps its wait set (asoc_ros/nodes/lean_executor.py), '
+                             "rclpy is rclpy's SingleThreadedExecutor (default lean)")
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
     logging.basicConfig(format='record: %(message)s')
@@ -238,7 +272,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         node = RecorderNode(writer, args.topics, args.all, args.exclude_regex,
                             parameter_overrides=[rclpy.parameter.Parameter(
                                 'use_sim_time', value=args.use_sim_time)])
-        executor = SingleThreadedExecutor()
+        # A wake costs the recorder one wait set for all its subscriptions: rclpy's
+        # executor builds it anew every time, the lean one keeps it.
+        executor = LeanExecutor() if args.executor == 'lean' else SingleThreadedExecutor()
         executor.add_node(node)
         end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
         # A write failure (a full disk) ends the recording at once: nothing more can be

@@ -124,9 +124,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         "runs its loop at 50), so other work on the CPUs can't delay it; "
                         'needs CAP_SYS_NICE or ulimit -r; 0: normal scheduling (default)')
     parser.add_argument('--executor', choices=('lean', 'rclpy'), default='lean',
-                        help="the graph's executor: lean keeps its wait set and calls "
-                             'callbacks directly (asoc_ros/nodes/lean_executor.py); rclpy is '
-                             "rclpy's SingleThreadedExecutor (default lean)")
+                        help="the graph's executor (and the recorder's): lean keeps its "
+                             'wait set and calls callbacks directly '
+                             "(asoc_ros/nodes/lean_executor.py); rclpy is rclpy's "
+                             'SingleThreadedExecutor (default lean)')
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
@@ -291,7 +292,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.record is not None:
             from asoc_ros.bag.record import default_name
             recorder = Recorder(args.out_dir / default_name() if args.record == Path('auto')
-                                else args.record)
+                                else args.record, args.executor)
             print(f'bringup: recording to {recorder.bag}; replay it as a regression with\n'
                   f'  regress {recorder.bag} --ros-args --params-file {params_file}')
         # One single-threaded executor in one thread for the whole graph: measured, it

@@ -114,10 +114,11 @@ class Recorder:
     It takes every message of every topic and must not steal the control loop's time.
     """
 
-    def __init__(self, bag: Path) -> None:
+    def __init__(self, bag: Path, executor: str = 'lean') -> None:
         self.bag = bag
         self.process = subprocess.Popen([sys.executable, '-m', 'asoc_ros.bag.record', '-a',
-                                         '--use-sim-time', '-o', str(bag)])
+                                         '--use-sim-time', '--executor', executor,
+                                         '-o', str(bag)])
 
     def stop(self) -> None:
         """
