@@ -20,6 +20,12 @@ headless trial: bringup starts its sim once its graph is matched, and the bench 
 launch layout's once every edge is discovered.  Rows compare bringup's default order for
 the path (lockstep's, ``--order chain``) with the controller answering each joint state
 at once (``--order sensor``).
+The VM's own share comes from the same run: a process without ROS that sleeps 1 ms at a
+time for as long as a run takes, idle, beside the CPU-bound process, and at SCHED_FIFO 50
+beside it.  A gap between its wakes of more than 2 ms is time the machine gave it none;
+per 10 ms period (the sim's joint-state period) it counts the periods that had less than
+3 ms left (the graph's chain takes about that, doc/sim.md) and those that had none, in
+which no graph could answer.
 Target: >= 99 % of joint states answered in time at 100 Hz under load and the RMS within
 15 % of headless.  Run: ``./run.sh bench realtime``.
 """
@@ -49,6 +55,47 @@ LOADED_RUNS = 5  # issue 11 item 6: the RMS over 5 runs
 def _spin(stop) -> None:
     while not stop.is_set():
         sum(i * i for i in range(10_000))
+
+
+def _sleeper(seconds: float, fifo: bool, stall: float, conn) -> None:
+    from asoc_ros.realtime import sched_fifo
+    why = sched_fifo(50) if fifo else None
+    wakes, end = [time.monotonic()], time.monotonic() + seconds
+    while wakes[-1] < end:
+        time.sleep(0.001 if stall <= 0 or len(wakes) != 100 else stall)
+        wakes.append(time.monotonic())
+    conn.send((wakes, why))
+
+
+def vm_stalls(seconds: float, fifo: bool = False, stall: float = 0.0) -> tuple:
+    """
+    Return (% of 10 ms periods with < 3 ms left, % with none, longest gap in ms).
+
+    The process is a bare 1 kHz sleeper; ``stall`` > 0 makes its 100th sleep that long
+    (the probe's negative control).
+
+    Run in a process of its own (SCHED_FIFO applies to it alone).  A gap between wakes of
+    more than 2 ms is counted as time the machine gave the process none.
+    """
+    import numpy as np
+    receive, send = multiprocessing.Pipe(duplex=False)
+    probe = multiprocessing.Process(target=_sleeper, args=(seconds, fifo, stall, send))
+    probe.start()
+    wakes, why = receive.recv()
+    probe.join(timeout=10)
+    if why:
+        print(f'note: the VM probe: {why}')
+    t = np.asarray(wakes) - wakes[0]
+    edges = np.arange(0.0, t[-1], 0.01)
+    stalled = np.zeros(edges.size)
+    for a, b in zip(t[:-1][np.diff(t) > 0.002], t[1:][np.diff(t) > 0.002]):
+        # the gap [a, b) overlaps periods [edge, edge + 10 ms)
+        first, last = int(a // 0.01), min(int(b // 0.01), edges.size - 1)
+        for k in range(first, last + 1):
+            stalled[k] += max(0.0, min(b, edges[k] + 0.01) - max(a, edges[k]))
+    short = float(np.mean(stalled > 0.007) * 100)
+    none = float(np.mean(stalled > 0.0095) * 100)
+    return short, none, float(np.diff(t).max() * 1e3)
 
 
 def bringup(*extra: str) -> dict:
@@ -215,6 +262,12 @@ def main() -> int:
                                      planner_acceleration=planned)).metrics.rms_pct_body
     ticks = int(round((square().duration + TAIL_S) / 0.01)) + 1  # 100 Hz, both ends
     rows = [('lockstep', [bringup('--lockstep')])]
+    seconds = ticks * 0.01  # as long as a run's path
+    # The probe must see a stall it is given, or its 0 % would mean nothing.
+    control = vm_stalls(1.0, stall=0.05)
+    if control[1] < 3.0:
+        raise RuntimeError(f'the VM probe missed a 50 ms stall it was given: {control}')
+    probes = [('idle', vm_stalls(seconds))]
     for order, extra in (('', ()), (', --order sensor', ('--order', 'sensor'))):
         rows.append((f'real time, idle{order}', [bringup('--rtf', '1.0', *extra)
                                                  for _ in range(RUNS)]))
@@ -229,6 +282,8 @@ def main() -> int:
                             ("  the same, rclpy's executor", ('--executor', 'rclpy'))):
             rows.append((name, [bringup('--rtf', '1.0', *extra) for _ in range(LOADED_RUNS)]))
             loaded.append(rows[-1])
+        probes.append(('beside the CPU-bound process', vm_stalls(seconds)))
+        probes.append(('beside it, SCHED_FIFO 50', vm_stalls(seconds, fifo=True)))
     finally:
         stop.set()
         hog.join(timeout=5)
@@ -251,6 +306,12 @@ def main() -> int:
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% {told} '
               f'{min(scored):8.1f}-{max(scored):.1f}% {skips}')
+    print(f'the VM, a bare 1 kHz sleeper without ROS for {seconds:.1f} s (10 ms periods '
+          'with < 3 ms left / with none; longest gap):')
+    print(f'  {"its check, a 50 ms sleep in 1 s":<40} {control[0]:6.2f} % / {control[1]:5.2f} %; '
+          f'{control[2]:5.1f} ms')
+    for name, (short, none, gap) in probes:
+        print(f'  {name:<40} {short:6.2f} % / {none:5.2f} %; {gap:5.1f} ms')
     for name, reports in loaded:
         print(f'target under load ({name.strip()}): >= 99 % answered in every run, mean RMS '
               f'within 15 % of headless: {_verdict(reports, headless)}')
