@@ -60,3 +60,25 @@ def test_a_teardown_within_the_deadline_exits_cleanly():
     status, err, _ = stopped(hang_s=0.0)
     assert status == 0, err
     assert 'teardown still running' not in err
+
+
+def test_start_up_objects_are_frozen_out_of_full_collections():
+    """What exists at start is frozen; what comes later is still collected."""
+    import gc
+    import weakref
+    from asoc_ros.nodes.main import freeze_startup_objects
+
+    class Cycle:
+        pass
+    try:
+        assert len(gc.get_objects(generation=2)) > 1000  # pytest, rclpy, numpy ...
+        assert freeze_startup_objects() > 1000
+        assert len(gc.get_objects(generation=2)) < 100  # what a full collection walks
+        a, b = Cycle(), Cycle()
+        a.other, b.other = b, a  # a cycle made after start-up
+        gone = weakref.ref(a)
+        del a, b
+        gc.collect()
+        assert gone() is None
+    finally:
+        gc.unfreeze()  # the rest of the test session as it was

@@ -34,7 +34,9 @@ from asoc_ros.nodes.graph_start import (
     Recorder, settled_start, start_when_recording, unpause, wait_for_graph
 )
 from asoc_ros.nodes.lean_executor import LeanExecutor
-from asoc_ros.nodes.main import drop_qos_event_handlers, teardown_deadline
+from asoc_ros.nodes.main import (
+    drop_qos_event_handlers, freeze_startup_objects, teardown_deadline
+)
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 from asoc_ros.realtime import sched_fifo
@@ -308,6 +310,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         missing = wait_for_graph(graph.nodes)
         if missing:
             raise RuntimeError(f'{missing} not matched after 10 s')
+        freeze_startup_objects()  # before the run: no full collection pauses it
         if recorder is not None:
             start_when_recording(graph.sim, graph.pause_client, recorder.process)
         else:

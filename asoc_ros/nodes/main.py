@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import signal
 import sys
@@ -31,7 +32,8 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
     first (the sim joins its physics thread), then the context, so no thread of the node
     publishes on a context being torn down (that raced to a segfault).  Any other exception
     is a bug and is raised.  The node runs without rclpy's QoS-event handlers, as in
-    bringup (:func:`drop_qos_event_handlers`).
+    bringup (:func:`drop_qos_event_handlers`), and what it built at start is frozen out of
+    the garbage collector's full collections (:func:`freeze_startup_objects`).
 
     A teardown that takes longer than ``teardown_timeout`` seconds is logged as an error
     and the process exits with status 1 without it, as ``ros2 launch`` kills a node that
@@ -56,6 +58,7 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
             return 1
         drop_qos_event_handlers(node)
         executor.add_node(node)
+        freeze_startup_objects()
         while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)  # wakes to see the stop flag
     except ExternalShutdownException:
@@ -69,6 +72,22 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
                 node.destroy_node()
             rclpy.try_shutdown()
     return 0
+
+
+def freeze_startup_objects() -> int:
+    """
+    Collect once, then move every object alive into the collector's permanent generation.
+
+    What a process builds at start (modules, the MuJoCo model, rclpy's entities: about
+    136 000 objects in bringup) lives as long as it does.  Left to the collector, every
+    full collection walks all of it: one came in each of three real-time runs of the
+    square beside a CPU-bound process, 36-83 ms in which the graph answered nothing
+    (2026-12-18); frozen after start-up, none did.  The collector still collects what is
+    made later.  Returns how many objects are frozen.
+    """
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 @contextlib.contextmanager
