@@ -71,11 +71,9 @@ def vm_stalls(seconds: float, fifo: bool = False, stall: float = 0.0) -> tuple:
     """
     Return (% of 10 ms periods with < 3 ms left, % with none, longest gap in ms).
 
-    The process is a bare 1 kHz sleeper; ``stall`` > 0 makes its 100th sleep that long
-    (the probe's negative control).
-
-    Run in a process of its own (SCHED_FIFO applies to it alone).  A gap between wakes of
-    more than 2 ms is counted as time the machine gave the process none.
+    A bare 1 kHz sleeper in a process of its own (SCHED_FIFO applies to it alone); a gap
+    between its wakes of more than 2 ms is time the machine gave it none.  ``stall`` > 0
+    makes its 100th sleep that long (the probe's negative control).
     """
     import numpy as np
     receive, send = multiprocessing.Pipe(duplex=False)

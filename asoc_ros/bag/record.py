@@ -28,6 +28,7 @@ from asoc_ros.bag.format import BagError, BagWriter, import_message, QosProfile
 from asoc_ros.bag.repair import reindex
 from asoc_ros.cli import split_ros_args
 from asoc_ros.nodes.lean_executor import LeanExecutor
+from asoc_ros.nodes.main import drop_qos_event_handlers, freeze_startup_objects
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -275,7 +276,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # A wake costs the recorder one wait set for all its subscriptions: rclpy's
         # executor builds it anew every time, the lean one keeps it.
         executor = LeanExecutor() if args.executor == 'lean' else SingleThreadedExecutor()
+        drop_qos_event_handlers(node)  # its publishers' (/rosout ...), as run_node does
         executor.add_node(node)
+        freeze_startup_objects()
         end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
         # A write failure (a full disk) ends the recording at once: nothing more can be
         # kept, and a recorder that lingers would only hide it.
