@@ -7,16 +7,18 @@ same clock in every process of this host):
 
     c <wall> <watchdog 0|1> <moving 0|1> <peak |data|> <max data>
     j <wall> <stamp> <peak |wheel velocity|>
-    g <wall> <command publishers, comma-separated>
+    g <wall> <command publishers, comma-separated> <joint state publishers> <counts>
 
 Told what to do by lines on stdin: ``twist <m/s>``, ``twist none``, ``inertial 0|1``,
-``graph`` (write a ``g`` line).  Ends when stdin closes.
+``graph`` (write a ``g`` line, and every thread's stack to stderr: where the executor
+is, if it stopped taking messages).  Ends when stdin closes.
 
 Why not a node in the pytest process: there, in 2 of 7 CI runs, it heard no
 ``/joint_states`` for a whole test while it heard the controller (doc/status.md).
 
 Usage: python test/fault_observer.py OUT
 """
+import faulthandler
 import os
 import signal
 import sys
@@ -43,6 +45,7 @@ class Observer(Node):
         self.lock = threading.Lock()
         self.twist = None
         self.inertial = False
+        self.counts = {'c': 0, 'j': 0}  # messages taken, per kind (the g line says them)
         self.pub = self.create_publisher(Twist, 'cmd_vel', 10)
         self.pub_inertial = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
         self.create_subscription(Float64MultiArray, COMMANDS, self._on_command, 100)
@@ -57,8 +60,12 @@ class Observer(Node):
             self.out.flush()
 
     def graph(self):
-        names = [i.node_name for i in self.get_publishers_info_by_topic(COMMANDS)]
-        self.write(f'g {time.monotonic():.6f} {",".join(names)}')
+        def names(topic):
+            return ','.join(i.node_name for i in self.get_publishers_info_by_topic(topic))
+        self.write(f'g {time.monotonic():.6f} {names(COMMANDS) or "(none)"} '
+                   f'{names("/joint_states") or "(none)"} '
+                   f'commands={self.counts["c"]},joint_states={self.counts["j"]}')
+        faulthandler.dump_traceback(all_threads=True)
 
     def _tick(self):
         if self.twist is not None:
@@ -67,6 +74,7 @@ class Observer(Node):
             (self.pub_inertial if self.inertial else self.pub).publish(msg)
 
     def _on_command(self, msg):
+        self.counts['c'] += 1
         data = np.asarray(msg.data)
         moving = not is_watchdog(msg) and bool(np.any(np.abs(data) > 1e-6))
         peak = float(np.max(np.abs(data))) if data.size else 0.0
@@ -75,6 +83,7 @@ class Observer(Node):
                    f'{peak:.6g} {top:.6g}')
 
     def _on_joints(self, msg):
+        self.counts['j'] += 1
         stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
         speed = float(np.max(np.abs(msg.velocity[:8]))) if len(msg.velocity) else 0.0
         self.write(f'j {time.monotonic():.6f} {stamp:.9f} {speed:.6g}')

@@ -87,7 +87,7 @@ class Driver:
                 self.file.seek(where)  # half written: read it whole next time
                 return
             if line.startswith('g '):
-                self.graph = (line.split(maxsplit=2)[2:] or ['(none)'])[0].strip()
+                self.graph = line.split(maxsplit=2)[2].strip()
             else:
                 record = parse(line)
                 (self.commands if record.kind == 'c' else self.joints).append(record)
@@ -115,14 +115,19 @@ class Driver:
             self.graph = ''
             self.order('graph')
             wait_for(lambda: self.read() or self.graph, 2.0)
+        spans = ', '.join(f'{len(r)} {name}, first {r[0].wall - wall:+.3f} s, last '
+                          f'{r[-1].wall - wall:+.3f} s' if r else f'no {name}'
+                          for name, r in (('joint states', self.joints),
+                                          ('commands', self.commands)))
         joints = [(round(j.wall - wall, 3), round(j.stamp, 3), round(j.peak, 2))
                   for j in self.joints if j.wall >= wall - 1.0]
         commands = [(round(c.wall - wall, 3), c.watchdog, round(c.top, 2))
                     for c in self.commands if c.wall >= wall - 1.0]
-        return (f'joint states (wall s from then, stamp, max speed), every 5th: '
+        return (f'all the test: {spans}\n'
+                f'joint states (wall s from then, stamp, max speed), every 5th: '
                 f'{joints[::5][:200]}\ncommands (wall, watchdog, max), every 5th: '
                 f'{commands[::5][:200]}\n'
-                f'command publishers now: {self.graph}')
+                f'now: command publishers, joint state publishers, taken: {self.graph}')
 
     def why(self, wall) -> str:
         """Return the timeline from ``wall`` and every process's log (a failure's message)."""
@@ -168,8 +173,10 @@ def start(name, logs):
 
 def tails(logs) -> str:
     """Return the last lines of every node's log (an assertion's message)."""
-    return '\n'.join(f'--- {p.name}\n' + '\n'.join(p.read_text().splitlines()[-8:])
-                     for p in sorted(logs.glob('*.log')))
+    # The observer's log holds its threads' stacks, written when the test asked for them.
+    return '\n'.join(f'--- {p.name}\n' + '\n'.join(
+        p.read_text().splitlines()[-(60 if p.name == 'observer.log' else 8):])
+        for p in sorted(logs.glob('*.log')))
 
 
 def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(tmp_path):
