@@ -6,13 +6,14 @@ running controller.
 
 In a module of its own so that no other graph shares the domain with it.
 """
+import os
 import signal
 import subprocess
 import sys
 import time
 from typing import NamedTuple
 
-from conftest import REPO, wait_for
+from conftest import REPO, stray_processes, wait_for
 import pytest
 
 pytestmark = pytest.mark.e2e
@@ -131,7 +132,7 @@ class Driver:
 
     def why(self, wall) -> str:
         """Return the timeline from ``wall`` and every process's log (a failure's message)."""
-        return f'{self.timeline(wall)}\n{tails(self.path.parent)}'
+        return f'{self.timeline(wall)}\n{participants()}\n{tails(self.path.parent)}'
 
     def stop(self):
         if self.proc.poll() is None:
@@ -171,6 +172,25 @@ def start(name, logs):
                                 stdout=log, stderr=subprocess.STDOUT)
 
 
+def participants() -> str:
+    """
+    Say each running process's DDS participant id (a failure's message).
+
+    Read from the RTPS unicast ports it receives on (7400 + 250 domain + 10 + 2 id, and
+    + 1 for user data): who can have discovered whom.
+    """
+    base = 7400 + 250 * int(os.environ['ROS_DOMAIN_ID']) + 10
+    out = subprocess.run(['ss', '-uapnH'], capture_output=True, text=True).stdout
+    found = []
+    for pid, command in stray_processes().items():
+        ports = sorted({int(line.split()[3].rsplit(':', 1)[1]) for line in out.splitlines()
+                        if f'pid={pid},' in line})
+        ids = sorted({(p - base) // 2 for p in ports if 0 <= p - base < 500})
+        name = 'observer' if 'fault_observer' in command else command.split()[2]
+        found.append(f'{name.rsplit(".", 1)[-1]} {ids}')
+    return 'participant ids: ' + '; '.join(sorted(found))
+
+
 def tails(logs) -> str:
     """Return the last lines of every node's log (an assertion's message)."""
     # The observer's log holds its threads' stacks, written when the test asked for them.
@@ -181,12 +201,21 @@ def tails(logs) -> str:
 
 def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(tmp_path):
     procs = {name: start(name, tmp_path) for name in NODES}
+    # The observer starts once the sim is up.  Started with the nodes, its participant,
+    # created first, never discovered the sim's in 8 of 91 runs of this test alone (its
+    # graph listed no /joint_states publisher for the whole test, while the controller
+    # heard the sim and the observer heard the controller; no UDP datagram dropped, with
+    # and without shared memory): doc/status.md.  Started after it, 0 of 23.
+    sim_log = tmp_path / 'sim_0.log'
+    assert wait_for(lambda: 'ASOC robot' in sim_log.read_text(), 60.0), tails(tmp_path)
     driver = Driver(tmp_path)
     try:
         driver.drive(0.3)
         t0 = time.monotonic()
         assert wait_for(lambda: len(driver.moving_since(t0)) > 50, 60.0), (
             f'the graph never drove\n{driver.why(t0)}')
+        assert wait_for(lambda: driver.read() or driver.joints, 10.0), (
+            f'the observer hears no joint states\n{driver.why(t0)}')
 
         # The terrain estimator dies: flat terrain is assumed, the robot keeps driving.
         procs['terrain_estimator'].send_signal(signal.SIGKILL)
