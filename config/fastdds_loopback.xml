@@ -7,9 +7,9 @@
   point those variables at a profile of your own (or unset them) and set
   ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; README "Network".
 
-  Why no shared memory: Fast DDS 2.14's SHM transport can leave a reader deaf to a
-  writer that works for everyone else after some process is killed with -9
-  (eProsima/Fast-DDS#5469, #5053; doc/safety.md "Shared memory").  Under
+  Why no shared memory: on Fast DDS 2.14's SHM transport a publisher froze for 1-3 s
+  when a subscriber was killed with -9 (doc/sim.md), and upstream reports readers left
+  deaf by such kills (eProsima/Fast-DDS#5469, #5053; doc/safety.md "Shared memory").  Under
   ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST rmw_fastrtps adds an SHM transport of its own,
   which no profile can remove; announcing only this unicast locator keeps the data
   between processes that use this profile on UDP.  A peer with the default
