@@ -11,8 +11,9 @@ Rows: ``config/fastdds_loopback.xml`` as shipped (the nodes announce a UDP loopb
 locator only, so their data goes over UDP), and as the baseline the same profile without
 that locator list, which lets rmw_fastrtps's shared-memory transport carry the data (the
 profile before 2026-12-18).  Rounds alternate the two.  The baseline's freezes are rare
-(2 of 105 kills on 2026-12-18, by the probe this bench came from): a run in which it shows none says nothing about either row,
-and the bench says so.  Run: ``./run.sh bench kill_freeze`` (about 8 minutes).
+(2 of 105 kills on 2026-12-18, by the probe this bench came from): a run in which it shows
+none says nothing about either row, and the bench says so.
+Run: ``./run.sh bench kill_freeze`` (about 8 minutes).
 """
 import os
 from pathlib import Path
