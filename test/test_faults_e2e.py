@@ -205,7 +205,7 @@ def test_killing_any_node_or_restarting_the_sim_never_leaves_the_robot_driving(t
     # created first, never discovered the sim's in 8 of 91 runs of this test alone (its
     # graph listed no /joint_states publisher for the whole test, while the controller
     # heard the sim and the observer heard the controller; no UDP datagram dropped, with
-    # and without shared memory): doc/status.md.  Started after it, 0 of 23.
+    # and without shared memory): doc/status.md.  Started after it, 0 of 54.
     sim_log = tmp_path / 'sim_0.log'
     assert wait_for(lambda: 'ASOC robot' in sim_log.read_text(), 60.0), tails(tmp_path)
     driver = Driver(tmp_path)
