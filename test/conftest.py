@@ -46,6 +46,17 @@ def wait_for(predicate, timeout=10.0, interval=0.01):
         time.sleep(interval)
 
 
+def udp_sockets(pid: int) -> list[tuple[str, int]]:
+    """(address, port) of every UDP socket the process holds (from `ss -uapn`)."""
+    out = subprocess.run(['ss', '-uapnH'], capture_output=True, text=True).stdout
+    found = []
+    for line in out.splitlines():
+        if f'pid={pid},' in line:
+            address, port = line.split()[3].rsplit(':', 1)
+            found.append((address.strip('[]'), int(port)))
+    return found
+
+
 def stray_processes() -> dict:
     """
     Return pid -> command line of every process this test session started that still runs.

@@ -13,7 +13,7 @@ import sys
 import time
 from typing import NamedTuple
 
-from conftest import REPO, stray_processes, wait_for
+from conftest import REPO, stray_processes, udp_sockets, wait_for
 import pytest
 
 pytestmark = pytest.mark.e2e
@@ -180,12 +180,10 @@ def participants() -> str:
     + 1 for user data): who can have discovered whom.
     """
     base = 7400 + 250 * int(os.environ['ROS_DOMAIN_ID']) + 10
-    out = subprocess.run(['ss', '-uapnH'], capture_output=True, text=True).stdout
     found = []
     for pid, command in stray_processes().items():
-        ports = sorted({int(line.split()[3].rsplit(':', 1)[1]) for line in out.splitlines()
-                        if f'pid={pid},' in line})
-        ids = sorted({(p - base) // 2 for p in ports if 0 <= p - base < 500})
+        ids = sorted({(port - base) // 2 for _, port in udp_sockets(pid)
+                      if 0 <= port - base < 500})
         name = 'observer' if 'fault_observer' in command else command.split()[2]
         found.append(f'{name.rsplit(".", 1)[-1]} {ids}')
     return 'participant ids: ' + '; '.join(sorted(found))

@@ -16,7 +16,7 @@ import re
 import subprocess
 import sys
 
-from conftest import REPO, wait_for
+from conftest import REPO, udp_sockets, wait_for
 import pytest
 
 pytestmark = pytest.mark.e2e
@@ -24,17 +24,6 @@ pytestmark = pytest.mark.e2e
 
 def ephemeral_low() -> int:
     return int(open('/proc/sys/net/ipv4/ip_local_port_range').read().split()[0])
-
-
-def udp_sockets(pid: int) -> list[tuple[str, int]]:
-    """(address, port) of every UDP socket the process holds (from `ss -uapn`)."""
-    out = subprocess.run(['ss', '-uapnH'], capture_output=True, text=True).stdout
-    found = []
-    for line in out.splitlines():
-        if f'pid={pid},' in line:
-            address, port = line.split()[3].rsplit(':', 1)
-            found.append((address.strip('[]'), int(port)))
-    return found
 
 
 def shm_ports(pid: int) -> set[str]:
