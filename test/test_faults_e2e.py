@@ -184,8 +184,10 @@ def participants() -> str:
     for pid, command in stray_processes().items():
         ids = sorted({(port - base) // 2 for _, port in udp_sockets(pid)
                       if 0 <= port - base < 500})
-        name = 'observer' if 'fault_observer' in command else command.split()[2]
-        found.append(f'{name.rsplit(".", 1)[-1]} {ids}')
+        name = 'observer' if 'fault_observer' in command else next(
+            (w.rsplit('.', 1)[-1] for w in command.split() if w.startswith('asoc_ros.')),
+            command[:60])
+        found.append(f'{name} {ids}')
     return 'participant ids: ' + '; '.join(sorted(found))
 
 
