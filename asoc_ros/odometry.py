@@ -21,6 +21,7 @@ from asoc_ros.geometry import quat_to_matrix, vertical_rate, wrap_angle
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import param
 from asoc_ros.robot_description import RobotDescription
+from asoc_ros.twist_fit import TwistFit
 import numpy as np
 
 #: Gravity in the world frame, m/s^2 (the IMU measures specific force: a - g).
@@ -86,6 +87,7 @@ class OdometryEstimator:
     def __init__(self, robot: RobotDescription, config: OdometryConfig = OdometryConfig(),
                  pose=(0.0, 0.0, 0.0)) -> None:
         self.kinematics = AsocKinematics(robot)
+        self._fit = TwistFit(self.kinematics)  # body_twist on floats: the hot path
         self.config = config
         self.reset(pose)
 
@@ -144,8 +146,8 @@ class OdometryEstimator:
             raise ValueError(f'dt must be finite and > 0, got {dt}')
         if not self.config.terrain_compensation:
             beta = gamma = None
-        solution = self.kinematics.body_twist(wheel_speeds, alpha, beta, gamma,
-                                              self.config.robust_scale, weights)
+        solution = self._fit.body_twist(wheel_speeds, alpha, beta, gamma,
+                                        self.config.robust_scale, weights)
         vx, vy, omega = solution.twist
         if self.config.use_gyro and angular_velocity is not None:
             rates = np.asarray(angular_velocity, float)
