@@ -14,6 +14,7 @@ along x, row 0 at the lowest y.
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
@@ -117,6 +118,23 @@ class Terrain:
         dzdy = np.where(u >= v, h11 - h10, h01 - h00) / self.spacing
         n = np.stack([-dzdx, -dzdy, np.ones_like(dzdx)], axis=-1)
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def normal_at(self, x: float, y: float) -> tuple[float, float, float]:
+        """:meth:`normal` of one point on plain floats (the sim's per-wheel lookup)."""
+        # Eight lookups a step: numpy's per-call cost is most of normal()'s 60 us.
+        rows, cols = self.heights.shape
+        fx, fy = (x - self.x0) / self.spacing, (y - self.y0) / self.spacing
+        j = min(max(math.floor(fx), 0), cols - 2)
+        i = min(max(math.floor(fy), 0), rows - 2)
+        u, v = min(max(fx - j, 0.0), 1.0), min(max(fy - i, 0.0), 1.0)
+        h = self.heights.item
+        h00, h10, h01, h11 = h(i, j), h(i, j + 1), h(i + 1, j), h(i + 1, j + 1)
+        if u >= v:
+            dzdx, dzdy = (h10 - h00) / self.spacing, (h11 - h10) / self.spacing
+        else:
+            dzdx, dzdy = (h11 - h01) / self.spacing, (h01 - h00) / self.spacing
+        norm = math.sqrt(dzdx * dzdx + dzdy * dzdy + 1.0)
+        return -dzdx / norm, -dzdy / norm, 1.0 / norm
 
     def triangles(self) -> np.ndarray:
         """

@@ -166,7 +166,7 @@ def test_ground_truth_terrain_angles():
 
 
 def test_wheel_contact_normals_are_each_wheels_last_contact_turned_up():
-    """The vectorised lookup against one contact at a time through MuJoCo's own accessors."""
+    """The lookup against one contact at a time through MuJoCo's own accessors."""
     world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.045, seed=3))
     wheels = [world.model.geom(name).id for name in world.names.wheel]
     touched = 0
@@ -185,6 +185,37 @@ def test_wheel_contact_normals_are_each_wheels_last_contact_turned_up():
                     touched += 1
         np.testing.assert_array_equal(world.wheel_contact_normals().reshape(-1, 3), expected)
     assert touched > 100  # the contacts were there to be matched
+
+
+def test_the_point_normal_is_the_vectorised_one():
+    terrain = Terrain(TerrainConfig(sigma=0.045, seed=5))
+    rng = np.random.default_rng(5)
+    rx, ry = terrain.half_extent
+    # Inside the grid, beyond its edges (clamped), and on grid lines and diagonals.
+    x = np.r_[rng.uniform(-1.2 * rx, 1.2 * rx, 500), terrain.x0 + terrain.spacing * np.arange(5)]
+    y = np.r_[rng.uniform(-1.2 * ry, 1.2 * ry, 500), terrain.y0 + terrain.spacing * np.arange(5)]
+    expected = terrain.normal(x, y)
+    got = np.array([terrain.normal_at(a, b) for a, b in zip(x.tolist(), y.tolist())])
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-15)
+
+
+def test_terrain_angles_are_the_vectorised_formula():
+    """terrain_inclination (floats, wheel by wheel) against the same geometry in numpy."""
+    world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.045, seed=3))
+    for k in range(300):
+        world.step(np.array([4.0, 4.0, -3.0, 3.0, 2.0, 5.0, 4.0, 1.0]) * (-1) ** (k // 100))
+        if k % 10:
+            continue
+        data = world.data
+        normals = world.wheel_contact_normals().reshape(-1, 3)
+        axles = np.stack([data.body(name).xmat.reshape(3, 3)[:, 1] for name in world.names.wheel])
+        forward = np.cross(axles, normals)
+        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
+        body_z = data.body('chassis').xmat.reshape(3, 3)[:, 2]
+        expected = np.arcsin(np.clip(forward @ body_z, -1.0, 1.0)).reshape(4, 2)
+        beta, gamma = world.terrain_inclination()
+        np.testing.assert_allclose(gamma, expected, rtol=0.0, atol=1e-12)
+        np.testing.assert_array_equal(beta, [data.joint(j).qpos[0] for j in world.names.beta])
 
 
 def test_terrain_triangles_are_the_surface_mujoco_collides_with():

@@ -106,9 +106,7 @@ class World:
         self._axle_bodies = np.array([model.body(name).id for name in self.names.axle])
         self._wheel_bodies = np.array([model.body(name).id for name in self.names.wheel])
         self._chassis = model.body('chassis').id
-        # geom id -> wheel index (-1: not a wheel), so contacts are matched without a loop.
-        self._wheel_of_geom = np.full(model.ngeom, -1, dtype=int)
-        self._wheel_of_geom[self._wheel_geoms] = np.arange(len(self._wheel_geoms))
+        self._wheel_index = {geom: k for k, geom in enumerate(self._wheel_geoms.tolist())}
         self._beta_qpos = np.array([model.joint(j).qposadr[0] for j in self.names.beta])
         self._free_qpos = model.joint('base').qposadr[0]
         self._actuators = np.array([model.actuator(f'{j}_drive').id for j in self.names.wheel])
@@ -280,23 +278,28 @@ class World:
         The normal of the contact when the wheel touches, else the terrain triangle
         below the wheel centre.
         """
+        return np.array(self._wheel_normals()).reshape(self.robot.num_modules, 2, 3)
+
+    def _wheel_normals(self) -> list:
+        # On floats, wheel by wheel: a step's eight lookups and few contacts cost numpy more
+        # in calls than in arithmetic (194 -> 40 us for terrain_inclination, 2026-12-18).
         data = self.data
-        centres = data.xpos[self._wheel_bodies]
-        normals = self.terrain.normal(centres[:, 0], centres[:, 1])
+        normal_at = self.terrain.normal_at
+        normals = [normal_at(x, y) for x, y, _ in data.xpos[self._wheel_bodies].tolist()]
         if data.ncon:
-            # Each contact's (geom1, geom2) in order; the last contact of a wheel wins.  The
+            # Each contact's geom1, then geom2; the last contact of a wheel wins.  The
             # frame's first row is the contact normal (geom1 to geom2); either way up, the
             # upward one is the terrain's.
             contacts = data.contact
-            wheel = self._wheel_of_geom[np.stack([contacts.geom1, contacts.geom2], axis=1)]
-            frame = np.repeat(contacts.frame[:, :3], 2, axis=0)
-            wheel = wheel.reshape(-1)
-            hit = np.nonzero(wheel >= 0)[0]
-            if hit.size:
-                last = hit[::-1][np.unique(wheel[hit[::-1]], return_index=True)[1]]
-                up = frame[last]
-                normals[wheel[last]] = np.where(up[:, 2:3] > 0, up, -up)
-        return normals.reshape(self.robot.num_modules, 2, 3)
+            wheel_of = self._wheel_index
+            for g1, g2, frame in zip(contacts.geom1.tolist(), contacts.geom2.tolist(),
+                                     contacts.frame[:, :3].tolist()):
+                for geom in (g1, g2):
+                    wheel = wheel_of.get(geom)
+                    if wheel is not None:
+                        normals[wheel] = tuple(frame) if frame[2] > 0 else \
+                            (-frame[0], -frame[1], -frame[2])
+        return normals
 
     def terrain_inclination(self) -> tuple[np.ndarray, np.ndarray]:
         """
@@ -309,13 +312,15 @@ class World:
         """
         data = self.data
         beta = data.qpos[self._beta_qpos].copy()
-        normals = self.wheel_contact_normals().reshape(-1, 3)
-        axles = data.xmat[self._wheel_bodies].reshape(-1, 3, 3)[:, :, 1]  # wheel y = axle
-        forward = np.cross(axles, normals)
-        forward /= np.linalg.norm(forward, axis=1, keepdims=True)
-        body_z = data.xmat[self._chassis].reshape(3, 3)[:, 2]
-        gamma = np.arcsin(np.clip(forward @ body_z, -1.0, 1.0))
-        return beta, gamma.reshape(self.robot.num_modules, 2)
+        _, _, bx, _, _, by, _, _, bz = data.xmat[self._chassis].tolist()  # body z
+        gamma = []
+        for m, (nx, ny, nz) in zip(data.xmat[self._wheel_bodies].tolist(),
+                                   self._wheel_normals()):
+            ax, ay, az = m[1], m[4], m[7]  # the wheel's y axis: its axle
+            fx, fy, fz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx  # forward
+            sine = (fx * bx + fy * by + fz * bz) / math.sqrt(fx * fx + fy * fy + fz * fz)
+            gamma.append(math.asin(min(max(sine, -1.0), 1.0)))
+        return beta, np.array(gamma).reshape(self.robot.num_modules, 2)
 
     def base_pose(self) -> tuple[float, float, float]:
         """Ground truth (x, y, yaw) of the body now."""
