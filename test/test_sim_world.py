@@ -264,3 +264,29 @@ def test_an_accelerometer_bias_shifts_the_imu_and_nothing_else(flat_world):
         if field.name != 'imu_linear_acceleration':
             np.testing.assert_array_equal(getattr(plain, field.name),
                                           getattr(biased, field.name))
+
+
+def test_the_noise_is_six_seeded_normal_draws_per_reading():
+    """One draw a reading gives the numbers of one draw per sensor in the reading's order."""
+    from asoc_ros.sim.noise import _small_rotation, SensorNoise, SensorNoiseConfig
+    world = World(RobotDescription(), terrain=TerrainConfig(sigma=0.03, seed=2))
+    config = SensorNoiseConfig(accel_bias=0.05)
+    noise, rng = SensorNoise(True, seed=7, config=config), np.random.default_rng(7)
+    for _ in range(20):
+        world.step(np.full(8, 3.0))
+        reading = world.read()
+        got = noise(reading)
+        wheel = rng.normal(0.0, config.wheel_velocity, 8)
+        force = rng.normal(0.0, config.force, (4, 3))
+        torque = rng.normal(0.0, config.torque, (4, 3))
+        tilt, gyro = rng.normal(0.0, config.orientation, 3), rng.normal(0.0, config.gyro, 3)
+        accel = rng.normal(0.0, config.accel, 3)
+        np.testing.assert_array_equal(got.wheel_velocity, reading.wheel_velocity + wheel)
+        np.testing.assert_array_equal(got.axle_force, reading.axle_force + force)
+        np.testing.assert_array_equal(got.axle_torque, reading.axle_torque + torque)
+        np.testing.assert_array_equal(got.imu_orientation,
+                                      _small_rotation(reading.imu_orientation, tilt))
+        np.testing.assert_array_equal(got.imu_angular_velocity,
+                                      reading.imu_angular_velocity + gyro)
+        np.testing.assert_array_equal(got.imu_linear_acceleration,
+                                      reading.imu_linear_acceleration + noise.accel_bias + accel)

@@ -79,22 +79,29 @@ class SensorNoise:
     def __call__(self, r: Reading) -> Reading:
         if not self.enabled:
             return r
-        g, s, tick = self.rng, self.std, self.tick
+        s, tick = self.std, self.tick
+        nw, nf, nt = r.wheel_velocity.size, r.axle_force.size, r.axle_torque.size
+        # One draw a step, split in the order of the six it replaces, with the same numbers
+        # (normal(0, s, n) is s times the next n standard normals; the test checks it):
+        # numpy's per-call cost made the six most of this function's time.
+        z = self.rng.standard_normal(nw + nf + nt + 9)
+        k = nw + nf + nt
         return Reading(
             stamp=r.stamp,
             wheel_position=np.round(r.wheel_position / tick) * tick,
-            wheel_velocity=r.wheel_velocity + g.normal(0, s['wheel_velocity'],
-                                                       r.wheel_velocity.shape),
+            wheel_velocity=r.wheel_velocity + s['wheel_velocity'] * z[:nw].reshape(
+                r.wheel_velocity.shape),
             wheel_effort=r.wheel_effort,
             alpha=np.round(r.alpha / tick) * tick, alpha_rate=r.alpha_rate,
             beta=np.round(r.beta / tick) * tick, beta_rate=r.beta_rate,
             suspension=r.suspension, suspension_rate=r.suspension_rate,
-            axle_force=r.axle_force + g.normal(0, s['force'], r.axle_force.shape),
-            axle_torque=r.axle_torque + g.normal(0, s['torque'], r.axle_torque.shape),
-            imu_orientation=_small_rotation(r.imu_orientation, g.normal(0, s['orientation'], 3)),
-            imu_angular_velocity=r.imu_angular_velocity + g.normal(0, s['gyro'], 3),
+            axle_force=r.axle_force + s['force'] * z[nw:nw + nf].reshape(r.axle_force.shape),
+            axle_torque=r.axle_torque + s['torque'] * z[nw + nf:k].reshape(
+                r.axle_torque.shape),
+            imu_orientation=_small_rotation(r.imu_orientation, s['orientation'] * z[k:k + 3]),
+            imu_angular_velocity=r.imu_angular_velocity + s['gyro'] * z[k + 3:k + 6],
             imu_linear_acceleration=(r.imu_linear_acceleration + self.accel_bias
-                                     + g.normal(0, s['accel'], 3)),
+                                     + s['accel'] * z[k + 6:]),
             base_position=r.base_position, base_orientation=r.base_orientation,
             base_linear_velocity=r.base_linear_velocity,
             base_angular_velocity=r.base_angular_velocity)
