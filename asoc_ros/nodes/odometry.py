@@ -37,6 +37,10 @@ from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
 
 
+#: Where the (x, y, yaw) covariance goes in a 6 x 6 pose covariance, row-major.
+_XY_YAW = np.array([6 * i + j for i in (0, 1, 5) for j in (0, 1, 5)])
+
+
 class OdometryNode(Node):
     """The odometry.  Keyword arguments go to ``rclpy.node.Node``."""
 
@@ -65,6 +69,9 @@ class OdometryNode(Node):
             sub(PoseWithCovarianceStamped, '/position_fix', self._on_fix, any_qos)
         sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
+        self._odom = Odometry()
+        self._pose_covariance = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0]).ravel()
+        self._twist_covariance = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0]).ravel()
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.pub_tf = self.create_publisher(TFMessage, '/tf', 100) if params.publish_tf else None
 
@@ -170,24 +177,26 @@ class OdometryNode(Node):
 
     def _publish(self, stamp) -> None:
         est = self.estimator
-        msg = Odometry()
+        msg = self._odom  # refilled each time: publish() serialises it before it returns
         msg.header.stamp = stamp
         msg.header.frame_id = self.params.map_frame
         msg.child_frame_id = self.params.base_frame
-        x, y, yaw = est.pose
-        msg.pose.pose.position.x, msg.pose.pose.position.y = float(x), float(y)
+        x, y, yaw = est.pose.tolist()
+        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
         o = msg.pose.pose.orientation
-        o.w, o.x, o.y, o.z = yaw_quaternion(float(yaw))
-        cov = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0])  # z, roll, pitch unknown
-        idx = [0, 1, 5]
-        cov[np.ix_(idx, idx)] = est.covariance
-        msg.pose.covariance = cov.ravel().tolist()
-        vx, vy, omega = est.twist
-        msg.twist.twist.linear.x, msg.twist.twist.linear.y = float(vx), float(vy)
-        msg.twist.twist.angular.z = float(omega)
+        o.w, o.x, o.y, o.z = yaw_quaternion(yaw)
+        # (x, y, yaw) of the estimate's covariance; z, roll and pitch unknown (1e3).
+        cov = self._pose_covariance
+        cov[_XY_YAW] = est.covariance.ravel()
+        msg.pose.covariance = cov
+        vx, vy, omega = est.twist.tolist()
+        msg.twist.twist.linear.x, msg.twist.twist.linear.y = vx, vy
+        msg.twist.twist.angular.z = omega
         slip = max(est.slip, 1e-3)
-        msg.twist.covariance = np.diag([slip ** 2, slip ** 2, 1e3, 1e3, 1e3,
-                                        (slip / self.robot.body_radius) ** 2]).ravel().tolist()
+        twist_cov = self._twist_covariance
+        twist_cov[0] = twist_cov[7] = slip ** 2
+        twist_cov[35] = (slip / self.robot.body_radius) ** 2
+        msg.twist.covariance = twist_cov
         self.pub_odom.publish(msg)
         if self.pub_tf is not None and self.pub_tf.get_subscription_count() > 0:
             p = self.params  # (nobody subscribed: a volatile topic, nobody misses it)
