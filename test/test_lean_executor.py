@@ -42,9 +42,18 @@ def spun(ros_context, rclpy_way):
     b = rclpy.create_node('lean_b', context=ros_context)
     for node in (a, b):
         executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
+    errors = []
+
+    def spin():
+        try:
+            executor.spin()
+        except BaseException as exc:  # a dead executor must fail the test, not pass it
+            errors.append(exc)
+            raise
+    thread = threading.Thread(target=spin, daemon=True)
     thread.start()
     yield executor, a, b
+    assert thread.is_alive() and errors == [], f'spin died: {errors}'
     executor.shutdown(timeout_sec=2.0)
     thread.join(timeout=5.0)
     assert not thread.is_alive(), 'spin did not return after shutdown'
@@ -91,6 +100,34 @@ def test_an_entity_destroyed_while_it_spins_is_not_called_again_and_a_new_one_is
     pub.publish(Int32(data=3))  # a few more wakes
     assert wait_for(lambda: new == [2, 3], 10.0)
     assert fired == [1]
+
+
+def test_an_entity_a_callback_destroys_is_not_called_after_it(spun):
+    """Held from wake to wake, a destroyed one's handle lives on until the executor lets go."""
+    executor, a, b = spun
+    gate, inside, got, killed = threading.Event(), threading.Event(), [], []
+    a.create_subscription(Int32, 'gate', lambda m: (inside.set(), gate.wait(10.0)), RELIABLE)
+
+    def kill(msg):
+        b.destroy_subscription(victim)  # it has a QoS event handler (a waitable) too
+        killed.append(msg.data)
+    b.create_subscription(Int32, 'kill', kill, RELIABLE)  # before the victim in every wake
+    victim = b.create_subscription(Int32, 'numbers', lambda m: got.append(m.data), RELIABLE)
+    pubs = {topic: a.create_publisher(Int32, topic, RELIABLE)
+            for topic in ('gate', 'kill', 'numbers')}
+    assert wait_for(lambda: all(p.get_subscription_count() == 1 for p in pubs.values()), 10.0)
+    pubs['numbers'].publish(Int32(data=1))
+    assert wait_for(lambda: got == [1], 10.0)  # a wake with nothing new: handles held
+    pubs['gate'].publish(Int32(data=0))
+    assert inside.wait(10.0)  # the executor is in a callback: the next two wait for it
+    pubs['kill'].publish(Int32(data=7))
+    pubs['numbers'].publish(Int32(data=2))  # ready in the same wake, after the kill
+    gate.set()
+    assert wait_for(lambda: killed == [7], 10.0)
+    assert wait_for(lambda: pubs['numbers'].get_subscription_count() == 0, 10.0)
+    pubs['kill'].publish(Int32(data=8))  # and it spins on
+    assert wait_for(lambda: killed == [7, 8], 10.0)
+    assert got == [1]
 
 
 def test_services_clients_coroutines_and_tasks(spun):

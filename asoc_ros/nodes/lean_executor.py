@@ -15,8 +15,10 @@ This executor waits on the same entities and calls the same callbacks, in the sa
   condition fired (rclpy triggers it when a node is added or removed and when a node
   creates or destroys an entity, so the lists are never stale);
 * it holds every handle while it waits and dispatches, as rclpy does, so an entity another
-  thread destroys meanwhile is destroyed after the wake; one destroyed in between makes it
-  build its lists again;
+  thread destroys meanwhile is destroyed after the wake; in ``spin`` and ``spin_while``
+  (bringup, every ``ros2 run`` node) it holds them from one wake to the next, and lets go
+  when the guard condition fires or ``spin`` returns; an entity destroyed since the lists
+  were made, even by a callback of the same wake, is never called (rclpy skips it too);
 * it calls callbacks directly, since in one thread no two callbacks ever overlap and a
   callback group has nothing to exclude.
 
@@ -80,6 +82,7 @@ class _Entities:
                       (ws.add_client, self.handles['client']),
                       (ws.add_service, self.handles['service'])]
         self._held = []
+        self.held = False
 
     def hold(self) -> bool:
         """
@@ -104,6 +107,7 @@ class _Entities:
         except InvalidHandle:
             self.release()
             return False
+        self.held = True
         return True
 
     def fill(self) -> None:
@@ -119,7 +123,7 @@ class _Entities:
             waitable.add_to_wait_set(ws)
 
     def ready(self, guards_ready) -> list:
-        """Return (rank, kind, entity) of every entity ready after a wait, in rclpy's order."""
+        """Return (rank, kind, entity, pointer) of every entity ready after a wait, in order."""
         found = []
         for kind in KINDS:
             ranks = self.ranks[kind]
@@ -128,7 +132,7 @@ class _Entities:
             for pointer in pointers:
                 hit = ranks.get(pointer)
                 if hit is not None:
-                    found.append((hit[0], kind, hit[1]))
+                    found.append((hit[0], kind, hit[1], pointer))
         found.sort(key=lambda item: item[0])
         return found
 
@@ -136,6 +140,7 @@ class _Entities:
         """Let go of every handle held (an entity destroyed meanwhile is destroyed now)."""
         while self._held:
             self._held.pop().__exit__(None, None, None)
+        self.held = False
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -144,25 +149,51 @@ class LeanExecutor(SingleThreadedExecutor):
     def __init__(self, *, context=None) -> None:
         super().__init__(context=context)
         self._entities: Optional[_Entities] = None
+        self._keep_held = False  # in spin(): the handles stay held from wake to wake
+        self._changed = False  # wake() was called since the last wait began
+
+    def spin(self) -> None:
+        """Spin as rclpy's ``spin`` does, holding the handles from one wake to the next."""
+        self.spin_while(lambda: self._context.ok() and not self._is_shutdown)
+
+    def spin_while(self, keep_going: Callable[[], bool],
+                   timeout_sec: Optional[float] = None) -> None:
+        """
+        Call ``spin_once(timeout_sec)`` while ``keep_going()``, holding the handles throughout.
+
+        Entering and leaving some sixty handles (mostly parameter services) cost 60 us of
+        each wake in bringup, about five of which a lockstep step takes.  Held, a handle
+        another thread destroys is destroyed at the next wake: a destroy wakes the executor
+        (its guard condition), which then lets go of every handle and builds new lists.
+        """
+        self._keep_held = True
+        try:
+            while keep_going():
+                self.spin_once(timeout_sec)
+        finally:
+            self._keep_held = False
+            self._let_go()
+
+    def _let_go(self) -> None:
+        entities, self._entities = self._entities, None
+        if entities is not None:
+            entities.release()
 
     def _spin_once_impl(self, timeout_sec=None,
                         wait_condition: Callable[[], bool] = lambda: False) -> None:
         if self._is_shutdown or not self._context.ok() or wait_condition():
-            self._entities = None
+            self._let_go()
             return
         # Tasks first, then the wait, as rclpy: a task waiting on a future is resumed at the
         # next wake (create_task triggers the guard condition, so a new one runs at once).
         self._run_tasks()
-        entities = self._entities
-        if entities is None or not entities.hold():
-            entities = self._entities = _Entities(self)
-            if not entities.hold():
-                # An entity destroyed this very instant: rclpy's own way, this once.
-                self._entities = None
-                return super()._spin_once_impl(timeout_sec, wait_condition)
+        entities = self._prepared()
+        if entities is None:
+            # An entity destroyed this very instant: rclpy's own way, this once.
+            return super()._spin_once_impl(timeout_sec, wait_condition)
         try:
             timeout = getattr(timeout_sec, 'timeout', timeout_sec)  # a TimeoutObject's
-            entities.fill()
+            self._changed = False
             entities.wait_set.wait(timeout_sec_to_nsec(timeout))
             if self._is_shutdown:
                 self._entities = None
@@ -172,12 +203,42 @@ class LeanExecutor(SingleThreadedExecutor):
                 raise ExternalShutdownException()  # as rclpy's spin raises it
             ws = entities.wait_set
             guards_ready = set(ws.get_ready_entities('guard_condition'))
-            if entities.guard.handle.pointer in guards_ready:
+            stale = entities.guard.handle.pointer in guards_ready
+            if stale:
                 # Nodes or entities came or went, a task, a wake: new lists next time.
                 self._entities = None
-            self._dispatch(entities, ws, guards_ready)
+            self._dispatch(entities, ws, guards_ready, stale)
         finally:
-            entities.release()
+            if not self._keep_held or self._entities is not entities:
+                entities.release()
+
+    def _prepared(self) -> Optional[_Entities]:
+        # The entities, held and in the wait set; None if one is gone this very instant.
+        entities = self._entities
+        if entities is not None and (entities.held or entities.hold()):
+            try:
+                entities.fill()
+                return entities
+            except InvalidHandle:
+                # Held since an earlier wake, a handle whose destruction a callback has asked
+                # for since refuses to be entered (a QoS event handler's): new lists.
+                pass
+        self._let_go()
+        entities = self._entities = _Entities(self)
+        if entities.hold():
+            try:
+                entities.fill()
+                return entities
+            except InvalidHandle:
+                pass
+        self._let_go()
+        return None
+
+    def _alive(self) -> set:
+        # The handle pointers of every entity the executor's nodes have now.
+        return {entity.handle.pointer for node in self.get_nodes()
+                for entities in (node.timers, node.subscriptions, node.guards, node.clients,
+                                 node.services) for entity in entities}
 
     def _run_tasks(self) -> None:
         # Tasks (create_task, coroutine callbacks) run once per wake, as rclpy runs them.
@@ -193,13 +254,26 @@ class LeanExecutor(SingleThreadedExecutor):
         with self._tasks_lock:
             self._tasks = [entry for entry in self._tasks if not entry[0].done()]
 
-    def _dispatch(self, entities: _Entities, ws, guards_ready) -> None:
+    def wake(self) -> None:
+        """Wake the wait (rclpy's nodes call this when they create or destroy an entity)."""
+        self._changed = True
+        super().wake()
+
+    def _dispatch(self, entities: _Entities, ws, guards_ready, stale: bool) -> None:
         for waitable in entities.waitables:  # before the rest, as rclpy does
             if waitable.is_ready(ws):
                 for future in waitable._futures:  # an action's: done callbacks as tasks
                     future._set_executor(self)
                 self._run(waitable.execute(waitable.take_data()))
-        for _, kind, entity in entities.ready(guards_ready):
+        alive = None
+        for _, kind, entity, pointer in entities.ready(guards_ready):
+            if stale or self._changed:
+                # Something was destroyed since the lists were made, maybe in this wake's
+                # callbacks: held, it still works, but it is not called (rclpy skips it).
+                stale, self._changed = False, False
+                alive = self._alive()
+            if alive is not None and pointer not in alive:
+                continue
             if kind == 'subscription':
                 taken = entity.handle.take_message(entity.msg_type, entity.raw)
                 if taken is not None:

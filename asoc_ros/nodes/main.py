@@ -59,8 +59,8 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
         drop_qos_event_handlers(node)
         executor.add_node(node)
         freeze_startup_objects()
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)  # wakes to see the stop flag
+        # Wakes every 0.1 s to see the stop flag.
+        executor.spin_while(lambda: not stop.is_set() and rclpy.ok(), timeout_sec=0.1)
     except ExternalShutdownException:
         pass
     except Exception:
