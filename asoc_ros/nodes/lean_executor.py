@@ -213,25 +213,21 @@ class LeanExecutor(SingleThreadedExecutor):
                 entities.release()
 
     def _prepared(self) -> Optional[_Entities]:
-        # The entities, held and in the wait set; None if one is gone this very instant.
-        entities = self._entities
-        if entities is not None and (entities.held or entities.hold()):
-            try:
-                entities.fill()
-                return entities
-            except InvalidHandle:
-                # Held since an earlier wake, a handle whose destruction a callback has asked
-                # for since refuses to be entered (a QoS event handler's): new lists.
-                pass
-        self._let_go()
-        entities = self._entities = _Entities(self)
-        if entities.hold():
-            try:
-                entities.fill()
-                return entities
-            except InvalidHandle:
-                pass
-        self._let_go()
+        # The entities held and in the wait set: the lists kept, else new ones; None if an
+        # entity is gone this very instant.
+        for fresh in (False, True):
+            if fresh:
+                self._entities = _Entities(self)
+            entities = self._entities
+            if entities is not None and (entities.held or entities.hold()):
+                try:
+                    entities.fill()
+                    return entities
+                except InvalidHandle:
+                    # Held since an earlier wake, a handle whose destruction a callback has
+                    # asked for since refuses to be entered (a QoS event handler's).
+                    pass
+            self._let_go()
         return None
 
     def _alive(self) -> set:
