@@ -218,6 +218,17 @@ def test_terrain_angles_are_the_vectorised_formula():
         np.testing.assert_array_equal(beta, [data.joint(j).qpos[0] for j in world.names.beta])
 
 
+def test_a_wheel_on_its_side_has_no_terrain_angle_and_the_others_keep_theirs():
+    world = World(RobotDescription())
+    _, before = world.terrain_inclination()
+    wheel = world._wheel_bodies[3]
+    # Its axle (the frame's y axis) along the flat ground's normal: no forward direction.
+    world.data.xmat[wheel] = [1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 1.0, 0.0]
+    _, gamma = world.terrain_inclination()
+    assert np.isnan(gamma.ravel()[3])
+    np.testing.assert_array_equal(np.delete(gamma.ravel(), 3), np.delete(before.ravel(), 3))
+
+
 def test_terrain_triangles_are_the_surface_mujoco_collides_with():
     terrain = Terrain(TerrainConfig(sigma=0.03, seed=4))
     tri = terrain.triangles()

@@ -318,7 +318,11 @@ class World:
                                    self._wheel_normals()):
             ax, ay, az = m[1], m[4], m[7]  # the wheel's y axis: its axle
             fx, fy, fz = ay * nz - az * ny, az * nx - ax * nz, ax * ny - ay * nx  # forward
-            sine = (fx * bx + fy * by + fz * bz) / math.sqrt(fx * fx + fy * fy + fz * fz)
+            norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if not norm > 0.0:  # a wheel on its side: no forward direction (numpy gave NaN)
+                gamma.append(math.nan)
+                continue
+            sine = (fx * bx + fy * by + fz * bz) / norm
             gamma.append(math.asin(min(max(sine, -1.0), 1.0)))
         return beta, np.array(gamma).reshape(self.robot.num_modules, 2)
 
