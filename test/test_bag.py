@@ -1,5 +1,4 @@
 """rosbag2-compatible MCAP bags: written here, read back by two independent readers."""
-import os
 from pathlib import Path
 import threading
 import time
@@ -129,7 +128,9 @@ def test_clear_errors_for_bad_output_unknown_types_and_corrupt_bags(tmp_path):
         writer.write('/y', b'', 0, 0)
     writer.close()
     corrupt = tmp_path / 'corrupt.mcap'
-    corrupt.write_bytes(b'\x89MCAP0\r\n' + os.urandom(500))
+    # Garbage after the magic, the same in every run: its first byte is no Header opcode
+    # (os.urandom made it one in 1 of 256 runs, and the file then read as cut off).
+    corrupt.write_bytes(b'\x89MCAP0\r\n\xff' + bytes(range(256)) * 2)
     with pytest.raises(BagError, match='not a readable MCAP'):
         list(read_messages(corrupt))
     assert replay_cli.main([str(corrupt)]) == 2
