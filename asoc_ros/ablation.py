@@ -14,7 +14,9 @@ Table III sigma, with the same seeds (no rclpy):
    about the world vertical (``gyro_vertical`` off, the odometry before 2026-12-17); the
    same with the IMU's acceleration fused into the velocity
    (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
-   0.05 m/s^2 bias (a MEMS part's), and that bias estimated with the default settings;
+   0.05 m/s^2 bias (a MEMS part's), and that bias estimated from the wheels; then the
+   Kalman filter of :mod:`asoc_ros.inertial` (the bias learnt from the fixes) with an
+   ideal IMU and with the 0.05 m/s^2 bias;
 4. + the **estimated terrain** (axle force sensors) instead of the true angles;
 
 then rows 2-4 again with the paper's follower (corners turned at once).
@@ -33,14 +35,19 @@ from typing import Optional, Sequence
 
 from asoc_ros.experiments import run_many, TABLE_III_SIGMAS_CM, TrialConfig
 from asoc_ros.node_parameters import TerrainSource
+from asoc_ros.odometry import AccelerometerFilter
 from asoc_ros.path import square, tracking_errors
 from asoc_ros.planning import plan_reference, PlannerConfig
 from asoc_ros.robot_description import load_robot_description
 import numpy as np
 
-#: The IMU carries the velocity, the wheels only pull it back over 10 s, no bias estimate.
-INERTIAL = (('use_accelerometer', True), ('wheel_velocity_tau', 10.0),
-            ('accel_bias_tau', 1000.0))
+#: The complementary filter: the IMU carries the velocity, the wheels only pull it back
+#: over 10 s, no bias estimate.
+INERTIAL = (('use_accelerometer', True),
+            ('accelerometer_filter', AccelerometerFilter.COMPLEMENTARY),
+            ('wheel_velocity_tau', 10.0), ('accel_bias_tau', 1000.0))
+#: The Kalman filter (asoc_ros.inertial): the bias learnt from the fixes.
+KALMAN = (('use_accelerometer', True), ('accelerometer_filter', AccelerometerFilter.KALMAN))
 #: (row name, trial settings over TrialConfig's defaults); 'A' is the planner's limit.
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
@@ -51,8 +58,13 @@ VARIANTS = (
      {'odometry': INERTIAL}),
     ('planned, + odometry, IMU velocity: the same with a 0.05 m/s^2 accelerometer bias',
      {'odometry': INERTIAL, 'accel_bias': 0.05}),
-    ('planned, + odometry, IMU velocity: 0.05 m/s^2 bias, estimated (the defaults)',
-     {'odometry': (('use_accelerometer', True),), 'accel_bias': 0.05}),
+    ('planned, + odometry, IMU velocity: 0.05 m/s^2 bias, estimated from the wheels',
+     {'odometry': (('use_accelerometer', True),
+                   ('accelerometer_filter', AccelerometerFilter.COMPLEMENTARY)),
+      'accel_bias': 0.05}),
+    ('planned, + odometry, IMU velocity, Kalman: ideal IMU', {'odometry': KALMAN}),
+    ('planned, + odometry, IMU velocity, Kalman: 0.05 m/s^2 bias, learnt from the fixes',
+     {'odometry': KALMAN, 'accel_bias': 0.05}),
     ('planned, + odometry, + estimated terrain', {'terrain_source': TerrainSource.FORCE}),
     ('paper follower, perfect state', {'perfect_state': True, 'planner_acceleration': 0.0}),
     ('paper follower, + odometry', {'planner_acceleration': 0.0}),

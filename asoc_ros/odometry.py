@@ -13,19 +13,28 @@ covariances), not copied over the estimate.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.geometry import quat_to_matrix, vertical_rate, wrap_angle
+from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
-from asoc_ros.params import param
+from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.twist_fit import TwistFit
 import numpy as np
 
 #: Gravity in the world frame, m/s^2 (the IMU measures specific force: a - g).
 GRAVITY = np.array([0.0, 0.0, -9.81])
+
+
+class AccelerometerFilter(str, enum.Enum):
+    """How ``use_accelerometer`` fuses the IMU's acceleration into the velocity."""
+
+    COMPLEMENTARY = 'complementary'  # pulled to the wheels, bias learnt from them
+    KALMAN = 'kalman'                # asoc_ros.inertial: bias learnt from the fixes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +76,11 @@ class OdometryConfig:
     wheel_velocity_tau: float = param(1.0, 'time constant of the pull towards the wheel '
                                       'velocity when they do not slip, s', 0.001, 100.0)
     slip_scale: float = param(0.02, "slip residual halving the wheels' pull, m/s", 1e-4, 10.0)
+    accelerometer_filter: AccelerometerFilter = param(
+        AccelerometerFilter.KALMAN, "with use_accelerometer: 'kalman' (position, velocity "
+        "and bias, the fixes correcting all three) or 'complementary' (pulled to the "
+        'wheels, bias learnt from them)')
+    inertial: InertialConfig = nested(InertialConfig, 'inertial.')
     accel_bias_tau: float = param(2.0, 'time constant of the accelerometer bias estimate, s',
                                   0.01, 1000.0)
 
@@ -106,6 +120,10 @@ class OdometryEstimator:
         self.slip = 0.0
         self.velocity = np.zeros(2)  # fused, world x-y, m/s (with use_accelerometer)
         self.accel_bias = np.zeros(3)  # learnt accelerometer bias, IMU frame, m/s^2
+        cfg = self.config
+        self.inertial = (InertialFilter(cfg.inertial, self.pose[:2])
+                         if cfg.use_accelerometer and
+                         cfg.accelerometer_filter is AccelerometerFilter.KALMAN else None)
 
     def predict(self, wheel_speeds: np.ndarray, alpha: np.ndarray, dt: float,
                 beta: Optional[np.ndarray] = None, gamma: Optional[np.ndarray] = None,
@@ -159,13 +177,18 @@ class OdometryEstimator:
                 if q.shape != (4,) or not np.isfinite(q).all():
                     raise ValueError(f'attitude must be (4,) and finite, got {q}')
                 omega = vertical_rate(rates, q)
-        if self.config.use_accelerometer and specific_force is not None \
+        if self.inertial is not None:
+            vx, vy = self._inertial_velocity(vx, vy, omega, dt, solution.slip,
+                                             specific_force, attitude)
+        elif self.config.use_accelerometer and specific_force is not None \
                 and attitude is not None:
             vx, vy = self._fuse_velocity(vx, vy, omega, dt, solution.slip,
                                          np.asarray(specific_force, dtype=float),
                                          np.asarray(attitude, dtype=float))
         self.dead_reckoning, _, _ = _integrate(self.dead_reckoning, vx, vy, omega, dt)
         self.pose, dx, dy = _integrate(self.pose, vx, vy, omega, dt)
+        if self.inertial is not None:
+            self.pose[:2] = self.inertial.position
         jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
         dist = math.hypot(dx, dy)
         cfg = self.config
@@ -175,11 +198,15 @@ class OdometryEstimator:
         q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
         process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
         self.covariance = jac @ self.covariance @ jac.T + process
+        if self.inertial is not None:  # x, y are the filter's; its yaw is given
+            self.covariance[:2, :] = self.covariance[:, :2] = 0.0
+            self.covariance[:2, :2] = self.inertial.covariance[:2, :2]
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip
         return solution
 
-    def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
+    def _imu_to_world(self, omega, dt, force, attitude):
+        """Return the interval's mid yaw and the IMU-to-world rotation."""
         if force.shape != (3,) or attitude.shape != (4,) or not (
                 np.isfinite(force).all() and np.isfinite(attitude).all()):
             raise ValueError('specific_force must be (3,) and attitude (4,), finite')
@@ -187,7 +214,26 @@ class OdometryEstimator:
         tilt = quat_to_matrix(attitude)
         # Keep the IMU's roll and pitch, put the estimate's yaw in place of its own.
         heading = _rot_z(yaw - math.atan2(tilt[1, 0], tilt[0, 0]))
-        world = heading @ tilt
+        return yaw, heading @ tilt
+
+    def _inertial_velocity(self, vx, vy, omega, dt, slip, force, attitude):
+        f = self.inertial
+        if force is None or attitude is None:  # no IMU reading: the wheels carry it
+            yaw = self.pose[2] + 0.5 * omega * dt
+            world = _rot_z(yaw)
+            f.predict(None, yaw, dt)
+        else:
+            force = np.asarray(force, dtype=float)
+            yaw, world = self._imu_to_world(omega, dt, force,
+                                            np.asarray(attitude, dtype=float))
+            f.predict((world @ force + GRAVITY)[:2], yaw, dt)
+        f.wheels((world @ np.array([vx, vy, 0.0]))[:2], slip, dt)
+        c, s = math.cos(yaw), math.sin(yaw)
+        v = f.velocity
+        return c * v[0] + s * v[1], -s * v[0] + c * v[1]
+
+    def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
+        yaw, world = self._imu_to_world(omega, dt, force, attitude)
         acceleration = world @ (force - self.accel_bias) + GRAVITY
         wheels = (world @ np.array([vx, vy, 0.0]))[:2]
         predicted = self.velocity + acceleration[:2] * dt
@@ -237,6 +283,15 @@ class OdometryEstimator:
             raise ValueError('fix covariance must be positive definite')
         innovation = z - self.pose
         innovation[2] = wrap_angle(innovation[2])
+        if self.inertial is not None:
+            # x, y through the filter (its velocity and bias too); the yaw on its own.
+            self.inertial.fix(z[:2], r[:2, :2])
+            self.pose[:2] = self.inertial.position
+            k = self.covariance[2, 2] / (self.covariance[2, 2] + r[2, 2])
+            self.pose[2] = wrap_angle(self.pose[2] + k * innovation[2])
+            self.covariance[:2, :2] = self.inertial.covariance[:2, :2]
+            self.covariance[2, 2] *= 1.0 - k
+            return
         s = self.covariance + r
         gain = self.covariance @ np.linalg.inv(s)
         self.pose = self.pose + gain @ innovation

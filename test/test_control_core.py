@@ -6,7 +6,7 @@ from asoc_ros.control import (
 )
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.kinematics import AsocKinematics
-from asoc_ros.odometry import OdometryConfig, OdometryEstimator
+from asoc_ros.odometry import AccelerometerFilter, OdometryConfig, OdometryEstimator
 from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.terrain_estimation import TerrainEstimator
@@ -255,7 +255,8 @@ def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
     still = np.zeros(robot.num_wheels)
     alpha = np.zeros(robot.num_modules)
     up = np.array([0.0, 0.0, 9.81])  # specific force at rest, level
-    fused = OdometryEstimator(robot, OdometryConfig(use_accelerometer=True))
+    fused = OdometryEstimator(robot, OdometryConfig(
+        use_accelerometer=True, accelerometer_filter=AccelerometerFilter.COMPLEMENTARY))
     wheels_only = OdometryEstimator(robot)
     # One second of 1 m/s^2 along x that the wheels do not register (a skid).
     for _ in range(100):

@@ -123,7 +123,10 @@ def feed(rig, imu, steps, t0=1.0):
 
 def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
     """With use_accelerometer, /imu/data's specific force moves the estimate the wheels miss."""
-    with odometry_with_imu(ros_context, use_accelerometer=True) as rig:
+    # The complementary filter: it lets an IMU outweigh clean wheels (the Kalman filter
+    # does so only where they slip: test_inertial).
+    with odometry_with_imu(ros_context, use_accelerometer=True,
+                           accelerometer_filter='complementary') as rig:
         rec = rig.rec
         imu = Imu()
         imu.orientation.w = 1.0

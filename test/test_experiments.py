@@ -56,3 +56,8 @@ def test_ablation_rows_add_one_cause_each(capsys):
         assert floor[f'rms_{sigma}'] < perfect[f'rms_{sigma}']  # nothing beats the floor
     # Flat ground: the estimate can only add error to the true state.
     assert perfect['rms_0.0'] < odometry['rms_0.0']
+    # The Kalman IMU velocity with a MEMS bias (learnt from the fixes) beats the wheels'
+    # where they slide (seed 0 at 4.5 cm: 5.5 against 8.2 %; doc/paper.md, the ablation).
+    kalman = next(r for r in rows if r['name'].startswith(
+        'planned, + odometry, IMU velocity, Kalman: 0.05'))
+    assert kalman['rms_4.5'] < 0.8 * odometry['rms_4.5']
