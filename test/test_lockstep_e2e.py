@@ -16,10 +16,10 @@ pytestmark = pytest.mark.e2e
 SIGMA_CM, SEED = 3.0, 0
 
 
-def lockstep_run(colcon_ws, out) -> dict:
+def lockstep_run(colcon_ws, out, *options) -> dict:
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
     result = subprocess.run([str(exe), '--lockstep', '--sigma-cm', str(SIGMA_CM), '--seed',
-                             str(SEED), '--out-dir', str(out)],
+                             str(SEED), '--out-dir', str(out), *options],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -43,3 +43,17 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     assert first['rms_pct_body'] == headless.metrics.rms_pct_body, \
         (first, headless.metrics.rms_pct_body)
     assert first['contour_rms_pct_body'] == headless.metrics.contour_rms_pct_body
+
+
+def test_lockstep_with_the_imu_velocity_is_the_headless_trial_with_it(colcon_ws, tmp_path):
+    """``--accelerometer 0.05``: the sim's biased accelerometer, the odometry's Kalman filter."""
+    from asoc_ros.ablation import KALMAN
+    run = lockstep_run(colcon_ws, tmp_path / 'imu', '--accelerometer', '0.05')
+    headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED, odometry=KALMAN,
+                                     accel_bias=0.05,
+                                     planner_acceleration=PlannerConfig().acceleration))
+    wheels = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
+                                   planner_acceleration=PlannerConfig().acceleration))
+    assert run['rms_pct_body'] == headless.metrics.rms_pct_body, \
+        (run, headless.metrics.rms_pct_body)
+    assert headless.metrics.rms_pct_body != wheels.metrics.rms_pct_body  # the option acts

@@ -112,6 +112,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='controller and odometry assume flat terrain')
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
+    parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
+                        help="the odometry's velocity carried by the IMU (use_accelerometer, "
+                        'the Kalman filter), the sim giving its accelerometer a bias of std '
+                        'BIAS m/s^2 (0.05: a MEMS part)')
     parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
                         metavar='A', help='plan the reference with |a| <= A m/s^2 per axis '
                         '(default %(default)s; 0: the paper reference and follower)')
@@ -193,7 +197,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
            # Started once the graph is connected: the run starts at t = 0 as the
            # headless trial's does, whatever discovery took.
            'start_paused': True,
-           'publish_ground_truth_tf': not args.no_tf}))
+           'publish_ground_truth_tf': not args.no_tf,
+           'accel_bias_noise': args.accelerometer or 0.0}))
     from std_srvs.srv import SetBool
     graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
     sim_time = _params(use_sim_time=True)
@@ -207,7 +212,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
             terrain_compensation=terrain, trigger=trigger.value)))
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, use_position_fix=not args.no_position_fix,
-            publish_tf=not args.no_tf, initial_x=x0, initial_y=y0, initial_yaw=yaw0)))
+            publish_tf=not args.no_tf, initial_x=x0, initial_y=y0, initial_yaw=yaw0,
+            use_accelerometer=args.accelerometer is not None)))
         if not args.no_tf:
             from asoc_ros.nodes.state_publisher import StatePublisherNode
             graph.state_publisher = StatePublisherNode(parameter_overrides=sim_time)
