@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional
 
 from asoc_ros.checks import check_numbers
 from asoc_ros.params import param
@@ -65,9 +64,7 @@ class InertialConfig:
 NO_IMU_ACCEL_NOISE = 100.0
 
 
-def _rotation(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s], [s, c]])
+_DIAGONAL = np.diag_indices(6)
 
 
 class InertialFilter:
@@ -86,6 +83,8 @@ class InertialFilter:
         self.covariance = np.diag([1e-6, 1e-6, 1e-4, 1e-4,
                                    config.bias_std ** 2, config.bias_std ** 2])
         self.slip_square = 0.0  # the slip residual's mean square over ``slip_tau``
+        self._transition = np.eye(6)  # predict's F: its non-constant entries set per call
+        self._process = np.zeros(6)
 
     @property
     def position(self) -> np.ndarray:
@@ -99,48 +98,60 @@ class InertialFilter:
     def bias(self) -> np.ndarray:
         return self.state[4:6]
 
-    def predict(self, acceleration: Optional[np.ndarray], yaw: float, dt: float) -> None:
+    def predict(self, acceleration, yaw: float, dt: float) -> None:
         """
         Integrate one interval.
 
         :param acceleration: The measured acceleration in the world's horizontal plane,
-            bias included (specific force rotated by the IMU's attitude, plus gravity), m/s^2;
-            None without an IMU reading (the velocity is then the wheels').
+            bias included (specific force rotated by the IMU's attitude, plus gravity),
+            (ax, ay) m/s^2; None without an IMU reading (the velocity is then the wheels').
         :param yaw: The IMU's heading over the interval (rotates the bias), rad.
         :param dt: Interval, s.
         """
-        rot = _rotation(yaw)
-        s, p = self.state, self.covariance
+        # On floats and a transition matrix kept from call to call: numpy's per-call cost
+        # was most of this function's time (the odometry runs it on every joint state).
+        c, s_ = math.cos(yaw), math.sin(yaw)
+        st = self.state
+        bx, by = st[4], st[5]
         noise = self.config.accel_noise
         if acceleration is None:
-            a, noise = np.zeros(2), NO_IMU_ACCEL_NOISE
+            ax = ay = 0.0
+            noise = NO_IMU_ACCEL_NOISE
         else:
-            a = np.asarray(acceleration, float)[:2] - rot @ s[4:6]
-        s[:2] += s[2:4] * dt + 0.5 * a * dt * dt
-        s[2:4] += a * dt
-        f = np.eye(6)
-        f[0:2, 2:4] = dt * np.eye(2)
-        f[0:2, 4:6] = -0.5 * dt * dt * rot
-        f[2:4, 4:6] = -dt * rot
-        q = np.zeros(6)
-        qa = noise ** 2 * dt
-        q[0:2] = qa * dt * dt / 3.0
-        q[2:4] = qa
-        q[4:6] = self.config.bias_walk ** 2 * dt
-        p = f @ p @ f.T
-        p[np.diag_indices(6)] += q
-        self.covariance = 0.5 * (p + p.T)
+            ax = acceleration[0] - (c * bx - s_ * by)
+            ay = acceleration[1] - (s_ * bx + c * by)
+        vx, vy = st[2], st[3]
+        half = 0.5 * dt * dt
+        st[0] += vx * dt + half * ax
+        st[1] += vy * dt + half * ay
+        st[2] = vx + ax * dt
+        st[3] = vy + ay * dt
+        f = self._transition
+        f[0, 2] = f[1, 3] = dt
+        f[0, 4], f[0, 5], f[1, 4], f[1, 5] = -half * c, half * s_, -half * s_, -half * c
+        f[2, 4], f[2, 5], f[3, 4], f[3, 5] = -dt * c, dt * s_, -dt * s_, -dt * c
+        qa = noise * noise * dt
+        q = self._process
+        q[0] = q[1] = qa * dt * dt / 3.0
+        q[2] = q[3] = qa
+        q[4] = q[5] = self.config.bias_walk ** 2 * dt
+        p = f @ self.covariance @ f.T
+        p[_DIAGONAL] += q
+        self.covariance = p
 
-    def wheels(self, velocity: np.ndarray, slip: float, dt: float) -> None:
-        """Fuse the wheels' world velocity (m/s) with their slip residual (m/s) over ``dt``."""
+    def wheels(self, velocity, slip: float, dt: float) -> None:
+        """Fuse the wheels' world velocity (vx, vy) m/s, their slip residual (m/s), over dt."""
         cfg = self.config
-        k = min(1.0, dt / cfg.slip_tau)
-        self.slip_square += k * (slip * slip - self.slip_square)
+        self.slip_square += min(1.0, dt / cfg.slip_tau) * (slip * slip - self.slip_square)
         r = cfg.wheel_noise ** 2 * (1.0 + self.slip_square / cfg.slip_scale ** 2)
         p = self.covariance
-        innovation = np.asarray(velocity, float) - self.state[2:4]
-        gain = p[:, 2:4] @ np.linalg.inv(p[2:4, 2:4] + r * np.eye(2))
-        self.state += gain @ innovation
+        # The 2 x 2 innovation covariance inverted on floats (symmetric by construction).
+        a, b, d = p[2, 2] + r, 0.5 * (p[2, 3] + p[3, 2]), p[3, 3] + r
+        det = a * d - b * b
+        inverse = np.array([[d / det, -b / det], [-b / det, a / det]])
+        gain = p[:, 2:4] @ inverse
+        self.state += gain @ np.array([velocity[0] - self.state[2],
+                                       velocity[1] - self.state[3]])
         p = p - gain @ p[2:4, :]
         self.covariance = 0.5 * (p + p.T)
 

@@ -218,19 +218,26 @@ class OdometryEstimator:
 
     def _inertial_velocity(self, vx, vy, omega, dt, slip, force, attitude):
         f = self.inertial
-        if force is None or attitude is None:  # no IMU reading: the wheels carry it
-            yaw = self.pose[2] + 0.5 * omega * dt
-            world = _rot_z(yaw)
-            f.predict(None, yaw, dt)
-        else:
-            force = np.asarray(force, dtype=float)
-            yaw, world = self._imu_to_world(omega, dt, force,
-                                            np.asarray(attitude, dtype=float))
-            f.predict((world @ force + GRAVITY)[:2], yaw, dt)
-        f.wheels((world @ np.array([vx, vy, 0.0]))[:2], slip, dt)
+        yaw = float(self.pose[2]) + 0.5 * omega * dt
         c, s = math.cos(yaw), math.sin(yaw)
-        v = f.velocity
-        return c * v[0] + s * v[1], -s * v[0] + c * v[1]
+        if force is None or attitude is None:  # no IMU reading: the wheels carry it
+            f.predict(None, yaw, dt)
+            f.wheels((c * vx - s * vy, s * vx + c * vy), slip, dt)
+        else:
+            # _imu_to_world's rotation on floats, its first two rows only (the horizontal
+            # plane): 50 us of numpy calls a joint state otherwise.
+            force, attitude = _floats(force), _floats(attitude)
+            t0, t1 = _horizontal_rows(force, attitude)
+            d = yaw - math.atan2(t1[0], t0[0])
+            cd, sd = math.cos(d), math.sin(d)
+            w0 = [cd * a - sd * b for a, b in zip(t0, t1)]
+            w1 = [sd * a + cd * b for a, b in zip(t0, t1)]
+            fx, fy, fz = force
+            f.predict((w0[0] * fx + w0[1] * fy + w0[2] * fz,
+                       w1[0] * fx + w1[1] * fy + w1[2] * fz), yaw, dt)
+            f.wheels((w0[0] * vx + w0[1] * vy, w1[0] * vx + w1[1] * vy), slip, dt)
+        v0, v1 = float(f.state[2]), float(f.state[3])
+        return c * v0 + s * v1, -s * v0 + c * v1
 
     def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
         yaw, world = self._imu_to_world(omega, dt, force, attitude)
@@ -298,6 +305,21 @@ class OdometryEstimator:
         self.pose[2] = wrap_angle(self.pose[2])
         ikh = np.eye(3) - gain
         self.covariance = ikh @ self.covariance @ ikh.T + gain @ r @ gain.T
+
+
+def _floats(values):
+    """Return ``values`` as Python floats (numpy's scalars are slow to compute with)."""
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+
+
+def _horizontal_rows(force, attitude):
+    """Return the first two rows of ``quat_to_matrix(attitude)``, checking both inputs."""
+    if len(force) != 3 or len(attitude) != 4 or not all(
+            math.isfinite(v) for v in (*force, *attitude)):
+        raise ValueError('specific_force must be (3,) and attitude (4,), finite')
+    w, x, y, z = attitude
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))
 
 
 def _rot_z(angle: float) -> np.ndarray:
