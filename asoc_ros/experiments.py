@@ -233,9 +233,17 @@ def run_many(configs: Sequence[TrialConfig], workers: int = 0,
 
 
 def table_three(seeds: int, workers: int = 0, progress: bool = True,
-                planner_acceleration: float = 0.0):
-    """Table III: RMS error per sigma (absolute position on, perfect terrain knowledge)."""
-    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=planner_acceleration)
+                planner_acceleration: float = 0.0, accelerometer: Optional[float] = None):
+    """
+    Table III: RMS error per sigma (absolute position on, perfect terrain knowledge).
+
+    ``accelerometer``: the odometry's velocity carried by the IMU (``use_accelerometer``),
+    whose accelerometer has a bias of this std, m/s^2; None: the wheels'.
+    """
+    imu = {} if accelerometer is None else {
+        'odometry': (('use_accelerometer', True),), 'accel_bias': accelerometer}
+    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=planner_acceleration,
+                           **imu)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -341,6 +349,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--planner', type=float, default=0.0, metavar='A',
                         help='Table III with the planned follower, per-axis limit A m/s^2 '
                              '(0: the paper reference and follower)')
+    parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
+                        help="Table III with the odometry's velocity carried by the IMU "
+                             '(use_accelerometer), its accelerometer biased by std BIAS m/s^2')
     args = parser.parse_args(argv)
     if args.seeds < 1:
         parser.error('--seeds must be >= 1')
@@ -348,7 +359,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     output = {}
     progress = not args.json or sys.stderr.isatty()
     if args.table in ('3', 'all'):
-        rows, results = table_three(args.seeds, args.workers, progress, args.planner)
+        rows, results = table_three(args.seeds, args.workers, progress, args.planner,
+                                    args.accelerometer)
         output['table_3'] = rows
         if not args.no_plots:
             firsts = [next(r for r in results if r.config.sigma_cm == s)

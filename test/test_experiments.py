@@ -33,6 +33,20 @@ def test_table_json_interface(capsys):
     assert all(0.0 < r['rms_pct_body'] < 60.0 for r in rows)
 
 
+@pytest.mark.e2e  # worker processes
+def test_table_three_with_the_imu_velocity(capsys):
+    """``--accelerometer 0.05`` is the Kalman odometry beside a biased accelerometer."""
+    from asoc_ros.ablation import KALMAN
+    assert experiments.main(['--table', '3', '--seeds', '1', '--json', '--no-plots',
+                             '--workers', '2', '--planner', '5', '--accelerometer',
+                             '0.05']) == 0
+    rows = json.loads(capsys.readouterr().out)
+    trial = run_trial(TrialConfig(sigma_cm=4.5, seed=0, planner_acceleration=5.0,
+                                  odometry=KALMAN, accel_bias=0.05))
+    assert rows[-1]['sigma_cm'] == 4.5
+    assert rows[-1]['rms_pct_body'] == round(trial.metrics.rms_pct_body, 3)
+
+
 def test_bad_trial_config_is_rejected():
     with pytest.raises(ValueError, match='terrain_source'):
         TrialConfig(terrain_source='lidar')
