@@ -257,6 +257,19 @@ class OdometryEstimator:
         return (c * self.velocity[0] + s * self.velocity[1],
                 -s * self.velocity[0] + c * self.velocity[1])
 
+    def velocity_covariance(self) -> Optional[np.ndarray]:
+        """
+        Return the body-frame (vx, vy) covariance, 2 x 2, of the Kalman IMU velocity.
+
+        None without it: the wheels' velocity has no covariance of its own (the node
+        reports their slip residual instead).
+        """
+        if self.inertial is None:
+            return None
+        c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
+        rot = np.array([[c, -s], [s, c]])  # body -> world
+        return rot.T @ self.inertial.covariance[2:4, 2:4] @ rot
+
     def map_from_odom(self) -> np.ndarray:
         """
         Return REP-105's map -> odom transform (x, y, yaw): fused pose after dead reckoning.

@@ -146,6 +146,20 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
         assert rec.last['odom'].twist.twist.linear.x < speed
 
 
+def test_odometry_node_reports_the_kalman_velocitys_covariance(ros_context):
+    """With the Kalman IMU velocity, the odom's twist covariance is the filter's."""
+    with odometry_with_imu(ros_context, use_accelerometer=True) as rig:
+        imu = Imu()
+        imu.orientation.w, imu.linear_acceleration.z = 1.0, 9.81
+        feed(rig, imu, 30)
+        assert wait_for(lambda: rig.rec.count['odom'] >= 25, 10.0), rig.rec.count
+        cov = np.array(rig.rec.last['odom'].twist.covariance).reshape(6, 6)
+        # Not the wheels' slip residual (still wheels: 1e-6), a filter's: it learns from
+        # the wheels, and the IMU's bias is unknown at first.
+        assert 1e-6 < cov[0, 0] < 1e-2 and 1e-6 < cov[1, 1] < 1e-2
+        assert cov[0, 1] == cov[1, 0]
+
+
 def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
     """A tilted IMU turning in place: the heading follows the world-vertical rate."""
     from asoc_ros.geometry import axis_angle_quaternion, quat_to_matrix

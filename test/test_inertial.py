@@ -119,3 +119,12 @@ def test_a_fix_moves_the_kalman_estimate_and_only_map_to_odom():
     with pytest.raises(ValueError):
         kalman.correct(math.nan, 0.0, 0.0, np.eye(3))
     assert kalman.pose[0] == x
+
+
+def test_the_kalman_velocity_covariance_is_the_filters_in_the_body_frame():
+    robot, kalman, wheels_only = _estimators()
+    assert wheels_only.velocity_covariance() is None
+    kalman.inertial.covariance[2:4, 2:4] = [[4e-4, 1e-4], [1e-4, 1e-4]]  # world frame
+    kalman.pose[2] = math.pi / 2  # body x is world y
+    np.testing.assert_allclose(kalman.velocity_covariance(), [[1e-4, -1e-4], [-1e-4, 4e-4]],
+                               atol=1e-15)

@@ -195,6 +195,10 @@ class OdometryNode(Node):
         slip = max(est.slip, 1e-3)
         twist_cov = self._twist_covariance
         twist_cov[0] = twist_cov[7] = slip ** 2
+        velocity = est.velocity_covariance()
+        if velocity is not None:  # the Kalman IMU velocity's own (use_accelerometer)
+            twist_cov[0], twist_cov[1] = velocity[0]
+            twist_cov[6], twist_cov[7] = velocity[1]
         twist_cov[35] = (slip / self.robot.body_radius) ** 2
         msg.twist.covariance = twist_cov
         self.pub_odom.publish(msg)
@@ -214,6 +218,10 @@ class OdometryNode(Node):
                          KeyValue(key='slip_residual_max_mps', value=f'{self._slip_max:.5f}'),
                          KeyValue(key='pose_std_xy_m',
                                   value=f'{np.sqrt(self.estimator.covariance[0, 0]):.4f}')]
+        inertial = self.estimator.inertial
+        if inertial is not None:  # what the fixes taught it about the accelerometer
+            status.values += [KeyValue(key=f'accel_bias_{axis}_mps2', value=f'{b:.4f}')
+                              for axis, b in zip('xy', inertial.bias.tolist())]
         self._slip_max = 0.0
         array = DiagnosticArray()
         array.header.stamp = stamp
