@@ -2,7 +2,9 @@
 Odometry: dead reckoning fused with absolute position fixes (pure numpy, no rclpy).
 
 Dead reckoning from wheel encoders and alpha; the fixes enter through a small extended
-Kalman filter.
+Kalman filter.  With ``use_accelerometer`` the IMU carries the velocity where the wheels
+slide: :mod:`asoc_ros.inertial` (position, velocity and the accelerometer's bias, the
+fixes correcting all three), or the older complementary filter.
 
 The paper (§VI): "Simple dead reckoning was used to estimate vehicle position when in
 simulations without absolute position information and to interpolate between updates
