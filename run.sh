@@ -94,6 +94,7 @@ case "$cmd" in
     cd "$here"
     status=0
     for script in bench/${1:-}*.py; do
+      case $(basename "$script") in _*) continue ;; esac  # helpers, not benchmarks
       echo "== $script"
       python "$script" || status=1
     done

@@ -24,6 +24,7 @@ import sys
 import threading
 import time
 
+from _timing import call_times
 from asoc_ros.control import AsocController
 from asoc_ros.kinematics import AsocKinematics
 from asoc_ros.robot_description import JointNames, load_robot_description
@@ -49,14 +50,7 @@ def core_times(calls: int = 20000):
                  ('kinematics.wheel_speeds',
                   lambda: kin.wheel_speeds(twist, alpha, beta, gamma)))
     for name, fn in functions:
-        for _ in range(500):
-            fn()
-        samples = np.empty(calls)
-        for i in range(calls):
-            t0 = time.perf_counter_ns()
-            fn()
-            samples[i] = time.perf_counter_ns() - t0
-        out[name] = (samples.mean() / 1e3, np.percentile(samples, 99) / 1e3)
+        out[name] = call_times(fn, calls)
     return out
 
 

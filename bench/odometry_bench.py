@@ -13,8 +13,8 @@ Benchmark: what the odometry's IMU velocity costs and buys.
 Run: ``./run.sh bench odometry``.
 """
 import sys
-import time
 
+from _timing import call_times
 from asoc_ros.ablation import KALMAN
 from asoc_ros.experiments import run_many, TrialConfig
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
@@ -39,14 +39,7 @@ def predict_times(odometry: tuple, calls: int = 5000):
     def call():
         estimator.predict(speeds, alpha, 0.01, beta, gamma, rates, specific_force=force,
                           attitude=attitude)
-    for _ in range(500):
-        call()
-    samples = np.empty(calls)
-    for i in range(calls):
-        t0 = time.perf_counter_ns()
-        call()
-        samples[i] = time.perf_counter_ns() - t0
-    return samples.mean() / 1e3, np.percentile(samples, 99) / 1e3
+    return call_times(call, calls)
 
 
 def accuracy(seeds: int = 3, sigmas=(0.0, 4.5)):
