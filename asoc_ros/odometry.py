@@ -20,16 +20,13 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import quat_to_matrix, vertical_rate, wrap_angle
+from asoc_ros.geometry import vertical_rate, wrap_angle
 from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.twist_fit import TwistFit
 import numpy as np
-
-#: Gravity in the world frame, m/s^2 (the IMU measures specific force: a - g).
-GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
 class AccelerometerFilter(str, enum.Enum):
@@ -191,50 +188,50 @@ class OdometryEstimator:
         self.pose, dx, dy = _integrate(self.pose, vx, vy, omega, dt)
         if self.inertial is not None:
             self.pose[:2] = self.inertial.position
-        jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
         dist = math.hypot(dx, dy)
         cfg = self.config
         # Random-walk drift: the variance grows with the distance travelled (and turned),
         # so the std grows with its square root, as wheel odometry errors do.
         q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
         q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
-        process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
-        self.covariance = jac @ self.covariance @ jac.T + process
-        if self.inertial is not None:  # x, y are the filter's; its yaw is given
-            self.covariance[:2, :] = self.covariance[:, :2] = 0.0
+        if self.inertial is None:
+            jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
+            process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
+            self.covariance = jac @ self.covariance @ jac.T + process
+        else:  # x, y and their covariance are the filter's; the yaw is given it
             self.covariance[:2, :2] = self.inertial.covariance[:2, :2]
+            self.covariance[2, 2] += q_yaw + 1e-12
         self.twist = np.array([vx, vy, omega])
         self.slip = solution.slip
         return solution
 
-    def _imu_to_world(self, omega, dt, force, attitude):
-        """Return the interval's mid yaw and the IMU-to-world rotation."""
-        if force.shape != (3,) or attitude.shape != (4,) or not (
-                np.isfinite(force).all() and np.isfinite(attitude).all()):
-            raise ValueError('specific_force must be (3,) and attitude (4,), finite')
-        yaw = self.pose[2] + 0.5 * omega * dt
-        tilt = quat_to_matrix(attitude)
-        # Keep the IMU's roll and pitch, put the estimate's yaw in place of its own.
-        heading = _rot_z(yaw - math.atan2(tilt[1, 0], tilt[0, 0]))
-        return yaw, heading @ tilt
+    def _horizontal_world(self, omega, dt, force, attitude):
+        """
+        Return the interval's mid yaw and the IMU-to-world rotation's x and y rows.
+
+        The IMU's roll and pitch with the estimate's yaw in place of its own; only the
+        horizontal rows, on floats (both filters use nothing else, and numpy's per-call
+        cost made a 3 x 3 product most of this): ``force`` and ``attitude`` are checked.
+        """
+        force, attitude = _floats(force), _floats(attitude)
+        t0, t1 = _horizontal_rows(force, attitude)
+        yaw = float(self.pose[2]) + 0.5 * omega * dt
+        d = yaw - math.atan2(t1[0], t0[0])
+        cd, sd = math.cos(d), math.sin(d)
+        return yaw, ([cd * a - sd * b for a, b in zip(t0, t1)],
+                     [sd * a + cd * b for a, b in zip(t0, t1)])
 
     def _inertial_velocity(self, vx, vy, omega, dt, slip, force, attitude):
         f = self.inertial
-        yaw = float(self.pose[2]) + 0.5 * omega * dt
-        c, s = math.cos(yaw), math.sin(yaw)
         if force is None or attitude is None:  # no IMU reading: the wheels carry it
+            yaw = float(self.pose[2]) + 0.5 * omega * dt
+            c, s = math.cos(yaw), math.sin(yaw)
             f.predict(None, yaw, dt)
             f.wheels((c * vx - s * vy, s * vx + c * vy), slip, dt)
         else:
-            # _imu_to_world's rotation on floats, its first two rows only (the horizontal
-            # plane): 50 us of numpy calls a joint state otherwise.
-            force, attitude = _floats(force), _floats(attitude)
-            t0, t1 = _horizontal_rows(force, attitude)
-            d = yaw - math.atan2(t1[0], t0[0])
-            cd, sd = math.cos(d), math.sin(d)
-            w0 = [cd * a - sd * b for a, b in zip(t0, t1)]
-            w1 = [sd * a + cd * b for a, b in zip(t0, t1)]
-            fx, fy, fz = force
+            yaw, (w0, w1) = self._horizontal_world(omega, dt, force, attitude)
+            c, s = math.cos(yaw), math.sin(yaw)
+            fx, fy, fz = _floats(force)
             f.predict((w0[0] * fx + w0[1] * fy + w0[2] * fz,
                        w1[0] * fx + w1[1] * fy + w1[2] * fz), yaw, dt)
             f.wheels((w0[0] * vx + w0[1] * vy, w1[0] * vx + w1[1] * vy), slip, dt)
@@ -242,10 +239,11 @@ class OdometryEstimator:
         return c * v0 + s * v1, -s * v0 + c * v1
 
     def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
-        yaw, world = self._imu_to_world(omega, dt, force, attitude)
-        acceleration = world @ (force - self.accel_bias) + GRAVITY
-        wheels = (world @ np.array([vx, vy, 0.0]))[:2]
-        predicted = self.velocity + acceleration[:2] * dt
+        yaw, rows = self._horizontal_world(omega, dt, force, attitude)
+        world = np.array(rows)  # 2 x 3: gravity has no horizontal part
+        acceleration = world @ (force - self.accel_bias)
+        wheels = world[:, :2] @ np.array([vx, vy])
+        predicted = self.velocity + acceleration * dt
         trust = 1.0 / (1.0 + (slip / self.config.slip_scale) ** 2)
         pull = min(1.0, dt / self.config.wheel_velocity_tau * trust)
         error = wheels - predicted
@@ -254,7 +252,7 @@ class OdometryEstimator:
         # error's gravity), learnt while the wheels are trusted.
         tau_b = self.config.accel_bias_tau
         self.accel_bias -= (dt * trust / (tau_b * self.config.wheel_velocity_tau)) * (
-            world.T @ np.array([error[0], error[1], 0.0]))
+            world.T @ error)
         c, s = math.cos(yaw), math.sin(yaw)
         return (c * self.velocity[0] + s * self.velocity[1],
                 -s * self.velocity[0] + c * self.velocity[1])
@@ -335,11 +333,6 @@ def _horizontal_rows(force, attitude):
     w, x, y, z = attitude
     return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
             (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))
-
-
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _integrate(pose: np.ndarray, vx: float, vy: float, omega: float, dt: float):
