@@ -33,7 +33,8 @@ import sys
 import time
 from typing import Optional, Sequence
 
-from asoc_ros.experiments import run_many, TABLE_III_SIGMAS_CM, TrialConfig
+from asoc_ros.closed_loop import run_many, TrialConfig
+from asoc_ros.experiments import TABLE_III_SIGMAS_CM
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import AccelerometerFilter
 from asoc_ros.path import square, tracking_errors

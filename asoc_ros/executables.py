@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 #: executable name -> ``module:function``.
 CONSOLE_SCRIPTS = {
-    'isotropy': 'asoc_ros.isotropy:main',
+    'isotropy': 'asoc_ros.isotropy_figures:main',
     'urdf': 'asoc_ros.urdf:main',
     'sim': 'asoc_ros.nodes.sim:main',
     'controller': 'asoc_ros.nodes.controller:main',

@@ -4,7 +4,7 @@ What a value becomes on the wire, without rclpy.
 A stamp travels as ``builtin_interfaces/Time`` (whole nanoseconds) and a planar heading as
 a quaternion; both round a float by an ulp or so.  The nodes' message helpers
 (:mod:`asoc_ros.nodes.messages`) are built on these functions, and the headless trial
-(:func:`asoc_ros.experiments.run_trial`) passes its stamps and headings through them, so
+(:func:`asoc_ros.closed_loop.run_trial`) passes its stamps and headings through them, so
 the two compute the same numbers to the last bit: on rough terrain a difference of
 1e-20 rad in the first steps grows into a percent of RMS within seconds.
 """

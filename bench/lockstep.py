@@ -25,7 +25,7 @@ import sys
 import tempfile
 import time
 
-from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.closed_loop import run_trial, TrialConfig
 from asoc_ros.planning import PlannerConfig
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -6,7 +6,7 @@ Benchmark: what the odometry's IMU velocity costs and buys.
    IMU's rates, force and attitude), mean and p99 microseconds per call, for the wheels'
    velocity (the default, the baseline) and the Kalman IMU velocity
    (``use_accelerometer``, ``asoc_ros/inertial.py``), in the same run.
-2. Accuracy: the planned follower's headless square (``experiments.run_trial``) on
+2. Accuracy: the planned follower's headless square (``closed_loop.run_trial``) on
    sigma = 0 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
    the RMS tracking error and the estimate's mean distance from MuJoCo's base, wheels
    against Kalman.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
@@ -16,7 +16,7 @@ import sys
 
 from _timing import call_times
 from asoc_ros.ablation import KALMAN
-from asoc_ros.experiments import run_many, TrialConfig
+from asoc_ros.closed_loop import run_many, TrialConfig
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.robot_description import load_robot_description
 import numpy as np

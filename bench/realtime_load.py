@@ -40,7 +40,7 @@ import threading
 import time
 from types import SimpleNamespace
 
-from asoc_ros.experiments import run_trial, TAIL_S, TrialConfig
+from asoc_ros.closed_loop import run_trial, TAIL_S, TrialConfig
 from asoc_ros.path import square
 from asoc_ros.planning import PlannerConfig
 

@@ -2,7 +2,7 @@
 import json
 
 from asoc_ros import experiments
-from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.closed_loop import run_trial, TrialConfig
 from asoc_ros.path import square
 import numpy as np
 import pytest

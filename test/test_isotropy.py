@@ -1,7 +1,7 @@
 """Isotropy analysis against analytic truth (no rclpy)."""
 import json
 
-from asoc_ros import isotropy
+from asoc_ros import isotropy_figures
 from asoc_ros.isotropy import (
     isotropy_grid, module_isotropy, robot_isotropy, robot_jacobian, table_two, TERRAIN_MODELS
 )
@@ -114,7 +114,7 @@ def test_module_level_grid_matches_closed_form():
 
 
 def test_cli_json_prints_table_two(capsys):
-    assert isotropy.main(['--json', '--samples', '300', '--model', 'normal_cap']) == 0
+    assert isotropy_figures.main(['--json', '--samples', '300', '--model', 'normal_cap']) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [row['terrain_deg_max'] for row in rows] == [0.0, 15.0, 30.0, 45.0]
     assert set(rows[0]) == {'terrain_deg_max', 'max_isotropy', 'optimum_ratio'}
@@ -122,7 +122,7 @@ def test_cli_json_prints_table_two(capsys):
 
 
 def test_cli_report_writes_the_figures(tmp_path, capsys):
-    assert isotropy.main(['--samples', '100', '--out-dir', str(tmp_path)]) == 0
+    assert isotropy_figures.main(['--samples', '100', '--out-dir', str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert 'Table II' in out and 'paper' in out
     for name in ('fig3_isotropy_split_offset.png', 'fig4_isotropy_vs_ratio.png',
@@ -133,5 +133,5 @@ def test_cli_report_writes_the_figures(tmp_path, capsys):
 def test_cli_reports_a_bad_robot_file(tmp_path, capsys):
     bad = tmp_path / 'robot.yaml'
     bad.write_text('/**:\n  ros__parameters:\n    robot:\n      l_split: -1.0\n')
-    assert isotropy.main(['--robot', str(bad), '--no-plots']) == 2
+    assert isotropy_figures.main(['--robot', str(bad), '--no-plots']) == 2
     assert 'l_split' in capsys.readouterr().err

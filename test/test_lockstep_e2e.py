@@ -6,7 +6,7 @@ In a module of its own so that no other graph shares the domain or the two cores
 import json
 import subprocess
 
-from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.closed_loop import run_trial, TrialConfig
 from asoc_ros.planning import PlannerConfig
 from conftest import sourced_env
 import pytest

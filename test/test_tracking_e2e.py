@@ -1,5 +1,5 @@
 """The planned follower against the paper's, headless on rough terrain (tier 3: slow)."""
-from asoc_ros.experiments import run_trial, TrialConfig
+from asoc_ros.closed_loop import run_trial, TrialConfig
 import pytest
 
 pytestmark = pytest.mark.e2e

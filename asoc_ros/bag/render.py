@@ -100,11 +100,11 @@ def bag_frames(run: Run, scene: Scene, terrain, times: np.ndarray):
 
 def trial_frames(config, robot, fps: float, width: int, height: int):
     """
-    Run a headless trial (:func:`asoc_ros.experiments.run_trial`); return its frames.
+    Run a headless trial (:func:`asoc_ros.closed_loop.run_trial`); return its frames.
 
     :return: ``(scene, frame times, frame iterator)``; the trial has run by then.
     """
-    from asoc_ros.experiments import run_trial
+    from asoc_ros.closed_loop import run_trial
     states: list[tuple[float, np.ndarray]] = []
     terrain = []
 
@@ -191,7 +191,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         robot = load_robot_description(args.robot)
         if args.trial:
-            from asoc_ros.experiments import TrialConfig
+            from asoc_ros.closed_loop import TrialConfig
             scene, times, make_frames = trial_frames(
                 TrialConfig(sigma_cm=args.sigma_cm, seed=args.seed), robot, args.fps,
                 args.width, args.height)

@@ -27,8 +27,8 @@ import os
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
 
+from asoc_ros.closed_loop import TrialConfig
 from asoc_ros.code_version import code_version
-from asoc_ros.experiments import TrialConfig
 from asoc_ros.path import square
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.robot_description import load_robot_description, RobotDescription

@@ -28,8 +28,8 @@ from __future__ import annotations
 import time
 import traceback
 
+from asoc_ros.closed_loop import run_trial, TrialConfig
 from asoc_ros.design.study import RATIO, TrialSettings
-from asoc_ros.experiments import run_trial, TrialConfig
 from asoc_ros.isotropy import robot_isotropy, TABLE_RATIOS
 from asoc_ros.kinematics import AsocKinematics, MAX_TILT
 from asoc_ros.path import square

@@ -189,7 +189,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     lockstep = args.lockstep
     chained = args.order == 'chain'  # parse_args resolved auto (lockstep: always chain)
-    # The seeds of experiments.run_trial for trial `seed`: the same run, headless or not.
+    # The seeds of closed_loop.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
         **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
            'noise_seed': 1000 + args.seed, 'fix_seed': 2000 + args.seed,
