@@ -23,18 +23,20 @@ ensure_venv() {
     echo "run.sh: creating $venv" >&2
     "$py" -m venv "$venv"
   fi
-  # Reinstall only when requirements.txt changed since the last successful install.
+  # Reinstall only when requirements.txt or constraints.txt (the pinned physics the
+  # documented figures come from) changed since the last successful install.
   local stamp="$venv/.asoc_requirements"
-  if ! cmp -s "$here/requirements.txt" "$stamp"; then
+  if ! cat "$here/requirements.txt" "$here/constraints.txt" | cmp -s - "$stamp"; then
     echo "run.sh: installing requirements into $venv (about a minute)" >&2
     local log="$venv/pip-install.log"
     if ! { "$venv/bin/python" -m pip install --upgrade pip \
-           && "$venv/bin/python" -m pip install -r "$here/requirements.txt"; } >"$log" 2>&1; then
+           && "$venv/bin/python" -m pip install -r "$here/requirements.txt" \
+                -c "$here/constraints.txt"; } >"$log" 2>&1; then
       tail -n 30 "$log" >&2
       echo "run.sh: pip install failed (full log: $log)" >&2
       exit 1
     fi
-    cp "$here/requirements.txt" "$stamp"
+    cat "$here/requirements.txt" "$here/constraints.txt" > "$stamp"
   fi
 }
 

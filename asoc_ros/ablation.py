@@ -34,6 +34,7 @@ import time
 from typing import Optional, Sequence
 
 from asoc_ros.closed_loop import run_many, TrialConfig
+from asoc_ros.code_version import physics_versions
 from asoc_ros.experiments import TABLE_III_SIGMAS_CM
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import AccelerometerFilter
@@ -144,7 +145,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(json.dumps(rows))
     else:
         print(format_ablation(rows, seeds=args.seeds))
-        print(f'({time.monotonic() - start:.1f} s)')
+        print(f'({time.monotonic() - start:.1f} s, {physics_versions()})')
     return 0
 
 

@@ -86,6 +86,20 @@ def hash_files(files: Iterable[Path], root: Path, extra: str = '') -> str:
     return digest.hexdigest()[:12]
 
 
+def physics_versions() -> str:
+    """
+    Return the versions a headless figure depends on, e.g. 'MuJoCo 4.1.0, NumPy 2.4.6'.
+
+    A MuJoCo release moves every figure a little (constraints.txt pins the documented one),
+    so the tables print this beside their numbers.
+    """
+    import mujoco
+    import numpy
+    import scipy
+    return (f'MuJoCo {mujoco.__version__}, NumPy {numpy.__version__}, '
+            f'SciPy {scipy.__version__}')
+
+
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
     """Return the version of the trial code, MuJoCo and NumPy (module docstring)."""

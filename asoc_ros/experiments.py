@@ -17,6 +17,7 @@ import time
 from typing import Optional, Sequence
 
 from asoc_ros.closed_loop import run_many, TrialConfig, TrialResult
+from asoc_ros.code_version import physics_versions
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.plots import plot_paths
 import numpy as np
@@ -208,7 +209,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                   f'{r["rms_pct_body"]:>26.2f}')
     if not args.no_plots:
         print(f'\nFigures in {args.out_dir}/')
-    print(f'({time.monotonic() - start:.1f} s, {args.seeds} seed(s) per cell)')
+    print(f'({time.monotonic() - start:.1f} s, {args.seeds} seed(s) per cell, '
+          f'{physics_versions()})')
     return 0
 
 
