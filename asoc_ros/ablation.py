@@ -16,7 +16,8 @@ Table III sigma, with the same seeds (no rclpy):
    (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
    0.05 m/s^2 bias (a MEMS part's), and that bias estimated from the wheels; then the
    Kalman filter of :mod:`asoc_ros.inertial` (the bias learnt from the fixes) with an
-   ideal IMU and with the 0.05 m/s^2 bias;
+   ideal IMU and with the 0.05 m/s^2 bias, and told that the ideal IMU has no bias (what
+   learning the bias from the fixes costs);
 4. + the **estimated terrain** (axle force sensors) instead of the true angles;
 
 then rows 2-4 again with the paper's follower (corners turned at once).
@@ -36,6 +37,7 @@ from typing import Optional, Sequence
 from asoc_ros.closed_loop import run_many, TrialConfig
 from asoc_ros.code_version import physics_versions
 from asoc_ros.experiments import TABLE_III_SIGMAS_CM
+from asoc_ros.inertial import InertialConfig
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import AccelerometerFilter
 from asoc_ros.path import square, tracking_errors
@@ -50,6 +52,8 @@ INERTIAL = (('use_accelerometer', True),
             ('wheel_velocity_tau', 10.0), ('accel_bias_tau', 1000.0))
 #: The Kalman filter (asoc_ros.inertial): the bias learnt from the fixes.
 KALMAN = (('use_accelerometer', True), ('accelerometer_filter', AccelerometerFilter.KALMAN))
+#: The Kalman filter told the bias is zero and stays so: what learning it costs.
+KNOWN_BIAS = InertialConfig(bias_std=1e-6, bias_walk=0.0)
 #: (row name, trial settings over TrialConfig's defaults); 'A' is the planner's limit.
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
@@ -67,6 +71,8 @@ VARIANTS = (
     ('planned, + odometry, IMU velocity, Kalman: ideal IMU', {'odometry': KALMAN}),
     ('planned, + odometry, IMU velocity, Kalman: 0.05 m/s^2 bias, learnt from the fixes',
      {'odometry': KALMAN, 'accel_bias': 0.05}),
+    ('planned, + odometry, IMU velocity, Kalman: ideal IMU, known to have no bias',
+     {'odometry': KALMAN + (('inertial', KNOWN_BIAS),)}),
     ('planned, + odometry, + estimated terrain', {'terrain_source': TerrainSource.FORCE}),
     ('paper follower, perfect state', {'perfect_state': True, 'planner_acceleration': 0.0}),
     ('paper follower, + odometry', {'planner_acceleration': 0.0}),

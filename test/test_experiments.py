@@ -75,3 +75,6 @@ def test_ablation_rows_add_one_cause_each(capsys):
     kalman = next(r for r in rows if r['name'].startswith(
         'planned, + odometry, IMU velocity, Kalman: 0.05'))
     assert kalman['rms_4.5'] < 0.8 * odometry['rms_4.5']
+    # Knowing the bias is no bias leaves only the IMU's noise to drift on between fixes.
+    known = next(r for r in rows if r['name'].endswith('known to have no bias'))
+    assert known['rms_4.5'] < kalman['rms_4.5']
