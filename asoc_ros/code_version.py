@@ -3,8 +3,9 @@ The version of the code a closed-loop trial runs: a hash of its sources (no rclp
 
 A design study's store keys every result with it, so a result is reused only by the
 code that made it.  The sources are those the trial module imports, followed through
-``asoc_ros`` imports (read with :mod:`ast`, not by importing); MuJoCo's and NumPy's
-versions are part of it too, since they change the numbers.  Each file counts by its
+``asoc_ros`` imports (read with :mod:`ast`, not by importing); MuJoCo's, NumPy's and
+SciPy's versions (:func:`physics_versions`) are part of it too, since they change the
+numbers.  Each file counts by its
 syntax tree without docstrings, so a comment, a docstring or a line break leaves the
 version as it is; so does editing a node, a plot or the README.
 """
@@ -102,8 +103,5 @@ def physics_versions() -> str:
 
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """Return the version of the trial code, MuJoCo and NumPy (module docstring)."""
-    import mujoco
-    import numpy
-    return hash_files(source_files(), PACKAGE_DIR,
-                      f'mujoco {mujoco.__version__} numpy {numpy.__version__}')
+    """Return the version of the trial code and of its physics (module docstring)."""
+    return hash_files(source_files(), PACKAGE_DIR, physics_versions())

@@ -41,3 +41,15 @@ def test_a_venv_run_sh_installed_has_the_pinned_physics():
                  'scipy': scipy.__version__}
     assert installed == {k: pins()[k] for k in installed}, (
         'the venv no longer matches constraints.txt: delete it and let run.sh rebuild it')
+
+
+def test_a_design_result_is_keyed_with_the_physics(monkeypatch):
+    from asoc_ros import code_version as versions
+    versions.code_version.cache_clear()
+    pinned = versions.code_version()
+    monkeypatch.setattr(versions, 'physics_versions', lambda: 'MuJoCo 9.9.9, NumPy 0, SciPy 0')
+    versions.code_version.cache_clear()
+    try:
+        assert versions.code_version() != pinned
+    finally:
+        versions.code_version.cache_clear()
