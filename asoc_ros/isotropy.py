@@ -224,7 +224,7 @@ def robot_jacobian(ratio: float, alpha: np.ndarray, beta: Optional[np.ndarray] =
 
     :return: Shape (..., 2N, 3); columns for unit vx, vy and r * omega.
     """
-    from asoc_ros.kinematics import module_inverse  # only for this explicit reference
+    from asoc_ros.module_kinematics import module_inverse  # only for this explicit reference
     n = alpha.shape[-1]
     zeta = 2.0 * np.pi * np.arange(n) / n
     cols = []

@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import math
 
-from asoc_ros.kinematics import AsocKinematics, MAX_TILT, OdometrySolution
+from asoc_ros.kinematics import AsocKinematics, OdometrySolution
+from asoc_ros.module_kinematics import MAX_TILT
 import numpy as np
 
 

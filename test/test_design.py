@@ -99,7 +99,8 @@ def test_key_covers_every_parameter_and_the_code_version():
 
 def test_code_version_follows_the_trial_imports(tmp_path):
     names = {p.relative_to(versions.PACKAGE_DIR).as_posix() for p in versions.source_files()}
-    assert {'closed_loop.py', 'sim/world.py', 'kinematics.py', 'design/trial.py'} <= names
+    assert {'closed_loop.py', 'sim/world.py', 'kinematics.py', 'module_kinematics.py',
+            'design/trial.py'} <= names
     assert not any(n.startswith(('nodes/', 'bag/')) for n in names)
     root = tmp_path / 'pkg'
     root.mkdir()

@@ -5,7 +5,8 @@ from asoc_ros import isotropy_figures
 from asoc_ros.isotropy import (
     isotropy_grid, module_isotropy, robot_isotropy, robot_jacobian, table_two, TERRAIN_MODELS
 )
-from asoc_ros.kinematics import AsocKinematics, module_jacobian
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.module_kinematics import module_jacobian
 from asoc_ros.robot_description import RobotDescription
 import numpy as np
 import pytest

@@ -1,7 +1,8 @@
 """Kinematics against analytic truth: round trips, rigid-body consistency, D-H geometry."""
-from asoc_ros.kinematics import (
-    AsocKinematics, axle_yaw_rate, dh_transform, link_velocity, module_angles, module_chain,
-    module_forward, module_inverse, module_jacobian
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.module_kinematics import (
+    axle_yaw_rate, dh_transform, link_velocity, module_angles, module_chain, module_forward,
+    module_inverse, module_jacobian
 )
 from asoc_ros.robot_description import RobotDescription
 import numpy as np

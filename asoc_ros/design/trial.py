@@ -31,7 +31,8 @@ import traceback
 from asoc_ros.closed_loop import run_trial, TrialConfig
 from asoc_ros.design.study import RATIO, TrialSettings
 from asoc_ros.isotropy import robot_isotropy, TABLE_RATIOS
-from asoc_ros.kinematics import AsocKinematics, MAX_TILT
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.module_kinematics import MAX_TILT
 from asoc_ros.path import square
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.sim.world import World
