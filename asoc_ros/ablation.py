@@ -148,7 +148,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     rows = ablation_table(args.seeds, args.workers, not args.json or sys.stderr.isatty(),
                           args.planner)
     if args.json:
-        print(json.dumps(rows))
+        physics = physics_versions()  # each row keeps what its numbers were computed with
+        print(json.dumps([dict(row, physics=physics) for row in rows]))
     else:
         print(format_ablation(rows, seeds=args.seeds))
         print(f'({time.monotonic() - start:.1f} s, {physics_versions()})')

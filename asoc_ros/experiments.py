@@ -183,6 +183,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         rows, _ = estimator_table(args.seeds, args.workers, progress)
         output['estimator'] = rows
     if args.json:
+        physics = physics_versions()  # each row keeps what its numbers were computed with
+        for rows in output.values():
+            for row in rows:
+                row['physics'] = physics
         if args.table == 'all':
             print(json.dumps(output))
         else:

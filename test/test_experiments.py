@@ -3,6 +3,7 @@ import json
 
 from asoc_ros import experiments
 from asoc_ros.closed_loop import run_trial, TrialConfig
+from asoc_ros.code_version import physics_versions
 from asoc_ros.path import square
 import numpy as np
 import pytest
@@ -31,6 +32,7 @@ def test_table_json_interface(capsys):
     assert [r['sigma_cm'] for r in rows] == [0.0, 1.5, 3.0, 4.5]
     assert {'sigma_cm', 'rms_pct_body', 'rms_std'} <= set(rows[0])
     assert all(0.0 < r['rms_pct_body'] < 60.0 for r in rows)
+    assert {r['physics'] for r in rows} == {physics_versions()}  # a row keeps its versions
 
 
 @pytest.mark.e2e  # worker processes
@@ -65,6 +67,7 @@ def test_ablation_rows_add_one_cause_each(capsys):
     assert ablation.main(['--seeds', '1', '--json', '--workers', '2']) == 0
     rows = json.loads(capsys.readouterr().out)
     assert len(rows) == 1 + len(ablation.VARIANTS)
+    assert {r['physics'] for r in rows} == {physics_versions()}
     floor, perfect, odometry = rows[0], rows[1], rows[2]
     for sigma in (0.0, 1.5, 3.0, 4.5):
         assert floor[f'rms_{sigma}'] < perfect[f'rms_{sigma}']  # nothing beats the floor
