@@ -19,6 +19,7 @@ from asoc_ros.module_kinematics import (
     tilt_array
 )
 from asoc_ros.robot_description import RobotDescription
+from asoc_ros.rolling import rolling_link_velocity
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -157,7 +158,8 @@ class AsocKinematics:
                    beta: Optional[ArrayLike] = None,
                    gamma: Optional[ArrayLike] = None,
                    robust_scale: float = 0.0,
-                   weights: Optional[ArrayLike] = None) -> OdometrySolution:
+                   weights: Optional[ArrayLike] = None,
+                   rates: Optional[tuple] = None) -> OdometrySolution:
         """
         Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
@@ -170,6 +172,9 @@ class AsocKinematics:
             is always the plain least-squares residual.
         :param weights: Prior weight of each module (N,), e.g. from its wheel load; None
             weighs all alike.
+        :param rates: ``(body_rates (3,), alpha_rate (N,), beta_rate (N,))``: the links'
+            velocities from the wheels rolling in 3D
+            (:func:`~asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
 
         :return: The twist and the slip residual; see :class:`OdometrySolution`.
         """
@@ -179,8 +184,12 @@ class AsocKinematics:
         if omega.size != 2 * n:
             raise ValueError(f'wheel_speeds must have {2 * n} values, got {omega.size}')
         r = self.robot
-        links = module_forward(alpha, omega.reshape(n, 2) * r.wheel_radius,
-                               r.l_offset, r.l_split, beta, gamma).reshape(-1)
+        if rates is None:
+            links = module_forward(alpha, omega.reshape(n, 2) * r.wheel_radius,
+                                   r.l_offset, r.l_split, beta, gamma).reshape(-1)
+        else:
+            links = rolling_link_velocity(alpha, omega, *rates, r.wheel_radius, r.l_offset,
+                                          r.h, beta, gamma).reshape(-1)
         twist = self._link_map_pinv @ links
         residual = links - self.link_map @ twist
         slip = float(np.sqrt(np.mean(residual ** 2)))

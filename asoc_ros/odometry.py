@@ -46,6 +46,9 @@ class OdometryConfig:
     :ivar gyro_vertical: With ``use_gyro``: the heading's rate is the gyro's rate about
         the world vertical (:func:`asoc_ros.geometry.vertical_rate`, roll and pitch from
         the IMU's attitude), not its body-z rate.
+    :ivar rolling: With ``use_gyro`` and the joints' rates: the links' velocities from
+        the wheels rolling in 3D with their axles' roll, pitch and yaw
+        (:func:`asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
     :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
     :ivar yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
@@ -64,6 +67,9 @@ class OdometryConfig:
     gyro_vertical: bool = param(True, "with use_imu: the yaw rate is the gyro's rate about "
                                 'the world vertical (roll and pitch from /imu/data), not '
                                 'its body z rate')
+    rolling: bool = param(True, "with use_imu: the wheels' velocities from rolling in 3D "
+                          "with their axles' roll, pitch and yaw (the gyro, alpha's and "
+                          "beta's joint velocities), not eq 7's plane")
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
     distance_noise: float = param(0.05, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
@@ -129,7 +135,9 @@ class OdometryEstimator:
                 angular_velocity: Optional[np.ndarray] = None,
                 weights: Optional[np.ndarray] = None,
                 specific_force: Optional[np.ndarray] = None,
-                attitude: Optional[np.ndarray] = None) -> OdometrySolution:
+                attitude: Optional[np.ndarray] = None,
+                alpha_rate: Optional[np.ndarray] = None,
+                beta_rate: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (midpoint rule) and grows the covariance.
 
@@ -147,6 +155,10 @@ class OdometryEstimator:
             with ``use_accelerometer`` (with ``attitude``).
         :param attitude: IMU orientation (w, x, y, z); only its roll and pitch are used
             (gravity-referenced), the yaw is the estimate's.
+        :param alpha_rate: alpha_dot (N,), rad/s, and
+        :param beta_rate: beta_dot (N,), rad/s: with ``rolling``, ``use_gyro`` and
+            ``angular_velocity``, the wheels roll in 3D (the axles' rates); without any of
+            them, eq 7 in the body plane.
 
         With the accelerometer, the velocity is a complementary filter: the IMU's
         acceleration (specific force rotated to the world by roll, pitch and the
@@ -163,8 +175,12 @@ class OdometryEstimator:
             raise ValueError(f'dt must be finite and > 0, got {dt}')
         if not self.config.terrain_compensation:
             beta = gamma = None
+        rolling = None
+        if self.config.rolling and self.config.use_gyro and angular_velocity is not None \
+                and alpha_rate is not None and beta_rate is not None:
+            rolling = (angular_velocity, alpha_rate, beta_rate)
         solution = self._fit.body_twist(wheel_speeds, alpha, beta, gamma,
-                                        self.config.robust_scale, weights)
+                                        self.config.robust_scale, weights, rolling)
         vx, vy, omega = solution.twist
         if self.config.use_gyro and angular_velocity is not None:
             rates = np.asarray(angular_velocity, float)

@@ -49,7 +49,7 @@ class TwistFit:
         robot = kinematics.robot
         self.n = robot.num_modules
         self._radius = robot.wheel_radius
-        self._l_offset, self._l_split = robot.l_offset, robot.l_split
+        self._l_offset, self._l_split, self._h = robot.l_offset, robot.l_split, robot.h
         self._arms = [(float(a[2]), float(b[2]))
                       for a, b in zip(kinematics.link_map[0::2], kinematics.link_map[1::2])]
 
@@ -65,6 +65,34 @@ class TwistFit:
             c, s = math.cos(a), math.sin(a)
             mean, diff = 0.5 * (u1 + u2), k * (u1 - u2)
             out.append((c * mean - s * diff, s * mean + c * diff))
+        return out
+
+    def _rolling_links(self, omega, alpha, beta, gamma, rates) -> list:
+        # rolling_link_velocity on floats (its docstring gives the model and its reason).
+        (wx, wy, wz), alpha_rate, beta_rate = rates
+        radius, l_offset, h = self._radius, self._l_offset, self._h
+        out = []
+        for i, a in enumerate(alpha):
+            c, s = math.cos(a), math.sin(a)
+            cb, sb = (1.0, 0.0) if beta is None else (math.cos(beta[i]), math.sin(beta[i]))
+            ya = (-s * cb, c * cb, sb)
+            za = (s * sb, -c * sb, cb)
+            # The axle's angular velocity: the body's, alpha's about z, beta's about x_a.
+            bd = beta_rate[i]
+            ox, oy, oz = wx + bd * c, wy + bd * s, wz + alpha_rate[i]
+            vx = vy = 0.0
+            for k in (0, 1):
+                spin = omega[2 * i + k]
+                cg, sg = (1.0, 0.0) if gamma is None else (math.cos(gamma[2 * i + k]),
+                                                           math.sin(gamma[2 * i + k]))
+                nx, ny, nz = cg * za[0] - sg * c, cg * za[1] - sg * s, cg * za[2]
+                px, py, pz = ox + spin * ya[0], oy + spin * ya[1], oz + spin * ya[2]
+                vx += py * nz - pz * ny  # x and y of (wheel rate) x n, times R below
+                vy += pz * nx - px * nz
+            # The link, l_offset ahead and h above: (omega_body + alpha_dot z) x arm.
+            az = wz + alpha_rate[i]
+            out.append((0.5 * radius * vx + wy * h - az * l_offset * s,
+                        0.5 * radius * vy + az * l_offset * c - wx * h))
         return out
 
     def _solve(self, links, weights) -> tuple:
@@ -91,7 +119,7 @@ class TwistFit:
                 for (ax, ay), (lx, ly) in zip(self._arms, links)]
 
     def body_twist(self, wheel_speeds, alpha, beta=None, gamma=None,
-                   robust_scale: float = 0.0, weights=None) -> OdometrySolution:
+                   robust_scale: float = 0.0, weights=None, rates=None) -> OdometrySolution:
         """
         Return :meth:`AsocKinematics.body_twist` of the same arguments, to rounding.
 
@@ -107,7 +135,13 @@ class TwistFit:
             prior = _flat('weights', weights, n)
             if min(prior) < 0.0 or sum(prior) <= 0.0:
                 raise ValueError('weights must be >= 0 and not all zero')
-        links = self._links(omega, alpha, beta, gamma)
+        if rates is None:
+            links = self._links(omega, alpha, beta, gamma)
+        else:
+            body_rates, alpha_rate, beta_rate = rates
+            links = self._rolling_links(omega, alpha, beta, gamma, (
+                _flat('body_rates', body_rates, 3), _flat('alpha_rate', alpha_rate, n),
+                _flat('beta_rate', beta_rate, n)))
         twist = self._solve(links, [1.0] * n)
         residual = self._residual(links, twist)
         slip = math.sqrt(sum(ex * ex + ey * ey for ex, ey in residual) / (2 * n))

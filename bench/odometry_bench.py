@@ -1,15 +1,16 @@
 #!/usr/bin/env python3
 """
-Benchmark: what the odometry's IMU velocity costs and buys.
+Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
 
 1. Cost: ``OdometryEstimator.predict`` for one joint state (4 modules, terrain angles, the
-   IMU's rates, force and attitude), mean and p99 microseconds per call, for the wheels'
-   velocity (the default, the baseline) and the Kalman IMU velocity
-   (``use_accelerometer``, ``asoc_ros/inertial.py``), in the same run.
+   IMU's rates, force and attitude, the joints' rates), mean and p99 microseconds per
+   call, for the wheels in eq 7's plane (``rolling: false``, the baseline), the wheels
+   rolling in 3D (the default, ``rolling.rolling_link_velocity``) and the Kalman
+   IMU velocity (``use_accelerometer``, ``asoc_ros/inertial.py``), in the same run.
 2. Accuracy: the planned follower's headless square (``closed_loop.run_trial``) on
    sigma = 0 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
-   the RMS tracking error and the estimate's mean distance from MuJoCo's base, wheels
-   against Kalman.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
+   the RMS tracking error and the estimate's mean distance from MuJoCo's base, each
+   against the planar wheels.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
 Run: ``./run.sh bench odometry``.
 """
 import sys
@@ -22,7 +23,9 @@ from asoc_ros.robot_description import load_robot_description
 import numpy as np
 
 ROBOT = load_robot_description()
-VARIANTS = (('wheels (default)', ()), ('Kalman IMU velocity', KALMAN))
+PLANAR = (('rolling', False),)
+VARIANTS = (('wheels, eq 7 planar', PLANAR), ('wheels, 3D (default)', ()),
+            ('Kalman IMU velocity', KALMAN))
 
 
 def predict_times(odometry: tuple, calls: int = 5000):
@@ -36,9 +39,11 @@ def predict_times(odometry: tuple, calls: int = 5000):
     attitude = np.array([0.999, 0.02, -0.03, 0.01])
     attitude /= np.linalg.norm(attitude)
 
+    alpha_rate, beta_rate = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)
+
     def call():
         estimator.predict(speeds, alpha, 0.01, beta, gamma, rates, specific_force=force,
-                          attitude=attitude)
+                          attitude=attitude, alpha_rate=alpha_rate, beta_rate=beta_rate)
     return call_times(call, calls)
 
 
@@ -67,15 +72,22 @@ def main() -> int:
     print('\nheadless square, planned follower, accelerometer bias 0.05 m/s^2, seeds 0-2:')
     table = accuracy()
     ok = True
+    names = [name for name, _ in VARIANTS]
     for s in (0.0, 4.5):
-        (w_rms, w_off), (k_rms, k_off) = (table[name, s] for name, _ in VARIANTS)
-        print(f"  sigma {s:3.1f} cm: RMS {k_rms:5.2f} % against the wheels' {w_rms:5.2f} % "
-              f'({100 * (k_rms / w_rms - 1):+.1f} %); estimate off by {k_off:.1f} cm '
-              f'against {w_off:.1f} cm')
-        ok = ok and k_rms > 0.0 and w_rms > 0.0
-    # What the filter is for: rough terrain, where the wheels slide.
-    better = table[VARIANTS[1][0], 4.5][0] < table[VARIANTS[0][0], 4.5][0]
-    print(f'  the Kalman IMU velocity tracks better at 4.5 cm: {"yes" if better else "NO"}')
+        p_rms, p_off = table[names[0], s]
+        print(f'  sigma {s:3.1f} cm, {names[0]} (baseline): RMS {p_rms:5.2f} %, estimate '
+              f'off by {p_off:.1f} cm')
+        for name in names[1:]:
+            rms, off = table[name, s]
+            print(f'  sigma {s:3.1f} cm, {name}: RMS {rms:5.2f} % ({100 * (rms / p_rms - 1):+.1f} '
+                  f'%), estimate off by {off:.1f} cm')
+            ok = ok and rms > 0.0 and p_rms > 0.0
+    # What both are for: rough terrain, where the wheels slide and the axles roll.
+    better = {name: table[name, 4.5][0] < table[names[0], 4.5][0] for name in names[1:]}
+    for name, yes in better.items():
+        print(f'  {name} tracks better than the planar wheels at 4.5 cm: '
+              f'{"yes" if yes else "NO"}')
+    better = all(better.values())
     return 0 if ok and better else 1
 
 

@@ -239,3 +239,19 @@ def test_terrain_estimator_from_axle_forces(ros_context):
         np.testing.assert_allclose(est, gamma, atol=math.radians(1.0))
     finally:
         spinner.stop()
+
+
+def test_joint_states_give_the_odometry_the_casters_and_axles_rates():
+    from asoc_ros.nodes.messages import JointStateView
+    view = JointStateView(4)
+    msg = joint_state(1.0, np.arange(8.0), np.zeros(4))
+    msg.velocity = list(np.arange(8.0)) + [0.1, 0.2, 0.3, 0.4, -0.1, -0.2, -0.3, -0.4]
+    view.update(msg, 1.0)
+    np.testing.assert_array_equal(view.alpha_rate, [0.1, 0.2, 0.3, 0.4])
+    np.testing.assert_array_equal(view.beta_rate, [-0.1, -0.2, -0.3, -0.4])
+    # A driver that does not measure a passive joint's rate sends NaN: the wheels are
+    # still taken, the rates are not (the odometry then rolls in eq 7's plane).
+    msg.velocity[-1] = math.nan
+    view.update(msg, 1.01)
+    assert view.alpha_rate is None and view.beta_rate is None
+    np.testing.assert_array_equal(view.wheel_velocity, np.arange(8.0))

@@ -98,6 +98,7 @@ class JointStateView:
         self.alpha_names, self.beta_names = names.alpha, names.beta
         self.wheel_names = wheel_joint_names(num_modules)
         self.alpha = self.beta = self.wheel_velocity = self.wheel_effort = None
+        self.alpha_rate = self.beta_rate = None
         self.stamp: Optional[float] = None
         self._names: Optional[list] = None  # the names the indices below were found for
         self._indices = ()
@@ -131,6 +132,11 @@ class JointStateView:
         a, b, wv, we = pos[ia], pos[ib], vel[iw], eff[iw]
         check_joint_values(alpha=a, beta=b, wheel_velocity=wv, wheel_effort=we)
         self.alpha, self.beta, self.wheel_velocity, self.wheel_effort = a, b, wv, we
+        # The casters' and axles' rates, None where a driver does not measure them (NaN):
+        # the odometry then takes the axles' motion from the wheels alone (eq 7).
+        ar, br = vel[ia], vel[ib]
+        finite = np.isfinite(ar).all() and np.isfinite(br).all()
+        self.alpha_rate, self.beta_rate = (ar, br) if finite else (None, None)
         self.stamp = stamp
 
 

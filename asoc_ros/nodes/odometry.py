@@ -164,7 +164,8 @@ class OdometryNode(Node):
             rates, force, attitude = self._imu_at(stamp)
             solution = self.estimator.predict(
                 j.wheel_velocity, j.alpha, dt, j.beta, gamma, rates,
-                specific_force=force, attitude=attitude)
+                specific_force=force, attitude=attitude, alpha_rate=j.alpha_rate,
+                beta_rate=j.beta_rate)
         except ValueError as exc:
             throttled(self, 'error', f'odometry update failed: {exc}', 5.0)
             return

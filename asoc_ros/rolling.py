@@ -1,0 +1,82 @@
+"""
+The wheels rolling in 3D: eq 7 with the axles' roll, pitch and yaw (pure numpy).
+
+Eq 7 takes an axle's motion from its wheels' speeds alone, in the body plane.  On rough
+terrain the axle also rolls and pitches, and a wheel turning with it moves its centre by
+``R`` times that rate without its encoder turning: measured in MuJoCo at sigma 3 cm (seed
+0, perfect state, 2026-12-19), an axle centre moved sideways at 11.6 cm/s RMS, correlated
+-0.89 with its roll rate.  The odometry's ``rolling`` (the default) fits the body twist to
+the link velocities computed here instead (:class:`asoc_ros.twist_fit.TwistFit` on floats);
+test/test_rolling.py checks the frames against the D-H chain and the velocities against
+MuJoCo's.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from asoc_ros.module_kinematics import finite_array, tilt_array
+import numpy as np
+from numpy.typing import ArrayLike
+
+
+def axle_axes(alpha: ArrayLike, beta: Optional[ArrayLike] = None) -> tuple:
+    """
+    Each axle's axes in the body frame: heading x_a, wheel axis y_a, up z_a, S + (3,) each.
+
+    x_a is alpha's direction in the body plane; beta rolls y_a (towards wheel 2, the left)
+    and z_a about it, ``y_a = cos(beta) y_0 + sin(beta) z``, so beta > 0 lowers wheel 1:
+    the axle frame of the D-H chain (eq 3, ``test/test_kinematics.py``).
+    """
+    alpha = finite_array('alpha', alpha)
+    beta = tilt_array('beta', beta, alpha.shape)
+    c, s, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    zero = np.zeros_like(c)
+    return (np.stack([c, s, zero], axis=-1), np.stack([-s * cb, c * cb, sb], axis=-1),
+            np.stack([s * sb, -c * sb, cb], axis=-1))
+
+
+def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: ArrayLike,
+                          alpha_rate: ArrayLike, beta_rate: ArrayLike, wheel_radius: float,
+                          l_offset: float, h: float, beta: Optional[ArrayLike] = None,
+                          gamma: Optional[ArrayLike] = None) -> np.ndarray:
+    """
+    Eq 7 in 3D: each link's velocity (body x-y) from its wheels rolling without slip.
+
+    Every wheel's centre moves at ``(omega_axle + spin y_a) x R n`` (a wheel rolling
+    on the ground, n its contact normal, tilted from z_a by gamma as in Fig. 7), with the
+    axle's angular velocity ``omega_axle = omega_body + alpha_dot z + beta_dot x_a`` (the
+    gyro and the two joint encoders), and the link, ``l_offset`` ahead of the axle midpoint
+    and ``h`` above it, moves with it at ``(omega_body + alpha_dot z) x arm``.  The axle's
+    yaw rate is then the gyro's plus alpha's, not the difference of two wheels that may
+    slip differently.
+
+    :param alpha: Caster headings, shape (N,).
+    :param wheel_omega: Wheel angular speeds, rad/s, shape (N, 2) or (2N,).
+    :param body_rates: The body's angular velocity (3,), body frame, rad/s (the gyro).
+    :param alpha_rate: alpha_dot per module (N,), rad/s.
+    :param beta_rate: beta_dot per module (N,), rad/s.
+    :param wheel_radius: R, m.
+    :param l_offset: Offset length, m.
+    :param h: Height of the alpha joint above the axle, m.
+    :param beta: Axle roll (N,), or None.
+    :param gamma: Wheel inclination (N, 2), or None.
+
+    :return: Link velocities in the body x-y plane, shape (N, 2), m/s.
+    """
+    alpha = finite_array('alpha', alpha)
+    n = alpha.shape[0]
+    spin = finite_array('wheel_omega', wheel_omega).reshape(n, 2)
+    rates = finite_array('body_rates', body_rates).reshape(3)
+    ad = np.broadcast_to(finite_array('alpha_rate', alpha_rate), (n,))
+    bd = np.broadcast_to(finite_array('beta_rate', beta_rate), (n,))
+    x_a, y_a, z_a = axle_axes(alpha, beta)
+    g = tilt_array('gamma', gamma, (n, 2))
+    up = np.array([0.0, 0.0, 1.0])
+    axle_rate = rates + ad[:, None] * up + bd[:, None] * x_a                     # (N, 3)
+    normal = np.cos(g)[..., None] * z_a[:, None] - np.sin(g)[..., None] * x_a[:, None]
+    wheel_rate = axle_rate[:, None] + spin[..., None] * y_a[:, None]             # (N, 2, 3)
+    centre = np.cross(wheel_rate, wheel_radius * normal).mean(axis=1)           # midpoint
+    arm = l_offset * x_a + h * up
+    link = centre + np.cross(rates + ad[:, None] * up, arm)
+    return link[:, :2]

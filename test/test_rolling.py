@@ -1,0 +1,139 @@
+"""The wheels rolling in 3D (asoc_ros.rolling) and the odometry's use of it."""
+import dataclasses
+import math
+
+from asoc_ros.closed_loop import run_trial, TrialConfig
+from asoc_ros.kinematics import AsocKinematics
+from asoc_ros.module_kinematics import link_velocity, module_chain
+from asoc_ros.odometry import OdometryConfig, OdometryEstimator
+from asoc_ros.path import square
+from asoc_ros.robot_description import RobotDescription
+from asoc_ros.rolling import axle_axes, rolling_link_velocity
+from asoc_ros.twist_fit import TwistFit
+import mujoco
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.unit
+
+ROBOT = RobotDescription()
+
+
+def test_the_axle_axes_are_the_dh_chains_axle_frame():
+    rng = np.random.default_rng(20261219)
+    alpha, beta = rng.uniform(-math.pi, math.pi, 4), rng.uniform(-0.6, 0.6, 4)
+    chain = module_chain(ROBOT, alpha, beta)
+    x_a, y_a, z_a = axle_axes(alpha, beta)
+    rotation = chain.body_to_axle[:, :3, :3]
+    # The D-H axle frame (eq 3) has its x along the axle to wheel 1, its y up, its z back.
+    np.testing.assert_allclose(rotation[:, :, 0], -y_a, atol=1e-12)
+    np.testing.assert_allclose(rotation[:, :, 1], z_a, atol=1e-12)
+    np.testing.assert_allclose(rotation[:, :, 2], -x_a, atol=1e-12)
+    # Beta > 0 lowers wheel 1 (on the right, -y_a); the link is l_offset ahead, h above.
+    mid = chain.body_to_axle[:, :3, 3]
+    wheel_1 = chain.body_to_wheel[:, 0, :3, 3]
+    np.testing.assert_allclose(wheel_1, mid - 0.5 * ROBOT.l_split * y_a, atol=1e-12)
+    assert np.all((wheel_1[:, 2] < mid[:, 2]) == (beta > 0.0))
+    arm = chain.body_to_base[:, :3, 3] - mid
+    np.testing.assert_allclose(arm, ROBOT.l_offset * x_a + [0.0, 0.0, ROBOT.h], atol=1e-12)
+
+
+def test_a_level_rigid_motion_rolls_as_eq_7_says():
+    kin = AsocKinematics(ROBOT)
+    alpha = np.array([0.4, -1.1, 2.2, 3.0])
+    twist = np.array([0.7, -0.4, 0.5])
+    wheels = kin.wheel_speeds(twist, alpha).ravel()
+    alpha_rate = kin.alpha_rates(twist, wheels)
+    links = rolling_link_velocity(alpha, wheels, [0.0, 0.0, twist[2]], alpha_rate, 0.0,
+                                  ROBOT.wheel_radius, ROBOT.l_offset, ROBOT.h)
+    np.testing.assert_allclose(links, link_velocity(ROBOT, twist), atol=1e-12)
+    fit = TwistFit(kin).body_twist(wheels, alpha, rates=([0.0, 0.0, twist[2]], alpha_rate,
+                                                         np.zeros(4)))
+    np.testing.assert_allclose(fit.twist, twist, atol=1e-12)
+    assert fit.slip < 1e-12
+
+
+def test_a_rolling_axle_moves_its_link_sideways_without_turning_its_wheels():
+    # The body still, an axle rolling at 1 rad/s (beta_dot) on flat ground: the wheels
+    # roll sideways like balls, and the axle centre moves by R times the rate to wheel 1.
+    alpha = np.zeros(4)
+    links = rolling_link_velocity(alpha, np.zeros(8), np.zeros(3), np.zeros(4),
+                                  [1.0, 0.0, 0.0, 0.0], ROBOT.wheel_radius, ROBOT.l_offset,
+                                  ROBOT.h)
+    np.testing.assert_allclose(links[0], [0.0, -ROBOT.wheel_radius], atol=1e-12)
+    np.testing.assert_allclose(links[1:], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('num_modules', [3, 4, 6])
+def test_the_float_fit_rolls_as_numpys(num_modules):
+    rng = np.random.default_rng(20261219 + num_modules)
+    kin = AsocKinematics(RobotDescription(num_modules=num_modules))
+    fit = TwistFit(kin)
+    n = num_modules
+    for _ in range(40):
+        case = {'wheel_speeds': rng.uniform(-20.0, 20.0, 2 * n),
+                'alpha': rng.uniform(-math.pi, math.pi, n),
+                'beta': rng.uniform(-0.6, 0.6, n), 'gamma': rng.uniform(-0.6, 0.6, (n, 2)),
+                'robust_scale': 0.1,
+                'rates': (rng.uniform(-2.0, 2.0, 3), rng.uniform(-2.0, 2.0, n),
+                          rng.uniform(-2.0, 2.0, n))}
+        ref, got = kin.body_twist(**case), fit.body_twist(**case)
+        np.testing.assert_allclose(got.twist, ref.twist, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got.residual, ref.residual, rtol=1e-10, atol=1e-12)
+        assert got.slip == pytest.approx(ref.slip, rel=1e-12, abs=1e-15)
+    with pytest.raises(ValueError, match='alpha_rate'):
+        fit.body_twist(case['wheel_speeds'], case['alpha'],
+                       rates=(np.zeros(3), np.full(n, np.nan), np.zeros(n)))
+
+
+def test_mujocos_links_move_as_the_wheels_roll_in_3d():
+    """On sigma 3 cm the 3D model predicts MuJoCo's link velocities better than eq 7."""
+    errors = {'planar': [], 'rolling': []}
+    kin = AsocKinematics(ROBOT)
+
+    def on_step(world, t):
+        model, data, r = world.model, world.data, world.read()
+        rotation = data.xmat[model.body('chassis').id].reshape(3, 3)
+        beta, gamma = world.terrain_inclination()
+        truth = []
+        for n in range(1, ROBOT.num_modules + 1):
+            velocity = np.zeros(6)
+            mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY,
+                                     model.body(f'asoc_{n}_link').id, velocity, 0)
+            truth.append((rotation.T @ velocity[3:])[:2])  # the body frame's x-y
+        rates = (r.imu_angular_velocity, r.alpha_rate, r.beta_rate)  # body frame
+        for name, fit_rates in (('planar', None), ('rolling', rates)):
+            if fit_rates is None:
+                links = kin.body_twist(r.wheel_velocity, r.alpha, r.beta, gamma)
+                predicted = links.residual + (kin.link_map @ links.twist).reshape(-1, 2)
+            else:
+                predicted = rolling_link_velocity(r.alpha, r.wheel_velocity, *fit_rates,
+                                                  ROBOT.wheel_radius, ROBOT.l_offset,
+                                                  ROBOT.h, r.beta, gamma)
+            errors[name].append(np.linalg.norm(predicted - np.array(truth), axis=1))
+
+    run_trial(TrialConfig(sigma_cm=3.0, seed=0, perfect_state=True,
+                          planner_acceleration=5.0), trajectory=square(2.0), on_step=on_step)
+    planar, rolling = (float(np.sqrt(np.mean(np.square(errors[k])))) for k in errors)
+    # Measured on 2026-12-19: 23.2 cm/s planar, 15.1 rolling (the rest is slip: corners).
+    assert rolling < 0.8 * planar, (planar, rolling)
+
+
+def test_the_odometry_rolls_only_with_the_gyro_and_the_joint_rates():
+    alpha = np.array([0.4, -1.1, 2.2, 3.0])
+    wheels = np.array([3.0, 2.0, 3.5, 2.5, 3.0, 3.1, 2.0, 2.2])
+    gyro, alpha_rate, beta_rate = np.array([0.3, -0.2, 0.1]), np.full(4, 0.2), np.full(4, 0.5)
+
+    def twist(config, **rates):
+        odometry = OdometryEstimator(ROBOT, config)
+        odometry.predict(wheels, alpha, 0.01, angular_velocity=gyro, **rates)
+        return odometry.twist
+
+    both = {'alpha_rate': alpha_rate, 'beta_rate': beta_rate}
+    planar = twist(OdometryConfig(rolling=False), **both)
+    rolling = twist(OdometryConfig(), **both)
+    assert not np.allclose(rolling, planar)
+    np.testing.assert_array_equal(twist(OdometryConfig(), alpha_rate=alpha_rate), planar)
+    no_gyro = dataclasses.replace(OdometryConfig(), use_gyro=False)
+    np.testing.assert_array_equal(twist(no_gyro, **both),
+                                  twist(dataclasses.replace(no_gyro, rolling=False), **both))
