@@ -147,7 +147,7 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     # quaternions, and the odometry integrates joint state k with the terrain angles of
     # joint state k - 1 (the terrain estimator answers the same joint state as the
     # odometry node, so its answer comes after).
-    t_last = gamma_last = None
+    t_last = gamma_last = accepted = None
     for _ in range(steps):
         reading = noise(world.read())
         t = wire_stamp(reading.stamp)
@@ -156,9 +156,17 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
             gamma = estimator.update(reading.axle_force, reading.wheel_effort, reading.alpha,
                                      reading.beta, reading.imu_orientation,
                                      dt if t_last is None else t - t_last)
+            sent_beta = reading.beta  # what the estimator node publishes beside gamma
         else:
-            gamma = true_gamma
-        gamma_err.append(np.abs(gamma - true_gamma).mean())
+            gamma, sent_beta = true_gamma, true_beta
+        # The controller and odometry nodes refuse a terrain_inclination message with an
+        # angle beyond max_tilt (a wheel on a terrain edge can report 61 deg) and keep the
+        # last one they took; so does the trial (the lockstep graph computes these numbers).
+        if max(np.abs(sent_beta).max(), np.abs(gamma).max()) > controller.config.max_tilt:
+            gamma = accepted
+        else:
+            accepted = gamma
+        gamma_err.append(np.abs((0.0 if gamma is None else gamma) - true_gamma).mean())
         beta = reading.beta  # the axle roll joint's encoder
         if t_last is not None:
             odometry.predict(reading.wheel_velocity, reading.alpha, t - t_last, beta,

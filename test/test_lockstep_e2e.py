@@ -16,10 +16,10 @@ pytestmark = pytest.mark.e2e
 SIGMA_CM, SEED = 3.0, 0
 
 
-def lockstep_run(colcon_ws, out, *options) -> dict:
+def lockstep_run(colcon_ws, out, *options, sigma_cm=SIGMA_CM, seed=SEED) -> dict:
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    result = subprocess.run([str(exe), '--lockstep', '--sigma-cm', str(SIGMA_CM), '--seed',
-                             str(SEED), '--out-dir', str(out), *options],
+    result = subprocess.run([str(exe), '--lockstep', '--sigma-cm', str(sigma_cm), '--seed',
+                             str(seed), '--out-dir', str(out), *options],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -57,3 +57,17 @@ def test_lockstep_with_the_imu_velocity_is_the_headless_trial_with_it(colcon_ws,
     assert run['rms_pct_body'] == headless.metrics.rms_pct_body, \
         (run, headless.metrics.rms_pct_body)
     assert headless.metrics.rms_pct_body != wheels.metrics.rms_pct_body  # the option acts
+
+
+def test_lockstep_refuses_a_terrain_edge_as_the_headless_trial_does(colcon_ws, tmp_path):
+    """
+    sigma 4.5 cm, seed 1: a wheel on a terrain edge reports gamma 61 deg at 0.8 s.
+
+    The nodes refuse that terrain_inclination message (beyond max_tilt, 60 deg) and keep
+    the last one; the trial must do the same to compute the same numbers.
+    """
+    run = lockstep_run(colcon_ws, tmp_path / 'edge', sigma_cm=4.5, seed=1)
+    headless = run_trial(TrialConfig(sigma_cm=4.5, seed=1,
+                                     planner_acceleration=PlannerConfig().acceleration))
+    assert run['rms_pct_body'] == headless.metrics.rms_pct_body, \
+        (run, headless.metrics.rms_pct_body)
