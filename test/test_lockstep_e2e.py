@@ -61,7 +61,7 @@ def test_lockstep_with_the_imu_velocity_is_the_headless_trial_with_it(colcon_ws,
 
 def test_lockstep_refuses_a_terrain_edge_as_the_headless_trial_does(colcon_ws, tmp_path):
     """
-    sigma 4.5 cm, seed 1: a wheel on a terrain edge reports gamma 61 deg at 0.8 s.
+    At sigma 4.5 cm, seed 1, a wheel on a terrain edge reports gamma 61 deg at 0.8 s.
 
     The nodes refuse that terrain_inclination message (beyond max_tilt, 60 deg) and keep
     the last one; the trial must do the same to compute the same numbers.
