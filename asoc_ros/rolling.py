@@ -26,7 +26,7 @@ def axle_axes(alpha: ArrayLike, beta: Optional[ArrayLike] = None) -> tuple:
 
     x_a is alpha's direction in the body plane; beta rolls y_a (towards wheel 2, the left)
     and z_a about it, ``y_a = cos(beta) y_0 + sin(beta) z``, so beta > 0 lowers wheel 1:
-    the axle frame of the D-H chain (eq 3, ``test/test_kinematics.py``).
+    the axle frame of the D-H chain (eq 3; ``test/test_rolling.py`` checks it).
     """
     alpha = finite_array('alpha', alpha)
     beta = tilt_array('beta', beta, alpha.shape)

@@ -255,3 +255,28 @@ def test_joint_states_give_the_odometry_the_casters_and_axles_rates():
     view.update(msg, 1.01)
     assert view.alpha_rate is None and view.beta_rate is None
     np.testing.assert_array_equal(view.wheel_velocity, np.arange(8.0))
+
+
+def test_odometry_node_says_once_when_joint_states_lack_the_rates_rolling_needs(ros_context):
+    from asoc_ros.nodes.odometry import OdometryNode
+    node = OdometryNode(context=ros_context)
+    warnings = []
+    logger = node.get_logger()
+    node.get_logger = lambda: SimpleNamespace(
+        warning=lambda text, **kw: warnings.append(text), error=logger.error,
+        info=logger.info, debug=logger.debug)
+    rec = TopicWatcher(ros_context, {'odom': Odometry})
+    pub = rec.node.create_publisher(JointState, '/joint_states', 10)
+    spinner = Spinner(ros_context, node, rec.node)
+    try:
+        assert wait_for(lambda: pub.get_subscription_count() > 0, 10.0)
+        for k in range(4):
+            msg = joint_state(1.0 + 0.01 * k, np.full(8, 2.0), np.zeros(4))
+            msg.velocity = [2.0] * 8 + [math.nan] * 8  # a driver without passive rates
+            pub.publish(msg)
+        assert wait_for(lambda: rec.count['odom'] >= 4, 10.0), rec.count
+        assert math.isfinite(rec.last['odom'].pose.pose.position.x)  # eq 7 carried on
+        said = [w for w in warnings if 'alpha and beta joints' in w]
+        assert len(said) == 1, warnings
+    finally:
+        spinner.stop()

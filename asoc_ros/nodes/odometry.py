@@ -57,6 +57,7 @@ class OdometryNode(Node):
         self._gyro: Optional[tuple] = None  # (rates (3,), stamp) of the last /imu/data
         self._imu: Optional[tuple] = None  # (specific force, attitude, stamp) of the last
         self._imu_stale = False
+        self._rates_missing = False  # said once: joint_states without alpha's/beta's rates
         self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
         self._last_diag = -1e9
         self._slip_max = 0.0
@@ -160,6 +161,12 @@ class OdometryNode(Node):
                 abs(stamp - self._terrain[1]) <= self.params.terrain_timeout:
             gamma = self._terrain[0]
         j = self.joints
+        missing = j.alpha_rate is None and self.estimator.config.rolling
+        if missing and not self._rates_missing:
+            self.get_logger().warning('joint_states has no finite velocity for the alpha and '
+                                      'beta joints: the wheels roll in the plane of eq 7 '
+                                      'until it has (rolling needs them)')
+        self._rates_missing = missing
         try:
             rates, force, attitude = self._imu_at(stamp)
             solution = self.estimator.predict(
