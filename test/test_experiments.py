@@ -74,10 +74,11 @@ def test_ablation_rows_add_one_cause_each(capsys):
     # Flat ground: the estimate can only add error to the true state.
     assert perfect['rms_0.0'] < odometry['rms_0.0']
     # The Kalman IMU velocity with a MEMS bias (learnt from the fixes) beats the wheels'
-    # where they slide (seed 0 at 4.5 cm: 5.5 against 8.2 %; doc/paper.md, the ablation).
+    # where they slide (seed 0 at 4.5 cm: 6.02 against 6.67 % with the wheels rolling in
+    # 3D, 5.5 against 8.2 % in eq 7's plane; doc/paper.md, the ablation).
     kalman = next(r for r in rows if r['name'].startswith(
         'planned, + odometry, IMU velocity, Kalman: 0.05'))
-    assert kalman['rms_4.5'] < 0.8 * odometry['rms_4.5']
+    assert kalman['rms_4.5'] < 0.95 * odometry['rms_4.5']
     # Knowing the bias is no bias leaves only the IMU's noise to drift on between fixes.
     known = next(r for r in rows if r['name'].endswith('known to have no bias'))
     assert known['rms_4.5'] < kalman['rms_4.5']
