@@ -28,6 +28,7 @@ from asoc_ros.path import (
 )
 from asoc_ros.planning import PlannedFollower, PlannerConfig
 from asoc_ros.robot_description import load_robot_description, RobotDescription
+from asoc_ros.safety import check_tilt
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise, SensorNoiseConfig
 from asoc_ros.sim.world import World
@@ -161,11 +162,13 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
             gamma, sent_beta = true_gamma, true_beta
         # The controller and odometry nodes refuse a terrain_inclination message with an
         # angle beyond max_tilt (a wheel on a terrain edge can report 61 deg) and keep the
-        # last one they took; so does the trial (the lockstep graph computes these numbers).
-        if max(np.abs(sent_beta).max(), np.abs(gamma).max()) > controller.config.max_tilt:
-            gamma = accepted
-        else:
+        # last one they took; so does the trial, by their check (the lockstep graph
+        # computes these numbers).
+        try:
+            check_tilt(sent_beta, gamma, controller.config.max_tilt)
             accepted = gamma
+        except ValueError:
+            gamma = accepted
         gamma_err.append(np.abs((0.0 if gamma is None else gamma) - true_gamma).mean())
         beta = reading.beta  # the axle roll joint's encoder
         if t_last is not None:
