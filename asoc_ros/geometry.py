@@ -1,5 +1,5 @@
 """
-Rotations and angles the core shares (pure numpy).
+Rotations, angles and the planar pose step the core shares (pure numpy).
 
 Quaternions are w-x-y-z, MuJoCo's order and the ROS messages' order of fields as the
 nodes read them.
@@ -8,6 +8,7 @@ nodes read them.
 from __future__ import annotations
 
 import math
+from typing import Optional
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -73,3 +74,27 @@ def rpy_quaternion(roll: float, pitch: float, yaw: float) -> np.ndarray:
     q = axis_angle_quaternion((0.0, 0.0, 1.0), yaw)
     q = quaternion_multiply(q, axis_angle_quaternion((0.0, 1.0, 0.0), pitch))
     return quaternion_multiply(q, axis_angle_quaternion((1.0, 0.0, 0.0), roll))
+
+
+def integrate_planar(pose: np.ndarray, vx: float, vy: float, omega: float, dt: float,
+                     previous: Optional[tuple] = None):
+    """
+    Return ``pose`` moved over ``dt`` by the body velocity, turning at omega, and dx, dy.
+
+    A joint state gives the velocity at its own instant, so with ``previous`` (the body
+    velocity at the interval's start) the step is the trapezoidal rule, each end rotated by
+    its own heading; the end value alone put the estimate dt / 2 ahead of the robot (0.75
+    cm at 1.5 m/s) and turned it early at each corner.  Without, the midpoint rule.
+    """
+    x, y, yaw = pose
+    if previous is None:
+        mid = yaw + 0.5 * omega * dt
+        c, s = math.cos(mid), math.sin(mid)
+        dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
+    else:
+        c0, s0 = math.cos(yaw), math.sin(yaw)
+        c1, s1 = math.cos(yaw + omega * dt), math.sin(yaw + omega * dt)
+        px, py = previous
+        dx = 0.5 * dt * (c0 * px - s0 * py + c1 * vx - s1 * vy)
+        dy = 0.5 * dt * (s0 * px + c0 * py + s1 * vx + c1 * vy)
+    return np.array([x + dx, y + dy, wrap_angle(yaw + omega * dt)]), dx, dy

@@ -20,7 +20,7 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import vertical_rate, wrap_angle
+from asoc_ros.geometry import integrate_planar, vertical_rate, wrap_angle
 from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
@@ -122,6 +122,7 @@ class OdometryEstimator:
         self.dead_reckoning = np.array(pose, dtype=float)
         self.covariance = np.diag([1e-6, 1e-6, 1e-6])
         self.twist = np.zeros(3)
+        self._last_velocity = None  # the body (vx, vy) of the last joint state
         self.slip = 0.0
         self.velocity = np.zeros(2)  # fused, world x-y, m/s (with use_accelerometer)
         self.accel_bias = np.zeros(3)  # learnt accelerometer bias, IMU frame, m/s^2
@@ -139,7 +140,7 @@ class OdometryEstimator:
                 alpha_rate: Optional[np.ndarray] = None,
                 beta_rate: Optional[np.ndarray] = None) -> OdometrySolution:
         """
-        Dead-reckons one interval (midpoint rule) and grows the covariance.
+        Dead-reckons one interval (trapezoidal rule) and grows the covariance.
 
         :param wheel_speeds: Measured wheel angular speeds (2N,), rad/s.
         :param alpha: Measured caster headings (N,).
@@ -200,8 +201,9 @@ class OdometryEstimator:
             vx, vy = self._fuse_velocity(vx, vy, omega, dt, solution.slip,
                                          np.asarray(specific_force, dtype=float),
                                          np.asarray(attitude, dtype=float))
-        self.dead_reckoning, _, _ = _integrate(self.dead_reckoning, vx, vy, omega, dt)
-        self.pose, dx, dy = _integrate(self.pose, vx, vy, omega, dt)
+        last, self._last_velocity = self._last_velocity, (vx, vy)
+        self.dead_reckoning, _, _ = integrate_planar(self.dead_reckoning, vx, vy, omega, dt, last)
+        self.pose, dx, dy = integrate_planar(self.pose, vx, vy, omega, dt, last)
         if self.inertial is not None:
             self.pose[:2] = self.inertial.position
         dist = math.hypot(dx, dy)
@@ -349,12 +351,3 @@ def _horizontal_rows(force, attitude):
     w, x, y, z = attitude
     return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
             (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))
-
-
-def _integrate(pose: np.ndarray, vx: float, vy: float, omega: float, dt: float):
-    """Return ``pose`` moved by the body twist over ``dt`` (midpoint rule), and dx, dy."""
-    x, y, yaw = pose
-    mid = yaw + 0.5 * omega * dt
-    c, s = math.cos(mid), math.sin(mid)
-    dx, dy = (c * vx - s * vy) * dt, (s * vx + c * vy) * dt
-    return np.array([x + dx, y + dy, wrap_angle(yaw + omega * dt)]), dx, dy

@@ -80,6 +80,22 @@ def test_dead_reckoning_integrates_a_circle():
     assert odom.covariance[0, 0] > 1e-5
 
 
+def test_dead_reckoning_is_exact_for_a_velocity_that_grows_linearly():
+    """Each joint state is the velocity at its instant: a step is the mean of its two ends."""
+    odom = OdometryEstimator(ROBOT)
+    kin = AsocKinematics(ROBOT)
+    alpha, a, dt = np.zeros(4), 2.0, 0.01  # 2 m/s^2 along x from rest
+    for k in range(151):
+        odom.predict(kin.wheel_speeds([a * k * dt, 0.0, 0.0], alpha), alpha, dt)
+    t = 150 * dt  # the first call has no start velocity: it moves 0 m at v = 0
+    # The end value alone over each interval put it a t dt / 2 = 1.5 cm ahead.
+    assert odom.pose[0] == pytest.approx(0.5 * a * t * t, abs=1e-9)
+    assert odom.dead_reckoning[0] == pytest.approx(0.5 * a * t * t, abs=1e-9)
+    odom.reset()
+    odom.predict(kin.wheel_speeds([1.0, 0.0, 0.0], alpha), alpha, dt)
+    assert odom.pose[0] == pytest.approx(1.0 * dt)  # after a reset: no start velocity
+
+
 def test_fixes_move_map_to_odom_and_never_the_dead_reckoning():
     """REP-105: odom -> base_link is continuous; map -> odom absorbs the fix corrections."""
     odom = OdometryEstimator(ROBOT, pose=(1.0, 2.0, 0.3))
