@@ -176,7 +176,7 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                              gamma_last, reading.imu_angular_velocity,
                              specific_force=reading.imu_linear_acceleration,
                              attitude=reading.imu_orientation, alpha_rate=reading.alpha_rate,
-                             beta_rate=reading.beta_rate)
+                             beta_rate=reading.beta_rate, wheel_effort=reading.wheel_effort)
         pose = reading.base_position
         # The sim samples its fixes at the raw physics stamp.
         fix = fixes.sample(reading.stamp, float(pose[0]), float(pose[1]),

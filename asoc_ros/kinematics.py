@@ -19,7 +19,7 @@ from asoc_ros.module_kinematics import (
     tilt_array
 )
 from asoc_ros.robot_description import RobotDescription
-from asoc_ros.rolling import rolling_link_velocity
+from asoc_ros.rolling import effort_share, rolling_link_velocity
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -159,7 +159,8 @@ class AsocKinematics:
                    gamma: Optional[ArrayLike] = None,
                    robust_scale: float = 0.0,
                    weights: Optional[ArrayLike] = None,
-                   rates: Optional[tuple] = None) -> OdometrySolution:
+                   rates: Optional[tuple] = None,
+                   wheel_effort: Optional[ArrayLike] = None) -> OdometrySolution:
         """
         Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
@@ -175,6 +176,9 @@ class AsocKinematics:
         :param rates: ``(body_rates (3,), alpha_rate (N,), beta_rate (N,))``: the links'
             velocities from the wheels rolling in 3D
             (:func:`~asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
+        :param wheel_effort: With ``rates``: the wheels' drive torques (2N,), N m; each
+            wheel counts in its axle's motion by its share of them
+            (:func:`~asoc_ros.rolling.effort_share`: a wheel in the air drives nothing).
 
         :return: The twist and the slip residual; see :class:`OdometrySolution`.
         """
@@ -188,8 +192,9 @@ class AsocKinematics:
             links = module_forward(alpha, omega.reshape(n, 2) * r.wheel_radius,
                                    r.l_offset, r.l_split, beta, gamma).reshape(-1)
         else:
+            share = None if wheel_effort is None else effort_share(wheel_effort)
             links = rolling_link_velocity(alpha, omega, *rates, r.wheel_radius, r.l_offset,
-                                          r.h, beta, gamma).reshape(-1)
+                                          r.h, beta, gamma, share, r.l_split).reshape(-1)
         twist = self._link_map_pinv @ links
         residual = links - self.link_map @ twist
         slip = float(np.sqrt(np.mean(residual ** 2)))

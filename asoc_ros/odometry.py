@@ -49,6 +49,8 @@ class OdometryConfig:
     :ivar rolling: With ``use_gyro`` and the joints' rates: the links' velocities from
         the wheels rolling in 3D with their axles' roll, pitch and yaw
         (:func:`asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
+    :ivar wheel_contact: With ``rolling``: a wheel's weight in its axle's motion is its
+        share of the drive torque (:func:`asoc_ros.rolling.effort_share`), not half.
     :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
     :ivar yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
@@ -57,8 +59,7 @@ class OdometryConfig:
     :ivar use_accelerometer: Fuse the IMU's specific force into the velocity (module
         docstring of :meth:`OdometryEstimator.predict`): it carries the motion the
         wheels miss while they slip or skid.
-    :ivar wheel_velocity_tau: Time constant, s, at which the fused velocity follows the
-        wheels' when they agree with one rigid motion (no slip).
+    :ivar wheel_velocity_tau: Time constant, s, of the fused velocity's pull to the wheels'.
     :ivar slip_scale: Slip residual, m/s, at which the wheels' pull halves.
     """
 
@@ -70,6 +71,9 @@ class OdometryConfig:
     rolling: bool = param(True, "with use_imu: the wheels' velocities from rolling in 3D "
                           "with their axles' roll, pitch and yaw (the gyro, alpha's and "
                           "beta's joint velocities), not eq 7's plane")
+    wheel_contact: bool = param(True, "with rolling: each wheel counts in its axle's motion "
+                                "by its share of the axle's drive torque (joint_states "
+                                'effort; a wheel in the air drives nothing)')
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
     distance_noise: float = param(0.05, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
@@ -138,7 +142,8 @@ class OdometryEstimator:
                 specific_force: Optional[np.ndarray] = None,
                 attitude: Optional[np.ndarray] = None,
                 alpha_rate: Optional[np.ndarray] = None,
-                beta_rate: Optional[np.ndarray] = None) -> OdometrySolution:
+                beta_rate: Optional[np.ndarray] = None,
+                wheel_effort: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (trapezoidal rule) and grows the covariance.
 
@@ -160,6 +165,7 @@ class OdometryEstimator:
         :param beta_rate: beta_dot (N,), rad/s: with ``rolling``, ``use_gyro`` and
             ``angular_velocity``, the wheels roll in 3D (the axles' rates); without any of
             them, eq 7 in the body plane.
+        :param wheel_effort: Drive torques (2N,), N m, for ``wheel_contact``.
 
         With the accelerometer, the velocity is a complementary filter: the IMU's
         acceleration (specific force rotated to the world by roll, pitch and the
@@ -180,8 +186,9 @@ class OdometryEstimator:
         if self.config.rolling and self.config.use_gyro and angular_velocity is not None \
                 and alpha_rate is not None and beta_rate is not None:
             rolling = (angular_velocity, alpha_rate, beta_rate)
+        effort = wheel_effort if rolling and self.config.wheel_contact else None
         solution = self._fit.body_twist(wheel_speeds, alpha, beta, gamma,
-                                        self.config.robust_scale, weights, rolling)
+                                        self.config.robust_scale, weights, rolling, effort)
         vx, vy, omega = solution.twist
         if self.config.use_gyro and angular_velocity is not None:
             rates = np.asarray(angular_velocity, float)

@@ -8,7 +8,8 @@ terrain the axle also rolls and pitches, and a wheel turning with it moves its c
 -0.89 with its roll rate.  The odometry's ``rolling`` (the default) fits the body twist to
 the link velocities computed here instead (:class:`asoc_ros.twist_fit.TwistFit` on floats);
 test/test_rolling.py checks the frames against the D-H chain and the velocities against
-MuJoCo's.
+MuJoCo's.  A wheel in the air spins with nothing under it; :func:`effort_share` tells the
+one on the ground by its drive torque (the odometry's ``wheel_contact``).
 """
 
 from __future__ import annotations
@@ -36,10 +37,37 @@ def axle_axes(alpha: ArrayLike, beta: Optional[ArrayLike] = None) -> tuple:
             np.stack([s * sb, -c * sb, cb], axis=-1))
 
 
+#: A wheel's least share of its axle's motion (an unloaded wheel still turns with it).
+MIN_SHARE = 0.025
+
+
+def effort_share(wheel_effort: ArrayLike) -> np.ndarray:
+    """
+    Each wheel's share of its axle's rolling, shape (N, 2): its part of the drive torque.
+
+    On rough terrain one wheel of an axle is often off the ground, and its encoder says
+    nothing about the ground: measured in MuJoCo at sigma 3 cm (seed 0, 2026-12-20), one
+    wheel of an axle was in the air in 30 % of the steps and both in 6 %.  A wheel in the
+    air needs only the torque that spins it; the one on the ground carries the traction
+    (median |torque| 0.36 against 1.2 N m), but two wheels on the ground share it unevenly
+    too.  So each wheel gets ``sqrt|tau| / sum sqrt|tau|`` of its axle, at least
+    :data:`MIN_SHARE`, renormalised, and half each when neither drives.  The square root
+    is a softer guess than ``|tau|`` itself, which gained as much with the wheels alone but
+    made the Kalman IMU velocity worse (doc/paper.md, the ablation; 2026-12-20).
+    """
+    torque = np.sqrt(np.abs(finite_array('wheel_effort', wheel_effort))).reshape(-1, 2)
+    total = torque.sum(axis=1, keepdims=True)
+    share = np.where(total > 0.0, torque / np.where(total > 0.0, total, 1.0), 0.5)
+    share = np.maximum(share, MIN_SHARE)
+    return share / share.sum(axis=1, keepdims=True)
+
+
 def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: ArrayLike,
                           alpha_rate: ArrayLike, beta_rate: ArrayLike, wheel_radius: float,
                           l_offset: float, h: float, beta: Optional[ArrayLike] = None,
-                          gamma: Optional[ArrayLike] = None) -> np.ndarray:
+                          gamma: Optional[ArrayLike] = None,
+                          wheel_share: Optional[ArrayLike] = None,
+                          l_split: float = 0.0) -> np.ndarray:
     """
     Eq 7 in 3D: each link's velocity (body x-y) from its wheels rolling without slip.
 
@@ -61,6 +89,11 @@ def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: 
     :param h: Height of the alpha joint above the axle, m.
     :param beta: Axle roll (N,), or None.
     :param gamma: Wheel inclination (N, 2), or None.
+    :param wheel_share: Each wheel's weight in its axle's midpoint velocity (N, 2), rows
+        summing to 1 (:func:`effort_share`), or None for half each.  Each wheel gives the
+        midpoint's velocity as its centre's plus the axle's turn about it, so a wheel in
+        the air can be left out.
+    :param l_split: Wheel split, m (with ``wheel_share``).
 
     :return: Link velocities in the body x-y plane, shape (N, 2), m/s.
     """
@@ -76,7 +109,16 @@ def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: 
     axle_rate = rates + ad[:, None] * up + bd[:, None] * x_a                     # (N, 3)
     normal = np.cos(g)[..., None] * z_a[:, None] - np.sin(g)[..., None] * x_a[:, None]
     wheel_rate = axle_rate[:, None] + spin[..., None] * y_a[:, None]             # (N, 2, 3)
-    centre = np.cross(wheel_rate, wheel_radius * normal).mean(axis=1)           # midpoint
+    centre = np.cross(wheel_rate, wheel_radius * normal)                        # (N, 2, 3)
+    if wheel_share is None:
+        centre = centre.mean(axis=1)                                            # midpoint
+    else:
+        share = np.broadcast_to(finite_array('wheel_share', wheel_share), (n, 2))
+        # Wheel 1 is on the right (-y_a): the midpoint is at -side * y_a from wheel m.
+        side = np.array([-0.5, 0.5]) * l_split
+        to_mid = -side[None, :, None] * y_a[:, None, :]
+        centre = centre + np.cross(axle_rate[:, None, :], to_mid)
+        centre = (share[..., None] * centre).sum(axis=1)
     arm = l_offset * x_a + h * up
     link = centre + np.cross(rates + ad[:, None] * up, arm)
     return link[:, :2]

@@ -17,6 +17,7 @@ import math
 
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.module_kinematics import MAX_TILT
+from asoc_ros.rolling import MIN_SHARE
 import numpy as np
 
 
@@ -67,12 +68,20 @@ class TwistFit:
             out.append((c * mean - s * diff, s * mean + c * diff))
         return out
 
-    def _rolling_links(self, omega, alpha, beta, gamma, rates) -> list:
-        # rolling_link_velocity on floats (its docstring gives the model and its reason).
+    def _rolling_links(self, omega, alpha, beta, gamma, rates, effort=None) -> list:
+        # rolling_link_velocity on floats (its docstring gives the model and its reason),
+        # each wheel weighted by effort_share's share of its axle's torque (square roots).
         (wx, wy, wz), alpha_rate, beta_rate = rates
-        radius, l_offset, h = self._radius, self._l_offset, self._h
+        radius, l_offset, h, half = self._radius, self._l_offset, self._h, 0.5 * self._l_split
         out = []
         for i, a in enumerate(alpha):
+            s1, s2 = 0.5, 0.5
+            if effort is not None:
+                t1, t2 = math.sqrt(abs(effort[2 * i])), math.sqrt(abs(effort[2 * i + 1]))
+                total = t1 + t2
+                if total > 0.0:
+                    s1, s2 = max(t1 / total, MIN_SHARE), max(t2 / total, MIN_SHARE)
+                    s1, s2 = s1 / (s1 + s2), s2 / (s1 + s2)
             c, s = math.cos(a), math.sin(a)
             cb, sb = (1.0, 0.0) if beta is None else (math.cos(beta[i]), math.sin(beta[i]))
             ya = (-s * cb, c * cb, sb)
@@ -81,18 +90,22 @@ class TwistFit:
             bd = beta_rate[i]
             ox, oy, oz = wx + bd * c, wy + bd * s, wz + alpha_rate[i]
             vx = vy = 0.0
-            for k in (0, 1):
+            for k, share in ((0, s1), (1, s2)):
                 spin = omega[2 * i + k]
                 cg, sg = (1.0, 0.0) if gamma is None else (math.cos(gamma[2 * i + k]),
                                                            math.sin(gamma[2 * i + k]))
                 nx, ny, nz = cg * za[0] - sg * c, cg * za[1] - sg * s, cg * za[2]
                 px, py, pz = ox + spin * ya[0], oy + spin * ya[1], oz + spin * ya[2]
-                vx += py * nz - pz * ny  # x and y of (wheel rate) x n, times R below
-                vy += pz * nx - px * nz
+                vx += share * (py * nz - pz * ny)  # x, y of (wheel rate) x n, times R
+                vy += share * (pz * nx - px * nz)
+            # Each wheel's midpoint is its centre less the axle's turn about it: with shares
+            # s1, s2 that adds (s1 - s2) (l_split / 2) (omega_axle x y_a).
+            lean = (s1 - s2) * half
+            vx, vy = radius * vx + lean * (oy * ya[2] - oz * ya[1]), \
+                radius * vy + lean * (oz * ya[0] - ox * ya[2])
             # The link, l_offset ahead and h above: (omega_body + alpha_dot z) x arm.
             az = wz + alpha_rate[i]
-            out.append((0.5 * radius * vx + wy * h - az * l_offset * s,
-                        0.5 * radius * vy + az * l_offset * c - wx * h))
+            out.append((vx + wy * h - az * l_offset * s, vy + az * l_offset * c - wx * h))
         return out
 
     def _solve(self, links, weights) -> tuple:
@@ -119,7 +132,8 @@ class TwistFit:
                 for (ax, ay), (lx, ly) in zip(self._arms, links)]
 
     def body_twist(self, wheel_speeds, alpha, beta=None, gamma=None,
-                   robust_scale: float = 0.0, weights=None, rates=None) -> OdometrySolution:
+                   robust_scale: float = 0.0, weights=None, rates=None,
+                   wheel_effort=None) -> OdometrySolution:
         """
         Return :meth:`AsocKinematics.body_twist` of the same arguments, to rounding.
 
@@ -141,7 +155,8 @@ class TwistFit:
             body_rates, alpha_rate, beta_rate = rates
             links = self._rolling_links(omega, alpha, beta, gamma, (
                 _flat('body_rates', body_rates, 3), _flat('alpha_rate', alpha_rate, n),
-                _flat('beta_rate', beta_rate, n)))
+                _flat('beta_rate', beta_rate, n)), None if wheel_effort is None else
+                _flat('wheel_effort', wheel_effort, 2 * n))
         twist = self._solve(links, [1.0] * n)
         residual = self._residual(links, twist)
         slip = math.sqrt(sum(ex * ex + ey * ey for ex, ey in residual) / (2 * n))

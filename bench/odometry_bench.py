@@ -5,10 +5,12 @@ Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
 1. Cost: ``OdometryEstimator.predict`` for one joint state (4 modules, terrain angles, the
    IMU's rates, force and attitude, the joints' rates), mean and p99 microseconds per
    call, for the wheels in eq 7's plane (``rolling: false``, the baseline), the wheels
-   rolling in 3D (the default, ``rolling.rolling_link_velocity``) and the Kalman
-   IMU velocity (``use_accelerometer``, ``asoc_ros/inertial.py``), in the same run.
+   rolling in 3D with half of each axle's motion to each wheel (``wheel_contact: false``),
+   the same weighted by each wheel's share of the drive torque (the default,
+   ``rolling.effort_share``) and the Kalman IMU velocity (``use_accelerometer``,
+   ``asoc_ros/inertial.py``), in the same run.
 2. Accuracy: the planned follower's headless square (``closed_loop.run_trial``) on
-   sigma = 0 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
+   sigma = 0, 3 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
    the RMS tracking error and the estimate's mean distance from MuJoCo's base, each
    against the planar wheels.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
 Run: ``./run.sh bench odometry``.
@@ -24,8 +26,10 @@ import numpy as np
 
 ROBOT = load_robot_description()
 PLANAR = (('rolling', False),)
-VARIANTS = (('wheels, eq 7 planar', PLANAR), ('wheels, 3D (default)', ()),
-            ('Kalman IMU velocity', KALMAN))
+HALF = (('wheel_contact', False),)
+VARIANTS = (('wheels, eq 7 planar', PLANAR), ('wheels, 3D, half each', HALF),
+            ('wheels, 3D (default)', ()), ('Kalman IMU velocity', KALMAN))
+SIGMAS = (0.0, 3.0, 4.5)
 
 
 def predict_times(odometry: tuple, calls: int = 5000):
@@ -40,14 +44,16 @@ def predict_times(odometry: tuple, calls: int = 5000):
     attitude /= np.linalg.norm(attitude)
 
     alpha_rate, beta_rate = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.5, 0.5, n)
+    effort = rng.uniform(-2.0, 2.0, 2 * n)
 
     def call():
         estimator.predict(speeds, alpha, 0.01, beta, gamma, rates, specific_force=force,
-                          attitude=attitude, alpha_rate=alpha_rate, beta_rate=beta_rate)
+                          attitude=attitude, alpha_rate=alpha_rate, beta_rate=beta_rate,
+                          wheel_effort=effort)
     return call_times(call, calls)
 
 
-def accuracy(seeds: int = 3, sigmas=(0.0, 4.5)):
+def accuracy(seeds: int = 3, sigmas=SIGMAS):
     configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=5.0, odometry=odometry,
                            accel_bias=0.05)
                for _, odometry in VARIANTS for s in sigmas for k in range(seeds)]
@@ -73,7 +79,7 @@ def main() -> int:
     table = accuracy()
     ok = True
     names = [name for name, _ in VARIANTS]
-    for s in (0.0, 4.5):
+    for s in SIGMAS:
         p_rms, p_off = table[names[0], s]
         print(f'  sigma {s:3.1f} cm, {names[0]} (baseline): RMS {p_rms:5.2f} %, estimate '
               f'off by {p_off:.1f} cm')

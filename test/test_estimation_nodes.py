@@ -184,6 +184,28 @@ def test_odometry_node_turns_at_the_gyros_rate_about_the_vertical(ros_context):
         assert yaw == pytest.approx(rate * elapsed, abs=0.004), (yaw, elapsed)
 
 
+@pytest.mark.parametrize('wheel_contact', [True, False])
+def test_odometry_node_leaves_out_a_wheel_that_drives_nothing(ros_context, wheel_contact):
+    """joint_states effort: a wheel spinning in the air (no torque) hardly moves the estimate."""
+    # Plain least squares (robust_scale 0), so only the torque shares can leave it out.
+    with odometry_with_imu(ros_context, robust_scale=0.0, wheel_contact=wheel_contact) as rig:
+        imu = Imu()
+        imu.orientation.w, imu.linear_acceleration.z = 1.0, 9.81
+        wheels, effort = np.full(8, 5.0), np.ones(8)  # 0.5 m/s ahead, every wheel driving
+        wheels[1], effort[1] = 15.0, 0.0  # asoc_1's wheel 2 spins free, off the ground
+        for k in range(20):
+            msg = joint_state(1.0 + 0.01 * k, wheels, np.zeros(4), effort=effort)
+            imu.header.stamp = msg.header.stamp
+            rig.imu.publish(imu)
+            wait_for(lambda: False, 0.001)
+            rig.joints.publish(msg)
+            wait_for(lambda: False, 0.002)
+        assert wait_for(lambda: rig.rec.count['odom'] >= 15, 10.0), rig.rec.count
+        speed = rig.rec.last['odom'].twist.twist.linear.x
+        # By the shares: (3 x 0.5 + 0.524) / 4 = 0.506 m/s; half each: (1.5 + 1.0) / 4.
+        assert speed == pytest.approx(0.506 if wheel_contact else 0.625, abs=0.002)
+
+
 def test_terrain_estimator_relays_ground_truth(ros_context):
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
     node = TerrainEstimatorNode(context=ros_context,

@@ -73,12 +73,13 @@ def test_ablation_rows_add_one_cause_each(capsys):
         assert floor[f'rms_{sigma}'] < perfect[f'rms_{sigma}']  # nothing beats the floor
     # Flat ground: the estimate can only add error to the true state.
     assert perfect['rms_0.0'] < odometry['rms_0.0']
-    # The Kalman IMU velocity with a MEMS bias (learnt from the fixes) beats the wheels'
-    # where they slide (seed 0 at 4.5 cm: 6.02 against 6.67 % with the wheels rolling in
-    # 3D, 5.5 against 8.2 % in eq 7's plane; doc/paper.md, the ablation).
+    # The Kalman IMU velocity with a MEMS bias (learnt from the fixes) beats the wheels on
+    # flat ground, where the accelerometer carries the corners' creep (seed 0: 4.55
+    # against 5.12 %, 2026-12-20).  On rough terrain the wheels weighed by their torques
+    # now match it (doc/paper.md, the ablation).
     kalman = next(r for r in rows if r['name'].startswith(
         'planned, + odometry, IMU velocity, Kalman: 0.05'))
-    assert kalman['rms_4.5'] < 0.95 * odometry['rms_4.5']
+    assert kalman['rms_0.0'] < 0.95 * odometry['rms_0.0']
     # Knowing the bias is no bias leaves only the IMU's noise to drift on between fixes.
     known = next(r for r in rows if r['name'].endswith('known to have no bias'))
     assert known['rms_4.5'] < kalman['rms_4.5']

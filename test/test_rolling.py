@@ -8,7 +8,7 @@ from asoc_ros.module_kinematics import link_velocity, module_chain
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import square
 from asoc_ros.robot_description import RobotDescription
-from asoc_ros.rolling import axle_axes, rolling_link_velocity
+from asoc_ros.rolling import axle_axes, effort_share, MIN_SHARE, rolling_link_velocity
 from asoc_ros.twist_fit import TwistFit
 import mujoco
 import numpy as np
@@ -64,6 +64,43 @@ def test_a_rolling_axle_moves_its_link_sideways_without_turning_its_wheels():
     np.testing.assert_allclose(links[1:], 0.0, atol=1e-12)
 
 
+def test_each_wheel_gives_the_midpoint_as_its_centre_less_the_axles_turn():
+    # A level rigid motion turning the casters: both wheels agree, so any shares give
+    # eq 7's link velocities; the lean term has the wrong sign if they do not.
+    kin = AsocKinematics(ROBOT)
+    alpha = np.array([0.4, -1.1, 2.2, 3.0])
+    twist = np.array([0.7, -0.4, 0.5])
+    wheels = kin.wheel_speeds(twist, alpha).ravel()
+    rates = ([0.0, 0.0, twist[2]], kin.alpha_rates(twist, wheels), np.zeros(4))
+    for share in ([1.0, 0.0], [0.0, 1.0], [0.3, 0.7]):
+        links = rolling_link_velocity(alpha, wheels, *rates, ROBOT.wheel_radius,
+                                      ROBOT.l_offset, ROBOT.h, wheel_share=share,
+                                      l_split=ROBOT.l_split)
+        np.testing.assert_allclose(links, link_velocity(ROBOT, twist), atol=1e-12)
+    # A wheel spinning in the air (no torque) moves its module's link by its least share.
+    free = wheels.copy()
+    free[1] += 10.0
+    effort = np.ones(8)
+    effort[1] = 0.0
+    fit = TwistFit(kin)
+    with_share = fit.body_twist(free, alpha, rates=rates, wheel_effort=effort)
+    half = fit.body_twist(free, alpha, rates=rates)
+    error = np.abs(with_share.twist - twist).max()
+    assert error < 0.2 * np.abs(half.twist - twist).max()
+    assert error < MIN_SHARE * 10.0 * ROBOT.wheel_radius
+
+
+def test_effort_shares_split_each_axle_by_its_drive_torque():
+    share = effort_share([2.0, -2.0, 3.0, -1.0, 0.0, 0.0, 0.0, 5.0])
+    np.testing.assert_allclose(share.sum(axis=1), 1.0)
+    root = math.sqrt(3.0)  # the square roots of the torques: 3 N m against 1
+    np.testing.assert_allclose(share[:3], [[0.5, 0.5], [root / (root + 1.0), 1.0 / (root + 1.0)],
+                                           [0.5, 0.5]])
+    assert share[3, 0] == pytest.approx(MIN_SHARE / (1.0 + MIN_SHARE))  # in the air
+    with pytest.raises(ValueError, match='wheel_effort'):
+        effort_share([math.nan] * 8)
+
+
 @pytest.mark.parametrize('num_modules', [3, 4, 6])
 def test_the_float_fit_rolls_as_numpys(num_modules):
     rng = np.random.default_rng(20261219 + num_modules)
@@ -76,7 +113,8 @@ def test_the_float_fit_rolls_as_numpys(num_modules):
                 'beta': rng.uniform(-0.6, 0.6, n), 'gamma': rng.uniform(-0.6, 0.6, (n, 2)),
                 'robust_scale': 0.1,
                 'rates': (rng.uniform(-2.0, 2.0, 3), rng.uniform(-2.0, 2.0, n),
-                          rng.uniform(-2.0, 2.0, n))}
+                          rng.uniform(-2.0, 2.0, n)),
+                'wheel_effort': rng.uniform(-2.0, 2.0, 2 * n) * rng.integers(0, 2, 2 * n)}
         ref, got = kin.body_twist(**case), fit.body_twist(**case)
         np.testing.assert_allclose(got.twist, ref.twist, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(got.residual, ref.residual, rtol=1e-10, atol=1e-12)
@@ -88,7 +126,8 @@ def test_the_float_fit_rolls_as_numpys(num_modules):
 
 def test_mujocos_links_move_as_the_wheels_roll_in_3d():
     """On sigma 3 cm the 3D model predicts MuJoCo's link velocities better than eq 7."""
-    errors = {'planar': [], 'rolling': []}
+    errors = {'planar': [], 'rolling': [], 'contact': []}
+    along = {name: [] for name in errors}  # the error along the link's own velocity
     kin = AsocKinematics(ROBOT)
 
     def on_step(world, t):
@@ -101,22 +140,37 @@ def test_mujocos_links_move_as_the_wheels_roll_in_3d():
             mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY,
                                      model.body(f'asoc_{n}_link').id, velocity, 0)
             truth.append((rotation.T @ velocity[3:])[:2])  # the body frame's x-y
+        truth = np.array(truth)
+        speed = np.linalg.norm(truth, axis=1)
         rates = (r.imu_angular_velocity, r.alpha_rate, r.beta_rate)  # body frame
-        for name, fit_rates in (('planar', None), ('rolling', rates)):
-            if fit_rates is None:
+        for name, share in (('planar', None), ('rolling', None),
+                            ('contact', effort_share(r.wheel_effort))):
+            if name == 'planar':
                 links = kin.body_twist(r.wheel_velocity, r.alpha, r.beta, gamma)
                 predicted = links.residual + (kin.link_map @ links.twist).reshape(-1, 2)
             else:
-                predicted = rolling_link_velocity(r.alpha, r.wheel_velocity, *fit_rates,
+                predicted = rolling_link_velocity(r.alpha, r.wheel_velocity, *rates,
                                                   ROBOT.wheel_radius, ROBOT.l_offset,
-                                                  ROBOT.h, r.beta, gamma)
-            errors[name].append(np.linalg.norm(predicted - np.array(truth), axis=1))
+                                                  ROBOT.h, r.beta, gamma, share,
+                                                  ROBOT.l_split)
+            errors[name].append(np.linalg.norm(predicted - truth, axis=1))
+            moving = speed > 0.3
+            along[name].append(np.sum((predicted - truth)[moving] * truth[moving], axis=1)
+                               / speed[moving])
 
     run_trial(TrialConfig(sigma_cm=3.0, seed=0, perfect_state=True,
                           planner_acceleration=5.0), trajectory=square(2.0), on_step=on_step)
-    planar, rolling = (float(np.sqrt(np.mean(np.square(errors[k])))) for k in errors)
+    rms = {k: float(np.sqrt(np.mean(np.square(np.concatenate(v))))) for k, v in errors.items()}
+    bias = {k: float(np.mean(np.concatenate(v))) for k, v in along.items()}
+    print({k: f'RMS {rms[k] * 100:.1f} cm/s, along-track {bias[k] * 100:+.2f} cm/s'
+           for k in rms})
     # Measured on 2026-12-19: 23.2 cm/s planar, 15.1 rolling (the rest is slip: corners).
-    assert rolling < 0.8 * planar, (planar, rolling)
+    assert rms['rolling'] < 0.8 * rms['planar'], rms
+    # A wheel in the air spins with nothing under it: rolling on half each, the links run
+    # 3.46 cm/s behind MuJoCo's; by the torque shares 2.28, at 14.9 cm/s RMS against 15.1
+    # (2026-12-20; by |tau| rather than its root: 1.64 behind, 15.3 RMS).
+    assert abs(bias['contact']) < 0.8 * abs(bias['rolling']), bias
+    assert rms['contact'] < rms['rolling'], rms
 
 
 def test_the_odometry_rolls_only_with_the_gyro_and_the_joint_rates():

@@ -172,7 +172,7 @@ class OdometryNode(Node):
             solution = self.estimator.predict(
                 j.wheel_velocity, j.alpha, dt, j.beta, gamma, rates,
                 specific_force=force, attitude=attitude, alpha_rate=j.alpha_rate,
-                beta_rate=j.beta_rate)
+                beta_rate=j.beta_rate, wheel_effort=j.wheel_effort)
         except ValueError as exc:
             throttled(self, 'error', f'odometry update failed: {exc}', 5.0)
             return
