@@ -36,7 +36,9 @@ class PlannerConfig:
     The planned follower, the ROS graph's default (``acceleration`` 0: the paper's).
 
     :ivar acceleration: Per-axis acceleration limit of the plan, m/s^2 (module docstring).
-    :ivar lead_time: The planned velocity is fed forward this far ahead, s.
+    :ivar lead_time: The planned velocity is fed forward this far ahead, s: 0.09 of 0.08,
+        0.09, 0.1 and 0.12 took the most off on seeds 0-4 with perfect state and with
+        the odometry, and did so on seeds 5-9 too (2026-12-20; doc/paper.md).
     :ivar position_gain: Feedback gain on the planned position, 1/s.
     :ivar dt: Planning step, s.
     """
@@ -44,7 +46,7 @@ class PlannerConfig:
     acceleration: float = param(5.0, 'plan the reference with this per-axis acceleration '
                                 'limit, m/s^2 (0: the paper reference, corners turned at once)',
                                 0.0, 20.0)
-    lead_time: float = param(0.1, 'planned velocity feed-forward lead, s', 0.0, 2.0)
+    lead_time: float = param(0.09, 'planned velocity feed-forward lead, s', 0.0, 2.0)
     position_gain: float = param(6.0, 'feedback gain on the planned position, 1/s', 0.0,
                                  100.0)
     dt: float = 0.05
