@@ -93,7 +93,7 @@ def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: 
         summing to 1 (:func:`effort_share`), or None for half each.  Each wheel gives the
         midpoint's velocity as its centre's plus the axle's turn about it, so a wheel in
         the air can be left out.
-    :param l_split: Wheel split, m (with ``wheel_share``).
+    :param l_split: Wheel split, m (> 0 with ``wheel_share``).
 
     :return: Link velocities in the body x-y plane, shape (N, 2), m/s.
     """
@@ -113,6 +113,8 @@ def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: 
     if wheel_share is None:
         centre = centre.mean(axis=1)                                            # midpoint
     else:
+        if not l_split > 0.0:
+            raise ValueError(f'wheel_share needs the wheel split, got l_split = {l_split}')
         share = np.broadcast_to(finite_array('wheel_share', wheel_share), (n, 2))
         # Wheel 1 is on the right (-y_a): the midpoint is at -side * y_a from wheel m.
         side = np.array([-0.5, 0.5]) * l_split

@@ -99,6 +99,9 @@ def test_effort_shares_split_each_axle_by_its_drive_torque():
     assert share[3, 0] == pytest.approx(MIN_SHARE / (1.0 + MIN_SHARE))  # in the air
     with pytest.raises(ValueError, match='wheel_effort'):
         effort_share([math.nan] * 8)
+    with pytest.raises(ValueError, match='wheel split'):
+        rolling_link_velocity(np.zeros(4), np.ones(8), np.zeros(3), np.zeros(4), np.zeros(4),
+                              ROBOT.wheel_radius, ROBOT.l_offset, ROBOT.h, wheel_share=share)
 
 
 @pytest.mark.parametrize('num_modules', [3, 4, 6])
