@@ -14,6 +14,7 @@ one on the ground by its drive torque (the odometry's ``wheel_contact``).
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 from asoc_ros.module_kinematics import finite_array, tilt_array
@@ -55,11 +56,18 @@ def effort_share(wheel_effort: ArrayLike) -> np.ndarray:
     is a softer guess than ``|tau|`` itself, which gained as much with the wheels alone but
     made the Kalman IMU velocity worse (doc/paper.md, the ablation; 2026-12-20).
     """
-    torque = np.sqrt(np.abs(finite_array('wheel_effort', wheel_effort))).reshape(-1, 2)
-    total = torque.sum(axis=1, keepdims=True)
-    share = np.where(total > 0.0, torque / np.where(total > 0.0, total, 1.0), 0.5)
-    share = np.maximum(share, MIN_SHARE)
-    return share / share.sum(axis=1, keepdims=True)
+    torque = finite_array('wheel_effort', wheel_effort).reshape(-1, 2).tolist()
+    return np.array([axle_shares(t1, t2) for t1, t2 in torque])
+
+
+def axle_shares(torque_1: float, torque_2: float) -> tuple:
+    """Return one axle's two wheel shares from its drive torques (:func:`effort_share`)."""
+    t1, t2 = math.sqrt(abs(torque_1)), math.sqrt(abs(torque_2))
+    total = t1 + t2
+    if not total > 0.0:
+        return 0.5, 0.5
+    s1, s2 = max(t1 / total, MIN_SHARE), max(t2 / total, MIN_SHARE)
+    return s1 / (s1 + s2), s2 / (s1 + s2)
 
 
 def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: ArrayLike,

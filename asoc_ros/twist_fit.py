@@ -17,7 +17,7 @@ import math
 
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.module_kinematics import MAX_TILT
-from asoc_ros.rolling import MIN_SHARE
+from asoc_ros.rolling import axle_shares
 import numpy as np
 
 
@@ -70,18 +70,13 @@ class TwistFit:
 
     def _rolling_links(self, omega, alpha, beta, gamma, rates, effort=None) -> list:
         # rolling_link_velocity on floats (its docstring gives the model and its reason),
-        # each wheel weighted by effort_share's share of its axle's torque (square roots).
+        # each wheel weighted by its share of its axle's drive torque (axle_shares).
         (wx, wy, wz), alpha_rate, beta_rate = rates
         radius, l_offset, h, half = self._radius, self._l_offset, self._h, 0.5 * self._l_split
         out = []
         for i, a in enumerate(alpha):
-            s1, s2 = 0.5, 0.5
-            if effort is not None:
-                t1, t2 = math.sqrt(abs(effort[2 * i])), math.sqrt(abs(effort[2 * i + 1]))
-                total = t1 + t2
-                if total > 0.0:
-                    s1, s2 = max(t1 / total, MIN_SHARE), max(t2 / total, MIN_SHARE)
-                    s1, s2 = s1 / (s1 + s2), s2 / (s1 + s2)
+            s1, s2 = (0.5, 0.5) if effort is None else axle_shares(effort[2 * i],
+                                                                   effort[2 * i + 1])
             c, s = math.cos(a), math.sin(a)
             cb, sb = (1.0, 0.0) if beta is None else (math.cos(beta[i]), math.sin(beta[i]))
             ya = (-s * cb, c * cb, sb)
