@@ -4,11 +4,11 @@ Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
 
 1. Cost: ``OdometryEstimator.predict`` for one joint state (4 modules, terrain angles, the
    IMU's rates, force and attitude, the joints' rates), mean and p99 microseconds per
-   call, for the wheels in eq 7's plane (``rolling: false``, the baseline), the wheels
-   rolling in 3D with half of each axle's motion to each wheel (``wheel_contact: false``),
-   the same weighted by each wheel's share of the drive torque (the default,
-   ``rolling.effort_share``) and the Kalman IMU velocity (``use_accelerometer``,
-   ``asoc_ros/inertial.py``), in the same run.
+   call (the least of 3 interleaved rounds), for the wheels in eq 7's plane (``rolling:
+   false``, the baseline), the wheels rolling in 3D with half of each axle's motion to
+   each wheel (``wheel_contact: false``), the same weighted by each wheel's share of the
+   drive torque (the default, ``rolling.effort_share``) and the Kalman IMU velocity
+   (``use_accelerometer``, ``asoc_ros/inertial.py``), in the same run.
 2. Accuracy: the planned follower's headless square (``closed_loop.run_trial``) on
    sigma = 0, 3 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
    the RMS tracking error and the estimate's mean distance from MuJoCo's base, each
@@ -71,7 +71,11 @@ def accuracy(seeds: int = 3, sigmas=SIGMAS):
 
 def main() -> int:
     print('odometry predict, one joint state (4 modules, IMU), microseconds per call:')
-    costs = {name: predict_times(odometry) for name, odometry in VARIANTS}
+    # Interleaved rounds, the least mean of each: run one after the other, the variants
+    # met different phases of this VM (26 us apart on 2026-12-20 where timeit saw none).
+    rounds = [{name: predict_times(odometry) for name, odometry in VARIANTS}
+              for _ in range(3)]
+    costs = {name: min((r[name] for r in rounds), key=lambda t: t[0]) for name, _ in VARIANTS}
     base = costs[VARIANTS[0][0]][0]
     for name, (mean, p99) in costs.items():
         print(f'  {name:>22}: mean {mean:6.1f}  p99 {p99:6.1f}  ({mean / base:.2f}x)')
