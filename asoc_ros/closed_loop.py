@@ -15,12 +15,13 @@ from __future__ import annotations
 
 from concurrent.futures import as_completed, ProcessPoolExecutor
 import dataclasses
+import math
 import os
 import sys
 from typing import Callable, Optional, Sequence
 
 from asoc_ros.control import AsocController, Command, ControllerConfig, Frame, update_interval
-from asoc_ros.geometry import yaw_of
+from asoc_ros.geometry import wrap_angle, yaw_of
 from asoc_ros.node_parameters import TerrainSource
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import (
@@ -104,6 +105,9 @@ class TrialResult:
     estimated_xy: np.ndarray
     desired_xy: np.ndarray
     gamma_error_deg: float
+    #: The estimate's mean normalised error squared, x-y and yaw, from the run's second
+    #: second on: 2 and 1 where its covariance is honest, less where it is pessimistic.
+    nees: tuple[float, float] = (math.nan, math.nan)
 
 
 def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
@@ -141,7 +145,7 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         follower = PathFollower(trajectory, FollowerConfig())
     dt = sim_config.control_period
     steps = int(round((trajectory.duration + TAIL_S) / dt))
-    times, true_xy, est_xy, gamma_err = [], [], [], []
+    times, true_xy, est_xy, gamma_err, nees = [], [], [], [], []
     # What the nodes do with the messages of each step, so that the lockstep graph
     # computes these very numbers (test_lockstep_e2e): times are stamps read back from
     # their messages, intervals are differences of stamps, headings pass through
@@ -197,11 +201,22 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         times.append(t)
         true_xy.append(pose[:2].copy())
         est_xy.append(odometry.pose[:2].copy())
+        if t >= 1.0:
+            nees.append(_nees(odometry, pose, yaw_of(reading.base_orientation)))
     times, true_xy, est_xy = np.array(times), np.array(true_xy), np.array(est_xy)
     metrics = tracking_errors(times, true_xy, trajectory, robot.body_length)
     desired, _ = trajectory.sample(times)
     return TrialResult(config, metrics, times, true_xy, est_xy, desired,
-                       float(np.degrees(np.mean(gamma_err))))
+                       float(np.degrees(np.mean(gamma_err))),
+                       tuple(float(v) for v in np.mean(nees, axis=0)))
+
+
+def _nees(odometry: OdometryEstimator, position, yaw: float) -> tuple[float, float]:
+    """Return the estimate's normalised error squared against MuJoCo, x-y and yaw."""
+    error = np.asarray(position[:2], float) - odometry.pose[:2]
+    yaw_error = wrap_angle(yaw - float(odometry.pose[2]))
+    cov = odometry.covariance
+    return (float(error @ np.linalg.solve(cov[:2, :2], error)), yaw_error ** 2 / cov[2, 2])
 
 
 def _run(config: TrialConfig) -> TrialResult:

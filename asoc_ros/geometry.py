@@ -42,6 +42,23 @@ def vertical_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
     return float(quat_to_matrix(q)[2] @ np.asarray(angular_velocity, dtype=float))
 
 
+def horizontal_rows(q, yaw: float) -> tuple[list, list]:
+    """
+    Return the x and y rows of the rotation ``q`` (w, x, y, z, floats) turned to ``yaw``.
+
+    Its roll and pitch with its own heading replaced by ``yaw``: only the horizontal rows,
+    on floats, because numpy's per-call cost made a 3 x 3 product most of the odometry's
+    IMU step.
+    """
+    w, x, y, z = q
+    t0 = (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y))
+    t1 = (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x))
+    d = yaw - math.atan2(t1[0], t0[0])
+    cd, sd = math.cos(d), math.sin(d)
+    return ([cd * a - sd * b for a, b in zip(t0, t1)],
+            [sd * a + cd * b for a, b in zip(t0, t1)])
+
+
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Return the w-x-y-z quaternion of a pure yaw."""
     return math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)

@@ -20,7 +20,7 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import integrate_planar, vertical_rate, wrap_angle
+from asoc_ros.geometry import horizontal_rows, integrate_planar, vertical_rate, wrap_angle
 from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
@@ -52,7 +52,11 @@ class OdometryConfig:
     :ivar wheel_contact: With ``rolling``: a wheel's weight in its axle's motion is its
         share of the drive torque (:func:`asoc_ros.rolling.effort_share`), not half.
     :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
-    :ivar yaw_noise: Yaw drift, rad per square root of (radians turned + metres travelled).
+    :ivar yaw_noise: The wheels' yaw drift, rad per square root of (radians turned +
+        metres travelled).
+    :ivar gyro_yaw_noise: ``yaw_noise`` when the yaw comes from the IMU, and
+    :ivar tilt_yaw_noise: its growth per square root of the radians of roll and pitch the
+        body turns through: the vertical rate is taken with a noisy attitude.
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
     :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
         re-weighted least squares (0 = plain least squares).
@@ -76,9 +80,16 @@ class OdometryConfig:
                                 'effort; a wheel in the air drives nothing)')
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
-    distance_noise: float = param(0.05, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
-    yaw_noise: float = param(0.02, 'yaw drift, rad per sqrt(rad turned + m travelled)',
-                             0.0, 10.0)
+    # The defaults make the covariance honest at the default terrain (sigma = 3 cm, NEES
+    # of x-y 1.9 against 2, doc/paper.md): 0.05 and 0.02 for the gyro's yaw had made it
+    # about twice the error's std, and the filter had snapped to each fix.
+    distance_noise: float = param(0.02, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
+    yaw_noise: float = param(0.02, "the wheels' yaw drift, rad per sqrt(rad turned + m "
+                             'travelled)', 0.0, 10.0)
+    gyro_yaw_noise: float = param(0.003, "with use_imu: the gyro yaw's drift, rad per "
+                                  'sqrt(rad turned + m travelled)', 0.0, 10.0)
+    tilt_yaw_noise: float = param(0.01, "with use_imu: the gyro yaw's drift per sqrt(rad) "
+                                  'of roll and pitch turned through', 0.0, 10.0)
     slip_noise_gain: float = 0.5
     use_accelerometer: bool = param(False, "fuse /imu/data's linear acceleration and "
                                     'attitude into the velocity (slip-aware)')
@@ -94,8 +105,8 @@ class OdometryConfig:
                                   0.01, 1000.0)
 
     def __post_init__(self) -> None:
-        check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'slip_noise_gain',
-                                         'robust_scale'))
+        check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'gyro_yaw_noise',
+                                         'tilt_yaw_noise', 'slip_noise_gain', 'robust_scale'))
 
 
 class OdometryEstimator:
@@ -190,11 +201,12 @@ class OdometryEstimator:
         solution = self._fit.body_twist(wheel_speeds, alpha, beta, gamma,
                                         self.config.robust_scale, weights, rolling, effort)
         vx, vy, omega = solution.twist
+        tilt = None  # with the gyro's yaw: the roll and pitch rate, rad/s
         if self.config.use_gyro and angular_velocity is not None:
             rates = np.asarray(angular_velocity, float)
             if rates.shape != (3,) or not np.isfinite(rates).all():
                 raise ValueError(f'angular_velocity must be (3,) and finite, got {rates}')
-            omega = float(rates[2])
+            omega, tilt = float(rates[2]), math.hypot(float(rates[0]), float(rates[1]))
             if self.config.gyro_vertical and attitude is not None:
                 q = np.asarray(attitude, float)
                 if q.shape != (4,) or not np.isfinite(q).all():
@@ -218,7 +230,11 @@ class OdometryEstimator:
         # Random-walk drift: the variance grows with the distance travelled (and turned),
         # so the std grows with its square root, as wheel odometry errors do.
         q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
-        q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
+        if tilt is None:
+            q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
+        else:
+            q_yaw = (cfg.gyro_yaw_noise ** 2 * (abs(omega) * dt + dist)
+                     + cfg.tilt_yaw_noise ** 2 * tilt * dt)
         if self.inertial is None:
             jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
             process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)
@@ -231,20 +247,13 @@ class OdometryEstimator:
         return solution
 
     def _horizontal_world(self, omega, dt, force, attitude):
-        """
-        Return the interval's mid yaw and the IMU-to-world rotation's x and y rows.
-
-        The IMU's roll and pitch with the estimate's yaw in place of its own; only the
-        horizontal rows, on floats (both filters use nothing else, and numpy's per-call
-        cost made a 3 x 3 product most of this): ``force`` and ``attitude`` are checked.
-        """
+        """Return the interval's mid yaw and the IMU-to-world x and y rows (inputs checked)."""
         force, attitude = _floats(force), _floats(attitude)
-        t0, t1 = _horizontal_rows(force, attitude)
+        if len(force) != 3 or len(attitude) != 4 or not all(
+                math.isfinite(v) for v in (*force, *attitude)):
+            raise ValueError('specific_force must be (3,) and attitude (4,), finite')
         yaw = float(self.pose[2]) + 0.5 * omega * dt
-        d = yaw - math.atan2(t1[0], t0[0])
-        cd, sd = math.cos(d), math.sin(d)
-        return yaw, ([cd * a - sd * b for a, b in zip(t0, t1)],
-                     [sd * a + cd * b for a, b in zip(t0, t1)])
+        return yaw, horizontal_rows(attitude, yaw)
 
     def _inertial_velocity(self, vx, vy, omega, dt, slip, force, attitude):
         f = self.inertial
@@ -348,13 +357,3 @@ class OdometryEstimator:
 def _floats(values):
     """Return ``values`` as Python floats (numpy's scalars are slow to compute with)."""
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
-
-
-def _horizontal_rows(force, attitude):
-    """Return the first two rows of ``quat_to_matrix(attitude)``, checking both inputs."""
-    if len(force) != 3 or len(attitude) != 4 or not all(
-            math.isfinite(v) for v in (*force, *attitude)):
-        raise ValueError('specific_force must be (3,) and attitude (4,), finite')
-    w, x, y, z = attitude
-    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))

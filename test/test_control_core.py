@@ -96,6 +96,25 @@ def test_dead_reckoning_is_exact_for_a_velocity_that_grows_linearly():
     assert odom.pose[0] == pytest.approx(1.0 * dt)  # after a reset: no start velocity
 
 
+def test_the_gyro_yaw_drifts_with_the_distance_and_the_rocking_not_the_wheels_noise():
+    """With the IMU's yaw: gyro_yaw_noise per sqrt(m), tilt_yaw_noise per sqrt(rad rocked)."""
+    kin = AsocKinematics(ROBOT)
+    alpha, dt = np.zeros(4), 0.01
+    wheels = kin.wheel_speeds([1.0, 0.0, 0.0], alpha)
+    config = OdometryConfig(gyro_yaw_noise=0.003, tilt_yaw_noise=0.01, yaw_noise=0.02)
+    grown = {}
+    for name, rates in (('wheels', None), ('level', [0.0, 0.0, 0.0]),
+                        ('rocking', [0.3, -0.4, 0.0])):  # 0.5 rad/s of roll and pitch
+        odom = OdometryEstimator(ROBOT, config)
+        before = odom.covariance[2, 2]
+        for _ in range(100):  # 1 m in 1 s
+            odom.predict(wheels, alpha, dt, angular_velocity=rates)
+        grown[name] = odom.covariance[2, 2] - before
+    assert grown['wheels'] == pytest.approx(0.02 ** 2 * 1.0, abs=1e-9)
+    assert grown['level'] == pytest.approx(0.003 ** 2 * 1.0, abs=1e-9)
+    assert grown['rocking'] == pytest.approx(0.003 ** 2 + 0.01 ** 2 * 0.5, abs=1e-9)
+
+
 def test_fixes_move_map_to_odom_and_never_the_dead_reckoning():
     """REP-105: odom -> base_link is continuous; map -> odom absorbs the fix corrections."""
     odom = OdometryEstimator(ROBOT, pose=(1.0, 2.0, 0.3))
