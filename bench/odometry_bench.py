@@ -13,6 +13,10 @@ Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
    sigma = 0, 3 and 4.5 cm, seeds 0-2, with the sim's accelerometer biased by 0.05 m/s^2:
    the RMS tracking error and the estimate's mean distance from MuJoCo's base, each
    against the planar wheels.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
+3. Covariance: the estimate's mean normalised error squared (x-y, 2 where the covariance
+   is honest; yaw, 1) with the default noise against the earlier one (``distance_noise``
+   0.05, the wheels' 0.02 for the gyro's yaw), and how far dead reckoning drifts in one
+   fix interval (2 s) without fixes, on the same terrain.
 Run: ``./run.sh bench odometry``.
 """
 import sys
@@ -30,6 +34,7 @@ HALF = (('wheel_contact', False),)
 VARIANTS = (('wheels, eq 7 planar', PLANAR), ('wheels, 3D, half each', HALF),
             ('wheels, 3D (default)', ()), ('Kalman IMU velocity', KALMAN))
 SIGMAS = (0.0, 3.0, 4.5)
+EARLIER = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02), ('tilt_yaw_noise', 0.0))
 
 
 def predict_times(odometry: tuple, calls: int = 5000):
@@ -69,6 +74,28 @@ def accuracy(seeds: int = 3, sigmas=SIGMAS):
     return table
 
 
+def consistency(seeds: int = 3, sigmas=SIGMAS, interval: float = 2.0):
+    """Return {sigma: (NEES default, NEES earlier, drift RMS over ``interval``, cm)}."""
+    rows = (((), True), (EARLIER, True), ((), False))  # default, earlier, no fixes
+    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=5.0, odometry=odometry,
+                           absolute_position=fixes)
+               for odometry, fixes in rows for s in sigmas for k in range(seeds)]
+    results = iter(run_many(configs, progress=False))
+    runs = {(i, s): [next(results) for _ in range(seeds)]
+            for i in range(len(rows)) for s in sigmas}
+    table = {}
+    for s in sigmas:
+        drift = []
+        for r in runs[2, s]:  # no fixes: the change of the error over each interval
+            lag = int(round(interval / np.median(np.diff(r.times))))
+            error = r.true_xy - r.estimated_xy
+            drift.append(np.linalg.norm(error[lag:] - error[:-lag], axis=1))
+        table[s] = (np.mean([r.nees for r in runs[0, s]], axis=0),
+                    np.mean([r.nees for r in runs[1, s]], axis=0),
+                    100.0 * float(np.sqrt(np.mean(np.square(np.concatenate(drift))))))
+    return table
+
+
 def main() -> int:
     print('odometry predict, one joint state (4 modules, IMU), microseconds per call:')
     # Interleaved rounds, the least mean of each: run one after the other, the variants
@@ -98,7 +125,16 @@ def main() -> int:
         print(f'  {name} tracks better than the planar wheels at 4.5 cm: '
               f'{"yes" if yes else "NO"}')
     better = all(better.values())
-    return 0 if ok and better else 1
+    print('\ncovariance, seeds 0-2 (normalised error squared: x-y 2 and yaw 1 where honest):')
+    honest = True
+    for s, (default, earlier, drift) in consistency().items():
+        print(f'  sigma {s:3.1f} cm: default x-y {default[0]:.2f}, yaw {default[1]:.2f}; '
+              f'earlier noise (baseline) x-y {earlier[0]:.2f}, yaw {earlier[1]:.2f}; '
+              f'dead reckoning drifts {drift:.1f} cm RMS in 2 s without fixes')
+        honest = honest and 0.8 < default[0] < 3.0 and default[1] < 1.5 and drift > 0.0
+    print(f'  default covariance honest (x-y 0.8-3, yaw under 1.5) at every sigma: '
+          f'{"yes" if honest else "NO"}')
+    return 0 if ok and better and honest else 1
 
 
 if __name__ == '__main__':
