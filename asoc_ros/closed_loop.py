@@ -105,9 +105,9 @@ class TrialResult:
     estimated_xy: np.ndarray
     desired_xy: np.ndarray
     gamma_error_deg: float
-    #: The estimate's mean normalised error squared, x-y and yaw, from the run's second
-    #: second on: 2 and 1 where its covariance is honest, less where it is pessimistic.
-    nees: tuple[float, float] = (math.nan, math.nan)
+    #: The estimate's mean normalised error squared, x-y, yaw and the body velocity, from
+    #: the run's second second on: 2, 1 and 2 where its covariances are honest.
+    nees: tuple[float, float, float] = (math.nan, math.nan, math.nan)
 
 
 def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
@@ -202,7 +202,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
         true_xy.append(pose[:2].copy())
         est_xy.append(odometry.pose[:2].copy())
         if t >= 1.0:
-            nees.append(_nees(odometry, pose, yaw_of(reading.base_orientation)))
+            nees.append(_nees(odometry, pose, yaw_of(reading.base_orientation),
+                              reading.base_linear_velocity))
     times, true_xy, est_xy = np.array(times), np.array(true_xy), np.array(est_xy)
     metrics = tracking_errors(times, true_xy, trajectory, robot.body_length)
     desired, _ = trajectory.sample(times)
@@ -211,12 +212,16 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                        tuple(float(v) for v in np.mean(nees, axis=0)))
 
 
-def _nees(odometry: OdometryEstimator, position, yaw: float) -> tuple[float, float]:
-    """Return the estimate's normalised error squared against MuJoCo, x-y and yaw."""
+def _nees(odometry: OdometryEstimator, position, yaw: float, velocity) -> tuple:
+    """Return the normalised errors squared against MuJoCo: x-y, yaw, body velocity."""
     error = np.asarray(position[:2], float) - odometry.pose[:2]
     yaw_error = wrap_angle(yaw - float(odometry.pose[2]))
+    c, s = math.cos(yaw), math.sin(yaw)  # MuJoCo's world velocity in the body frame
+    v_error = np.array([c * velocity[0] + s * velocity[1], c * velocity[1] - s * velocity[0]]
+                       ) - odometry.twist[:2]
     cov = odometry.covariance
-    return (float(error @ np.linalg.solve(cov[:2, :2], error)), yaw_error ** 2 / cov[2, 2])
+    return (float(error @ np.linalg.solve(cov[:2, :2], error)), yaw_error ** 2 / cov[2, 2],
+            float(v_error @ np.linalg.solve(odometry.velocity_covariance(), v_error)))
 
 
 def _run(config: TrialConfig) -> TrialResult:

@@ -291,15 +291,16 @@ class OdometryEstimator:
         return (c * self.velocity[0] + s * self.velocity[1],
                 -s * self.velocity[0] + c * self.velocity[1])
 
-    def velocity_covariance(self) -> Optional[np.ndarray]:
+    def velocity_covariance(self) -> np.ndarray:
         """
-        Return the body-frame (vx, vy) covariance, 2 x 2, of the Kalman IMU velocity.
+        Return the body-frame (vx, vy) covariance, 2 x 2: the Kalman IMU velocity's own.
 
-        None without it: the wheels' velocity has no covariance of its own (the node
-        reports their slip residual instead).
+        Without it the wheels': ``inertial.wheel_noise`` (their std while they agree with
+        one rigid motion) plus the slip residual. The residual alone said 1 mm/s on flat
+        ground where MuJoCo's velocity was 3 cm/s off (bench odometry).
         """
         if self.inertial is None:
-            return None
+            return np.eye(2) * (self.config.inertial.wheel_noise ** 2 + self.slip ** 2)
         c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
         rot = np.array([[c, -s], [s, c]])  # body -> world
         return rot.T @ self.inertial.covariance[2:4, 2:4] @ rot

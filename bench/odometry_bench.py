@@ -14,9 +14,9 @@ Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
    the RMS tracking error and the estimate's mean distance from MuJoCo's base, each
    against the planar wheels.  (The ablation has all sigmas with 5 seeds: doc/paper.md.)
 3. Covariance: the estimate's mean normalised error squared (x-y, 2 where the covariance
-   is honest; yaw, 1) with the default noise against the earlier one (``distance_noise``
-   0.05, the wheels' 0.02 for the gyro's yaw), and how far dead reckoning drifts in one
-   fix interval (2 s) without fixes, on the same terrain.
+   is honest; yaw, 1; the body velocity, 2) with the default noise against the earlier
+   one (``distance_noise`` 0.05, the wheels' 0.02 for the gyro's yaw), and how far dead
+   reckoning drifts in one fix interval (2 s) without fixes, on the same terrain.
 Run: ``./run.sh bench odometry``.
 """
 import sys
@@ -125,14 +125,18 @@ def main() -> int:
         print(f'  {name} tracks better than the planar wheels at 4.5 cm: '
               f'{"yes" if yes else "NO"}')
     better = all(better.values())
-    print('\ncovariance, seeds 0-2 (normalised error squared: x-y 2 and yaw 1 where honest):')
+    print('\ncovariance, seeds 0-2 (normalised error squared: x-y 2, yaw 1, velocity 2 where '
+          'honest):')
     honest = True
     for s, (default, earlier, drift) in consistency().items():
-        print(f'  sigma {s:3.1f} cm: default x-y {default[0]:.2f}, yaw {default[1]:.2f}; '
+        print(f'  sigma {s:3.1f} cm: default x-y {default[0]:.2f}, yaw {default[1]:.2f}, '
+              f'velocity {default[2]:.2f}; '
               f'earlier noise (baseline) x-y {earlier[0]:.2f}, yaw {earlier[1]:.2f}; '
               f'dead reckoning drifts {drift:.1f} cm RMS in 2 s without fixes')
-        honest = honest and 0.8 < default[0] < 3.0 and default[1] < 1.5 and drift > 0.0
-    print(f'  default covariance honest (x-y 0.8-3, yaw under 1.5) at every sigma: '
+        honest = (honest and 0.8 < default[0] < 3.0 and default[1] < 1.5
+                  and 0.5 < default[2] < 3.0 and drift > 0.0)
+    print(f'  default covariance honest (x-y 0.8-3, yaw under 1.5, velocity 0.5-3) at every '
+          f'sigma: '
           f'{"yes" if honest else "NO"}')
     return 0 if ok and better and honest else 1
 

@@ -123,7 +123,10 @@ def test_a_fix_moves_the_kalman_estimate_and_only_map_to_odom():
 
 def test_the_kalman_velocity_covariance_is_the_filters_in_the_body_frame():
     robot, kalman, wheels_only = _estimators()
-    assert wheels_only.velocity_covariance() is None
+    # The wheels': their std while they agree (inertial.wheel_noise) plus the slip residual.
+    wheels_only.slip = 0.04
+    np.testing.assert_allclose(wheels_only.velocity_covariance(),
+                               np.eye(2) * (0.03 ** 2 + 0.04 ** 2), atol=1e-15)
     kalman.inertial.covariance[2:4, 2:4] = [[4e-4, 1e-4], [1e-4, 1e-4]]  # world frame
     kalman.pose[2] = math.pi / 2  # body x is world y
     np.testing.assert_allclose(kalman.velocity_covariance(), [[1e-4, -1e-4], [-1e-4, 4e-4]],

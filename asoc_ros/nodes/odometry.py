@@ -202,11 +202,9 @@ class OdometryNode(Node):
         msg.twist.twist.angular.z = omega
         slip = max(est.slip, 1e-3)
         twist_cov = self._twist_covariance
-        twist_cov[0] = twist_cov[7] = slip ** 2
-        velocity = est.velocity_covariance()
-        if velocity is not None:  # the Kalman IMU velocity's own (use_accelerometer)
-            twist_cov[0], twist_cov[1] = velocity[0]
-            twist_cov[6], twist_cov[7] = velocity[1]
+        velocity = est.velocity_covariance()  # the wheels', or the Kalman IMU velocity's
+        twist_cov[0], twist_cov[1] = velocity[0]
+        twist_cov[6], twist_cov[7] = velocity[1]
         twist_cov[35] = (slip / self.robot.body_radius) ** 2
         msg.twist.covariance = twist_cov
         self.pub_odom.publish(msg)
