@@ -91,9 +91,8 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     The normalised error squared of the estimate (/odom's covariance, which Nav2 reads).
 
     Near 2 for x-y and the body velocity and at most 1 for the yaw where the covariance
-    is honest; the earlier
-    noise (0.05 m per sqrt(m), 0.02 rad for the gyro) and a gyro yaw that ignores the
-    rocking are the negative controls.
+    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro) and a gyro
+    yaw that ignores the rocking are the negative controls.
     """
     from asoc_ros.closed_loop import run_many
     earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02), ('tilt_yaw_noise', 0.0))
