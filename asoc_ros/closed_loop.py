@@ -214,14 +214,21 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
 
 def _nees(odometry: OdometryEstimator, position, yaw: float, velocity) -> tuple:
     """Return the normalised errors squared against MuJoCo: x-y, yaw, body velocity."""
-    error = np.asarray(position[:2], float) - odometry.pose[:2]
-    yaw_error = wrap_angle(yaw - float(odometry.pose[2]))
+    x, y, est_yaw = odometry.pose.tolist()
+    vx, vy = odometry.twist[:2].tolist()
     c, s = math.cos(yaw), math.sin(yaw)  # MuJoCo's world velocity in the body frame
-    v_error = np.array([c * velocity[0] + s * velocity[1], c * velocity[1] - s * velocity[0]]
-                       ) - odometry.twist[:2]
     cov = odometry.covariance
-    return (float(error @ np.linalg.solve(cov[:2, :2], error)), yaw_error ** 2 / cov[2, 2],
-            float(v_error @ np.linalg.solve(odometry.velocity_covariance(), v_error)))
+    return (_quadratic(float(position[0]) - x, float(position[1]) - y, cov[:2, :2]),
+            wrap_angle(yaw - est_yaw) ** 2 / float(cov[2, 2]),
+            _quadratic(c * velocity[0] + s * velocity[1] - vx,
+                       c * velocity[1] - s * velocity[0] - vy,
+                       odometry.velocity_covariance()))
+
+
+def _quadratic(e0: float, e1: float, cov) -> float:
+    """Return ``e^T cov^-1 e`` for a 2-vector and a 2 x 2 covariance, on floats."""
+    (p00, p01), (_, p11) = cov.tolist()  # every trial step: numpy's solve cost 26 us
+    return (p11 * e0 * e0 - 2.0 * p01 * e0 * e1 + p00 * e1 * e1) / (p00 * p11 - p01 * p01)
 
 
 def _run(config: TrialConfig) -> TrialResult:
