@@ -10,7 +10,9 @@ Table III sigma, with the same seeds (no rclpy):
    controller's frame get the true pose) and true terrain angles: what execution adds
    (wheel slip and skid, contact, the inner loop's lag);
 3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
-   then the same with the heading turned at the gyro's body z rate instead of its rate
+   then the same with each wheel's share of its axle's rolling by its load, as the axle's
+   force sensor gives it and as MuJoCo's contacts do (what per-wheel contact is worth);
+   the same with the heading turned at the gyro's body z rate instead of its rate
    about the world vertical (``gyro_vertical`` off, the odometry before 2026-12-17); the
    same with the IMU's acceleration fused into the velocity
    (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
@@ -58,6 +60,10 @@ KNOWN_BIAS = InertialConfig(bias_std=1e-6, bias_walk=0.0)
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
     ('planned, + odometry', {}),
+    ("planned, + odometry, each wheel's share by its load from the axle force sensor",
+     {'wheel_loads': 'axle_wrench'}),
+    ("planned, + odometry, each wheel's share by MuJoCo's contact force (an oracle)",
+     {'wheel_loads': 'contact'}),
     ('planned, + odometry, heading from the gyro body z rate (gyro_vertical off)',
      {'odometry': (('gyro_vertical', False),)}),
     ('planned, + odometry, IMU velocity: ideal IMU, wheels as weak aid (10 s)',

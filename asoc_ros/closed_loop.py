@@ -29,6 +29,7 @@ from asoc_ros.path import (
 )
 from asoc_ros.planning import PlannedFollower, PlannerConfig
 from asoc_ros.robot_description import load_robot_description, RobotDescription
+from asoc_ros.rolling import load_shares, wheel_loads
 from asoc_ros.safety import check_tilt
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise, SensorNoiseConfig
@@ -67,6 +68,11 @@ class TrialConfig:
         ``(('use_accelerometer', True),)`` (the ablation's IMU rows).
     :ivar accel_bias: Std of the IMU's constant acceleration bias, m/s^2 (the sim's
         ``accel_bias_noise``).
+    :ivar wheel_loads: Each wheel's share of its axle's rolling in the odometry (with
+        ``wheel_contact``) from its load instead of its drive torque: ``'axle_wrench'``
+        the loads the axle's force sensor implies (:func:`asoc_ros.rolling.wheel_loads`),
+        ``'contact'`` MuJoCo's contact forces (an oracle no robot has); the ablation's
+        per-wheel contact rows.  None: the torque's.
     """
 
     sigma_cm: float = 0.0
@@ -82,8 +88,12 @@ class TrialConfig:
     perfect_state: bool = False
     odometry: tuple = ()
     accel_bias: float = SensorNoiseConfig.accel_bias
+    wheel_loads: Optional[str] = None
 
     def __post_init__(self) -> None:
+        if self.wheel_loads not in (None, 'axle_wrench', 'contact'):
+            raise ValueError(f"wheel_loads must be None, 'axle_wrench' or 'contact', got "
+                             f'{self.wheel_loads!r}')
         if not isinstance(self.terrain_source, TerrainSource):
             try:
                 source = TerrainSource(self.terrain_source)
@@ -180,7 +190,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                              gamma_last, reading.imu_angular_velocity,
                              specific_force=reading.imu_linear_acceleration,
                              attitude=reading.imu_orientation, alpha_rate=reading.alpha_rate,
-                             beta_rate=reading.beta_rate, wheel_effort=reading.wheel_effort)
+                             beta_rate=reading.beta_rate, wheel_effort=reading.wheel_effort,
+                             wheel_share=_shares(config.wheel_loads, world, reading))
         pose = reading.base_position
         # The sim samples its fixes at the raw physics stamp.
         fix = fixes.sample(reading.stamp, float(pose[0]), float(pose[1]),
@@ -210,6 +221,15 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     return TrialResult(config, metrics, times, true_xy, est_xy, desired,
                        float(np.degrees(np.mean(gamma_err))),
                        tuple(float(v) for v in np.mean(nees, axis=0)))
+
+
+def _shares(loads: Optional[str], world: World, reading) -> Optional[np.ndarray]:
+    # TrialConfig.wheel_loads: the wheels' shares from their loads, or None (the torque's).
+    if loads is None:
+        return None
+    robot = world.robot
+    return load_shares(wheel_loads(reading.axle_force, robot.l_split, robot.wheel_radius)
+                       if loads == 'axle_wrench' else world.wheel_normal_forces())
 
 
 def _nees(odometry: OdometryEstimator, position, yaw: float, velocity) -> tuple:

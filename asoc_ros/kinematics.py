@@ -160,7 +160,8 @@ class AsocKinematics:
                    robust_scale: float = 0.0,
                    weights: Optional[ArrayLike] = None,
                    rates: Optional[tuple] = None,
-                   wheel_effort: Optional[ArrayLike] = None) -> OdometrySolution:
+                   wheel_effort: Optional[ArrayLike] = None,
+                   wheel_share: Optional[ArrayLike] = None) -> OdometrySolution:
         """
         Eq 7/9 forwards, then eq 6 inverted by least squares (odometry).
 
@@ -179,6 +180,9 @@ class AsocKinematics:
         :param wheel_effort: With ``rates``: the wheels' drive torques (2N,), N m; each
             wheel counts in its axle's motion by its share of them
             (:func:`~asoc_ros.rolling.effort_share`: a wheel in the air drives nothing).
+        :param wheel_share: With ``rates``: each wheel's share of its axle's motion (N, 2),
+            rows summing to 1, in place of the torque's (e.g.
+            :func:`~asoc_ros.rolling.load_shares`).
 
         :return: The twist and the slip residual; see :class:`OdometrySolution`.
         """
@@ -192,7 +196,8 @@ class AsocKinematics:
             links = module_forward(alpha, omega.reshape(n, 2) * r.wheel_radius,
                                    r.l_offset, r.l_split, beta, gamma).reshape(-1)
         else:
-            share = None if wheel_effort is None else effort_share(wheel_effort)
+            share = wheel_share if wheel_share is not None else \
+                None if wheel_effort is None else effort_share(wheel_effort)
             links = rolling_link_velocity(alpha, omega, *rates, r.wheel_radius, r.l_offset,
                                           r.h, beta, gamma, share, r.l_split).reshape(-1)
         twist = self._link_map_pinv @ links

@@ -154,15 +154,16 @@ class OdometryEstimator:
                 attitude: Optional[np.ndarray] = None,
                 alpha_rate: Optional[np.ndarray] = None,
                 beta_rate: Optional[np.ndarray] = None,
-                wheel_effort: Optional[np.ndarray] = None) -> OdometrySolution:
+                wheel_effort: Optional[np.ndarray] = None,
+                wheel_share: Optional[np.ndarray] = None) -> OdometrySolution:
         """
         Dead-reckons one interval (trapezoidal rule) and grows the covariance.
 
         :param wheel_speeds: Measured wheel angular speeds (2N,), rad/s.
         :param alpha: Measured caster headings (N,).
         :param dt: Interval, s (> 0).
-        :param beta: Axle roll (N,), used only with terrain compensation.
-        :param gamma: Wheel inclination (N, 2), used only with terrain compensation.
+        :param beta: Axle roll (N,), and
+        :param gamma: wheel inclination (N, 2), used only with terrain compensation.
         :param angular_velocity: The IMU's rates (3,), body frame, rad/s, used when
             ``use_gyro``: the heading turns at their z component, or, with
             ``gyro_vertical`` and ``attitude``, at their component about the world
@@ -176,14 +177,12 @@ class OdometryEstimator:
         :param beta_rate: beta_dot (N,), rad/s: with ``rolling``, ``use_gyro`` and
             ``angular_velocity``, the wheels roll in 3D (the axles' rates); without any of
             them, eq 7 in the body plane.
-        :param wheel_effort: Drive torques (2N,), N m, for ``wheel_contact``.
+        :param wheel_effort: Drive torques (2N,), N m, for ``wheel_contact``, or
+        :param wheel_share: each wheel's share (N, 2) in their place (``rolling.load_shares``).
 
-        With the accelerometer, the velocity is a complementary filter: the IMU's
-        acceleration (specific force rotated to the world by roll, pitch and the
-        estimated yaw, plus gravity) integrated, pulled towards the wheels' velocity with
-        time constant ``wheel_velocity_tau`` divided by ``1 + (slip / slip_scale)^2``: the
-        wheels hold the velocity while they agree with one rigid motion, the IMU carries
-        it through a skid.
+        The complementary filter integrates the IMU's world acceleration, pulled to the
+        wheels' velocity over ``wheel_velocity_tau / (1 + (slip / slip_scale)^2)``: the
+        wheels hold it while they agree with one rigid motion, the IMU carries a skid.
 
         :return: The least-squares body twist and slip residual of this interval.
 
@@ -197,9 +196,11 @@ class OdometryEstimator:
         if self.config.rolling and self.config.use_gyro and angular_velocity is not None \
                 and alpha_rate is not None and beta_rate is not None:
             rolling = (angular_velocity, alpha_rate, beta_rate)
-        effort = wheel_effort if rolling and self.config.wheel_contact else None
+        contact = rolling is not None and self.config.wheel_contact
         solution = self._fit.body_twist(wheel_speeds, alpha, beta, gamma,
-                                        self.config.robust_scale, weights, rolling, effort)
+                                        self.config.robust_scale, weights, rolling,
+                                        wheel_effort if contact else None,
+                                        wheel_share if contact else None)
         vx, vy, omega = solution.twist
         tilt = None  # with the gyro's yaw: the roll and pitch rate, rad/s
         if self.config.use_gyro and angular_velocity is not None:
@@ -230,11 +231,9 @@ class OdometryEstimator:
         # Random-walk drift: the variance grows with the distance travelled (and turned),
         # so the std grows with its square root, as wheel odometry errors do.
         q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
-        if tilt is None:
-            q_yaw = cfg.yaw_noise ** 2 * (abs(omega) * dt + dist)
-        else:
-            q_yaw = (cfg.gyro_yaw_noise ** 2 * (abs(omega) * dt + dist)
-                     + cfg.tilt_yaw_noise ** 2 * tilt * dt)
+        turned = abs(omega) * dt + dist
+        q_yaw = cfg.yaw_noise ** 2 * turned if tilt is None else (
+            cfg.gyro_yaw_noise ** 2 * turned + cfg.tilt_yaw_noise ** 2 * tilt * dt)
         if self.inertial is None:
             jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
             process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)

@@ -62,12 +62,42 @@ def effort_share(wheel_effort: ArrayLike) -> np.ndarray:
 
 def axle_shares(torque_1: float, torque_2: float) -> tuple:
     """Return one axle's two wheel shares from its drive torques (:func:`effort_share`)."""
-    t1, t2 = math.sqrt(abs(torque_1)), math.sqrt(abs(torque_2))
-    total = t1 + t2
+    return _split(math.sqrt(abs(torque_1)), math.sqrt(abs(torque_2)))
+
+
+def _split(w1: float, w2: float) -> tuple:
+    # Each of two non-negative weights' part of their sum, at least MIN_SHARE, renormalised;
+    # half each when both are zero.
+    total = w1 + w2
     if not total > 0.0:
         return 0.5, 0.5
-    s1, s2 = max(t1 / total, MIN_SHARE), max(t2 / total, MIN_SHARE)
+    s1, s2 = max(w1 / total, MIN_SHARE), max(w2 / total, MIN_SHARE)
     return s1 / (s1 + s2), s2 / (s1 + s2)
+
+
+def wheel_loads(axle_force: ArrayLike, l_split: float, wheel_radius: float) -> np.ndarray:
+    """
+    Each wheel's load from its axle's force sensor, N, shape (N, 2) (wheel 1 on the right).
+
+    The axle hangs on beta, a roll joint about ``x_a`` that carries no torque about it, so
+    the ground's forces have no moment about that axis: the lateral force ``F_y``, acting
+    ``R`` below the axis, is balanced by the difference of the two loads ``l_split / 2``
+    either side of it, ``(N_1 - N_2) l_split / 2 = R F_y``, while ``N_1 + N_2 = F_z``:
+    ``N_{1,2} = F_z / 2 +- R F_y / l_split``, at least 0.  ``axle_force`` is the sensor's
+    reading in the axle frame (N, 3), the load the axle carries (+z at rest).  The sensor
+    also feels the axle's and wheels' own weight and inertia (20 N with both wheels in the
+    air, at sigma 4.5 cm), so this is an estimate: test/test_rolling.py measures it
+    against MuJoCo's contact forces.
+    """
+    force = finite_array('axle_force', axle_force).reshape(-1, 3)
+    half, lateral = 0.5 * force[:, 2], wheel_radius / l_split * force[:, 1]
+    return np.maximum(np.column_stack([half + lateral, half - lateral]), 0.0)
+
+
+def load_shares(loads: ArrayLike) -> np.ndarray:
+    """Return each wheel's share of its axle's rolling (N, 2) as its part of the load."""
+    rows = finite_array('loads', loads).reshape(-1, 2).tolist()
+    return np.array([_split(max(a, 0.0), max(b, 0.0)) for a, b in rows])
 
 
 def rolling_link_velocity(alpha: ArrayLike, wheel_omega: ArrayLike, body_rates: ArrayLike,

@@ -68,15 +68,20 @@ class TwistFit:
             out.append((c * mean - s * diff, s * mean + c * diff))
         return out
 
-    def _rolling_links(self, omega, alpha, beta, gamma, rates, effort=None) -> list:
+    def _rolling_links(self, omega, alpha, beta, gamma, rates, effort=None,
+                       shares=None) -> list:
         # rolling_link_velocity on floats (its docstring gives the model and its reason),
-        # each wheel weighted by its share of its axle's drive torque (axle_shares).
+        # each wheel weighted by its given share, or by its part of its axle's drive
+        # torque (axle_shares).
         (wx, wy, wz), alpha_rate, beta_rate = rates
         radius, l_offset, h, half = self._radius, self._l_offset, self._h, 0.5 * self._l_split
         out = []
         for i, a in enumerate(alpha):
-            s1, s2 = (0.5, 0.5) if effort is None else axle_shares(effort[2 * i],
-                                                                   effort[2 * i + 1])
+            if shares is not None:
+                s1, s2 = shares[2 * i], shares[2 * i + 1]
+            else:
+                s1, s2 = (0.5, 0.5) if effort is None else axle_shares(effort[2 * i],
+                                                                       effort[2 * i + 1])
             c, s = math.cos(a), math.sin(a)
             cb, sb = (1.0, 0.0) if beta is None else (math.cos(beta[i]), math.sin(beta[i]))
             ya = (-s * cb, c * cb, sb)
@@ -128,7 +133,7 @@ class TwistFit:
 
     def body_twist(self, wheel_speeds, alpha, beta=None, gamma=None,
                    robust_scale: float = 0.0, weights=None, rates=None,
-                   wheel_effort=None) -> OdometrySolution:
+                   wheel_effort=None, wheel_share=None) -> OdometrySolution:
         """
         Return :meth:`AsocKinematics.body_twist` of the same arguments, to rounding.
 
@@ -151,7 +156,8 @@ class TwistFit:
             links = self._rolling_links(omega, alpha, beta, gamma, (
                 _flat('body_rates', body_rates, 3), _flat('alpha_rate', alpha_rate, n),
                 _flat('beta_rate', beta_rate, n)), None if wheel_effort is None else
-                _flat('wheel_effort', wheel_effort, 2 * n))
+                _flat('wheel_effort', wheel_effort, 2 * n), None if wheel_share is None else
+                _flat('wheel_share', wheel_share, 2 * n))
         twist = self._solve(links, [1.0] * n)
         residual = self._residual(links, twist)
         slip = math.sqrt(sum(ex * ex + ey * ey for ex, ey in residual) / (2 * n))

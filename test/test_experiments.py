@@ -52,6 +52,8 @@ def test_table_three_with_the_imu_velocity(capsys):
 def test_bad_trial_config_is_rejected():
     with pytest.raises(ValueError, match='terrain_source'):
         TrialConfig(terrain_source='lidar')
+    with pytest.raises(ValueError, match='wheel_loads'):
+        TrialConfig(wheel_loads='torque')
 
 
 def test_the_floor_is_the_plan_alone_and_falls_with_the_limit():
@@ -83,6 +85,10 @@ def test_ablation_rows_add_one_cause_each(capsys):
     # Knowing the bias is no bias leaves only the IMU's noise to drift on between fixes.
     known = next(r for r in rows if r['name'].endswith('known to have no bias'))
     assert known['rms_4.5'] < kalman['rms_4.5']
+    # Knowing each wheel's load exactly takes the wheels' error off at sigma 3 cm (seed 0:
+    # 5.08 against 5.59 %, 2026-12-20; by the axle force sensor 5.02).
+    oracle = next(r for r in rows if r['name'].endswith('(an oracle)'))
+    assert oracle['rms_3.0'] < 0.95 * odometry['rms_3.0']
 
 
 @pytest.mark.e2e  # worker processes

@@ -8,7 +8,8 @@ from asoc_ros.module_kinematics import link_velocity, module_chain
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
 from asoc_ros.path import square
 from asoc_ros.robot_description import RobotDescription
-from asoc_ros.rolling import axle_axes, effort_share, MIN_SHARE, rolling_link_velocity
+from asoc_ros.rolling import (
+    axle_axes, effort_share, load_shares, MIN_SHARE, rolling_link_velocity, wheel_loads)
 from asoc_ros.twist_fit import TwistFit
 import mujoco
 import numpy as np
@@ -104,6 +105,42 @@ def test_effort_shares_split_each_axle_by_its_drive_torque():
                               ROBOT.wheel_radius, ROBOT.l_offset, ROBOT.h, wheel_share=share)
 
 
+def test_load_shares_split_each_axle_by_its_load():
+    share = load_shares([[30.0, 10.0], [0.0, 0.0], [-5.0, 20.0]])
+    np.testing.assert_allclose(share[:2], [[0.75, 0.25], [0.5, 0.5]])
+    assert share[2, 0] == pytest.approx(MIN_SHARE / (1.0 + MIN_SHARE))  # no load: the least
+    # An axle's lateral force is balanced by its load difference: R F_y = (N1 - N2) l / 2.
+    loads = wheel_loads([[0.0, 10.0, 40.0], [0.0, -100.0, 40.0]], 0.2, 0.1)
+    np.testing.assert_allclose(loads, [[25.0, 15.0], [0.0, 70.0]])
+    with pytest.raises(ValueError, match='axle_force'):
+        wheel_loads([[math.nan, 0.0, 1.0]], 0.2, 0.1)
+
+
+def test_the_axle_force_sensor_tells_each_wheels_load_as_mujocos_contacts_do():
+    """wheel_loads of the sensor's reading against MuJoCo's contact forces, sigma 3 cm."""
+    pairs = []
+
+    def on_step(world, t):
+        force = world.read().axle_force
+        pairs.append((wheel_loads(force, ROBOT.l_split, ROBOT.wheel_radius),
+                      wheel_loads(force * [1.0, -1.0, 1.0], ROBOT.l_split, ROBOT.wheel_radius),
+                      world.wheel_normal_forces()))
+
+    run_trial(TrialConfig(sigma_cm=3.0, seed=0, perfect_state=True, noise=False,
+                          planner_acceleration=5.0), trajectory=square(2.0), on_step=on_step)
+    est, mirrored, truth = (np.concatenate([p[k] for p in pairs]).ravel() for k in range(3))
+    corr = np.corrcoef(est, truth)[0, 1]
+    rms = float(np.sqrt(np.mean((est - truth) ** 2)))
+    wrong = np.corrcoef(mirrored, truth)[0, 1]
+    print(f'loads: correlation {corr:.3f} (wheels swapped {wrong:.3f}), RMS {rms:.1f} N '
+          f'against a std of {truth.std():.1f} N')
+    # Measured on 2026-12-20 (seed 0, a 2 m square): 0.87 and 11.2 N against 19.7; the
+    # sensor also feels the axle's own weight and inertia.  The lateral force's moment with
+    # the wrong sign (the wheels swapped) tells nothing: -0.14.
+    assert corr > 0.8 and rms < 0.7 * truth.std(), (corr, rms)
+    assert wrong < 0.2, wrong
+
+
 @pytest.mark.parametrize('num_modules', [3, 4, 6])
 def test_the_float_fit_rolls_as_numpys(num_modules):
     rng = np.random.default_rng(20261219 + num_modules)
@@ -118,10 +155,13 @@ def test_the_float_fit_rolls_as_numpys(num_modules):
                 'rates': (rng.uniform(-2.0, 2.0, 3), rng.uniform(-2.0, 2.0, n),
                           rng.uniform(-2.0, 2.0, n)),
                 'wheel_effort': rng.uniform(-2.0, 2.0, 2 * n) * rng.integers(0, 2, 2 * n)}
-        ref, got = kin.body_twist(**case), fit.body_twist(**case)
-        np.testing.assert_allclose(got.twist, ref.twist, rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(got.residual, ref.residual, rtol=1e-10, atol=1e-12)
-        assert got.slip == pytest.approx(ref.slip, rel=1e-12, abs=1e-15)
+        shares = {'wheel_share': load_shares(rng.uniform(-5.0, 50.0, (n, 2)))}
+        for extra in ({}, shares):  # the torque's shares, or given ones in their place
+            ref, got = kin.body_twist(**case, **extra), fit.body_twist(**case, **extra)
+            np.testing.assert_allclose(got.twist, ref.twist, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(got.residual, ref.residual, rtol=1e-10, atol=1e-12)
+            assert got.slip == pytest.approx(ref.slip, rel=1e-12, abs=1e-15)
+        assert not np.allclose(got.twist, fit.body_twist(**case).twist)  # the shares count
     with pytest.raises(ValueError, match='alpha_rate'):
         fit.body_twist(case['wheel_speeds'], case['alpha'],
                        rates=(np.zeros(3), np.full(n, np.nan), np.zeros(n)))
