@@ -245,19 +245,26 @@ def test_terrain_triangles_are_the_surface_mujoco_collides_with():
 
 
 def test_the_accelerometer_is_the_mean_over_the_period_like_an_imu():
-    """Integrated, the IMU's specific force gives the body's velocity change exactly."""
+    """
+    Integrated over the readings' stamps, the IMU's specific force is the body's velocity.
+
+    As the odometry integrates it, from the first reading on: the first period's values
+    span 8 ms (the reset's state at 0, then the last substep's), and the mean over 10 ms
+    had lost a fifth of the start's acceleration (0.64 cm/s, held for the whole run).
+    """
     from asoc_ros.geometry import quat_to_matrix
     world = World(terrain=TerrainConfig(sigma=0.03, seed=1))
-    reading = world.reset()
-    start = reading.base_linear_velocity.copy()
-    speeds = AsocKinematics(world.robot).wheel_speeds([1.0, 0.4, 0.3], reading.alpha).ravel()
+    last = world.reset()
+    start = last.base_linear_velocity.copy()
+    speeds = AsocKinematics(world.robot).wheel_speeds([1.0, 0.4, 0.3], last.alpha).ravel()
     velocity = start.copy()
     for _ in range(150):  # 1.5 s over rough ground, wheels slipping and bouncing
         world.step(speeds)
         r = world.read()
         velocity += (quat_to_matrix(r.imu_orientation) @ r.imu_linear_acceleration
-                     + world.model.opt.gravity) * world.config.control_period
-    np.testing.assert_allclose(velocity, r.base_linear_velocity, atol=1e-9)
+                     + world.model.opt.gravity) * (r.stamp - last.stamp)
+        np.testing.assert_allclose(velocity, r.base_linear_velocity, atol=1e-9)
+        last = r
     assert np.linalg.norm(velocity - start) > 0.5  # it really moved
 
 

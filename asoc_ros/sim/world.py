@@ -14,7 +14,7 @@ consistent at one instant.
 
 The accelerometer is the exception that makes a reading like a real IMU's: its specific
 force is the *mean* over the last control period (the body's change of velocity between
-two readings, over the period, minus gravity, in the IMU frame), as an IMU's filtered or
+two readings, over the time between them, minus gravity, in the IMU frame), as an IMU's filtered or
 delta-velocity output is.  MuJoCo's accelerometer is instantaneous, and sampled once per
 period it aliases the contact and drive vibrations: integrated, it lost 40 % of the
 body's velocity in the first half second of the square.
@@ -184,6 +184,7 @@ class World:
             mujoco.mj_step(model, data, nstep=settle_steps)
         data.time = 0.0
         mujoco.mj_forward(model, data)
+        self._sensor_time = 0.0  # the forward pass's sensors are the state now
         return self.read()
 
     # ------------------------------------------------------------------ stepping
@@ -218,12 +219,14 @@ class World:
             self._setpoints = values.copy()
             self.data.ctrl[self._actuators] = values
         velocity = self.data.sensordata[self._idx['base_linear_velocity']]
-        before = velocity.copy()
+        before, since = velocity.copy(), self._sensor_time
         mujoco.mj_step(self.model, self.data, nstep=self.config.substeps)
-        # Both velocities are sensor values (pre-step of their last substep), so their
-        # difference is exactly the acceleration integrated over this period.
+        # Both velocities are sensor values, so their difference over the time between
+        # them is exactly the mean acceleration: the period, but 8 ms after a reset, whose
+        # forward pass gave the sensors at 0 and the step the last substep's, at 8 ms.
+        self._sensor_time = self.time - self.config.timestep
         self._mean_acceleration = (self.data.sensordata[self._idx['base_linear_velocity']]
-                                   - before) / self.config.control_period
+                                   - before) / (self._sensor_time - since)
         return self.time
 
     # ------------------------------------------------------------------ reading
@@ -254,8 +257,7 @@ class World:
             rotation = quat_to_matrix(values['imu_orientation'])
             values['imu_linear_acceleration'] = rotation.T @ (self._mean_acceleration
                                                               - self._gravity)
-        stamp = max(0.0, self.time - self.config.timestep) if self.time > 0 else 0.0
-        return Reading(stamp=stamp, **values)
+        return Reading(stamp=self._sensor_time, **values)
 
     def wheel_normal_forces(self) -> np.ndarray:
         """Ground truth: normal contact force on each wheel, N, shape (N, 2)."""
