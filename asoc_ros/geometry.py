@@ -37,7 +37,9 @@ def vertical_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
     attitude: the z row of its rotation matrix times the rates.  It depends on roll and
     pitch only.  On level ground it is the gyro's z rate; tilted by theta, a turn in
     place reads ``cos(theta)`` of it on z, and the roll and pitch rates of a bumpy ride
-    leak into z, which integrated as the heading's rate is a drift.
+    leak into z, which integrated as the heading's rate is a drift.  Nor is this rate the
+    heading's (the yaw of :func:`yaw_of`): that differs by sin(pitch) times the roll rate
+    (doc/paper.md, found on 2026-12-20).
     """
     return float(quat_to_matrix(q)[2] @ np.asarray(angular_velocity, dtype=float))
 

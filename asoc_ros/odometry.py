@@ -56,7 +56,7 @@ class OdometryConfig:
         metres travelled).
     :ivar gyro_yaw_noise: ``yaw_noise`` when the yaw comes from the IMU, and
     :ivar tilt_yaw_noise: its growth per square root of the radians of roll and pitch the
-        body turns through: the vertical rate is taken with a noisy attitude.
+        body turns through: the vertical rate is not the heading's (doc/paper.md).
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
     :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
         re-weighted least squares (0 = plain least squares).
