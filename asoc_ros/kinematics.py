@@ -196,8 +196,9 @@ class AsocKinematics:
             links = module_forward(alpha, omega.reshape(n, 2) * r.wheel_radius,
                                    r.l_offset, r.l_split, beta, gamma).reshape(-1)
         else:
-            share = wheel_share if wheel_share is not None else \
-                None if wheel_effort is None else effort_share(wheel_effort)
+            share = wheel_share
+            if share is None and wheel_effort is not None:
+                share = effort_share(wheel_effort)
             links = rolling_link_velocity(alpha, omega, *rates, r.wheel_radius, r.l_offset,
                                           r.h, beta, gamma, share, r.l_split).reshape(-1)
         twist = self._link_map_pinv @ links

@@ -14,10 +14,10 @@ consistent at one instant.
 
 The accelerometer is the exception that makes a reading like a real IMU's: its specific
 force is the *mean* over the last control period (the body's change of velocity between
-two readings, over the time between them, minus gravity, in the IMU frame), as an IMU's filtered or
-delta-velocity output is.  MuJoCo's accelerometer is instantaneous, and sampled once per
-period it aliases the contact and drive vibrations: integrated, it lost 40 % of the
-body's velocity in the first half second of the square.
+two readings over the time between them, minus gravity, in the IMU frame), as an IMU's
+filtered or delta-velocity output is.  MuJoCo's accelerometer is instantaneous, and
+sampled once per period it aliases the contact and drive vibrations: integrated, it lost
+40 % of the body's velocity in the first half second of the square.
 """
 
 from __future__ import annotations
