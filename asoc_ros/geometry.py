@@ -29,19 +29,24 @@ def yaw_of(q: ArrayLike) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def vertical_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
+def heading_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
     """
-    Return the rate of turn about the world vertical of a body at attitude ``q``.
+    Return the rate of the heading (the yaw of :func:`yaw_of`) of a body at attitude ``q``.
 
     ``angular_velocity`` is in the body frame (a gyro's reading), ``q`` the body's w-x-y-z
-    attitude: the z row of its rotation matrix times the rates.  It depends on roll and
-    pitch only.  On level ground it is the gyro's z rate; tilted by theta, a turn in
-    place reads ``cos(theta)`` of it on z, and the roll and pitch rates of a bumpy ride
-    leak into z, which integrated as the heading's rate is a drift.  Nor is this rate the
-    heading's (the yaw of :func:`yaw_of`): that differs by sin(pitch) times the roll rate
-    (doc/paper.md, found on 2026-12-20).
+    attitude.  The ZYX yaw's rate is (sin(roll) w_y + cos(roll) w_z) / cos(pitch), in the
+    rotation's terms (R[2, 1] w_y + R[2, 2] w_z) / (1 - R[2, 0]^2): it depends on roll and
+    pitch only.  On level ground it is the gyro's z rate; tilted by theta, a turn in place
+    reads cos(theta) of it on z.  The rate about the world vertical (the z row of R times
+    the rates), which the odometry integrated until 2026-12-20, differs from it by
+    sin(pitch) times the roll rate: on a body that rocks, a drift (doc/paper.md).
     """
-    return float(quat_to_matrix(q)[2] @ np.asarray(angular_velocity, dtype=float))
+    r = quat_to_matrix(q)[2]
+    level = 1.0 - r[0] * r[0]  # cos(pitch)^2
+    if not level > 1e-9:
+        raise ValueError(f'a pitch of 90 degrees has no heading (attitude {q})')
+    w = np.asarray(angular_velocity, dtype=float)
+    return float((r[1] * w[1] + r[2] * w[2]) / level)
 
 
 def horizontal_rows(q, yaw: float) -> tuple[list, list]:

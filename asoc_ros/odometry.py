@@ -20,7 +20,7 @@ import math
 from typing import Optional
 
 from asoc_ros.checks import check_numbers
-from asoc_ros.geometry import horizontal_rows, integrate_planar, vertical_rate, wrap_angle
+from asoc_ros.geometry import heading_rate, horizontal_rows, integrate_planar, wrap_angle
 from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
@@ -43,9 +43,9 @@ class OdometryConfig:
 
     :ivar terrain_compensation: Use beta and gamma in the forward kinematics (eq 9).
     :ivar use_gyro: Take the yaw rate from the IMU instead of the wheels.
-    :ivar gyro_vertical: With ``use_gyro``: the heading's rate is the gyro's rate about
-        the world vertical (:func:`asoc_ros.geometry.vertical_rate`, roll and pitch from
-        the IMU's attitude), not its body-z rate.
+    :ivar gyro_vertical: With ``use_gyro``: the heading's rate is the yaw's own, from the
+        gyro's rates and the IMU's roll and pitch (:func:`asoc_ros.geometry.heading_rate`),
+        not the gyro's body-z rate.
     :ivar rolling: With ``use_gyro`` and the joints' rates: the links' velocities from
         the wheels rolling in 3D with their axles' roll, pitch and yaw
         (:func:`asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
@@ -54,9 +54,7 @@ class OdometryConfig:
     :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
     :ivar yaw_noise: The wheels' yaw drift, rad per square root of (radians turned +
         metres travelled).
-    :ivar gyro_yaw_noise: ``yaw_noise`` when the yaw comes from the IMU, and
-    :ivar tilt_yaw_noise: its growth per square root of the radians of roll and pitch the
-        body turns through: the vertical rate is not the heading's (doc/paper.md).
+    :ivar gyro_yaw_noise: ``yaw_noise`` when the yaw comes from the IMU.
     :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
     :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
         re-weighted least squares (0 = plain least squares).
@@ -69,9 +67,8 @@ class OdometryConfig:
 
     terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
     use_gyro: bool = param(True, 'take the yaw rate from /imu/data', name='use_imu')
-    gyro_vertical: bool = param(True, "with use_imu: the yaw rate is the gyro's rate about "
-                                'the world vertical (roll and pitch from /imu/data), not '
-                                'its body z rate')
+    gyro_vertical: bool = param(True, "with use_imu: the yaw's rate from the gyro's rates "
+                                'and the roll and pitch of /imu/data, not its body z rate')
     rolling: bool = param(True, "with use_imu: the wheels' velocities from rolling in 3D "
                           "with their axles' roll, pitch and yaw (the gyro, alpha's and "
                           "beta's joint velocities), not eq 7's plane")
@@ -88,8 +85,6 @@ class OdometryConfig:
                              'travelled)', 0.0, 10.0)
     gyro_yaw_noise: float = param(0.003, "with use_imu: the gyro yaw's drift, rad per "
                                   'sqrt(rad turned + m travelled)', 0.0, 10.0)
-    tilt_yaw_noise: float = param(0.01, "with use_imu: the gyro yaw's drift per sqrt(rad) "
-                                  'of roll and pitch turned through', 0.0, 10.0)
     slip_noise_gain: float = 0.5
     use_accelerometer: bool = param(False, "fuse /imu/data's linear acceleration and "
                                     'attitude into the velocity (slip-aware)')
@@ -106,7 +101,7 @@ class OdometryConfig:
 
     def __post_init__(self) -> None:
         check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'gyro_yaw_noise',
-                                         'tilt_yaw_noise', 'slip_noise_gain', 'robust_scale'))
+                                         'slip_noise_gain', 'robust_scale'))
 
 
 class OdometryEstimator:
@@ -166,8 +161,8 @@ class OdometryEstimator:
         :param gamma: wheel inclination (N, 2), used only with terrain compensation.
         :param angular_velocity: The IMU's rates (3,), body frame, rad/s, used when
             ``use_gyro``: the heading turns at their z component, or, with
-            ``gyro_vertical`` and ``attitude``, at their component about the world
-            vertical (what that is worth on rough terrain: doc/paper.md, the ablation).
+            ``gyro_vertical`` and ``attitude``, at the yaw's own rate (what that is worth
+            on rough terrain: doc/paper.md, the ablation).
         :param weights: Per-module weights (N,), e.g. from the axle loads, or None.
         :param specific_force: IMU linear acceleration (3,), body frame, m/s^2, used
             with ``use_accelerometer`` (with ``attitude``).
@@ -202,17 +197,17 @@ class OdometryEstimator:
                                         wheel_effort if contact else None,
                                         wheel_share if contact else None)
         vx, vy, omega = solution.twist
-        tilt = None  # with the gyro's yaw: the roll and pitch rate, rad/s
+        gyro = False  # the yaw from the IMU's rates
         if self.config.use_gyro and angular_velocity is not None:
             rates = np.asarray(angular_velocity, float)
             if rates.shape != (3,) or not np.isfinite(rates).all():
                 raise ValueError(f'angular_velocity must be (3,) and finite, got {rates}')
-            omega, tilt = float(rates[2]), math.hypot(float(rates[0]), float(rates[1]))
+            omega, gyro = float(rates[2]), True
             if self.config.gyro_vertical and attitude is not None:
                 q = np.asarray(attitude, float)
                 if q.shape != (4,) or not np.isfinite(q).all():
                     raise ValueError(f'attitude must be (4,) and finite, got {q}')
-                omega = vertical_rate(rates, q)
+                omega = heading_rate(rates, q)
         if self.inertial is not None:
             vx, vy = self._inertial_velocity(vx, vy, omega, dt, solution.slip,
                                              specific_force, attitude)
@@ -232,8 +227,7 @@ class OdometryEstimator:
         # so the std grows with its square root, as wheel odometry errors do.
         q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
         turned = abs(omega) * dt + dist
-        q_yaw = cfg.yaw_noise ** 2 * turned if tilt is None else (
-            cfg.gyro_yaw_noise ** 2 * turned + cfg.tilt_yaw_noise ** 2 * tilt * dt)
+        q_yaw = (cfg.gyro_yaw_noise if gyro else cfg.yaw_noise) ** 2 * turned
         if self.inertial is None:
             jac = np.array([[1.0, 0.0, -dy], [0.0, 1.0, dx], [0.0, 0.0, 1.0]])
             process = np.diag([q_xy, q_xy, q_yaw]) + 1e-12 * np.eye(3)

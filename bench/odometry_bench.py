@@ -34,7 +34,7 @@ HALF = (('wheel_contact', False),)
 VARIANTS = (('wheels, eq 7 planar', PLANAR), ('wheels, 3D, half each', HALF),
             ('wheels, 3D (default)', ()), ('Kalman IMU velocity', KALMAN))
 SIGMAS = (0.0, 3.0, 4.5)
-EARLIER = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02), ('tilt_yaw_noise', 0.0))
+EARLIER = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02))
 
 
 def predict_times(odometry: tuple, calls: int = 5000):

@@ -96,12 +96,17 @@ def test_dead_reckoning_is_exact_for_a_velocity_that_grows_linearly():
     assert odom.pose[0] == pytest.approx(1.0 * dt)  # after a reset: no start velocity
 
 
-def test_the_gyro_yaw_drifts_with_the_distance_and_the_rocking_not_the_wheels_noise():
-    """With the IMU's yaw: gyro_yaw_noise per sqrt(m), tilt_yaw_noise per sqrt(rad rocked)."""
+def test_the_gyro_yaw_drifts_with_the_distance_not_the_wheels_noise_nor_the_rocking():
+    """
+    With the IMU's yaw: gyro_yaw_noise per sqrt(m), the same while the body rocks.
+
+    The heading integrates the yaw's own rate, so the rocking no longer drifts it (the
+    vertical rate did, modelled by a tilt_yaw_noise until 2026-12-20).
+    """
     kin = AsocKinematics(ROBOT)
     alpha, dt = np.zeros(4), 0.01
     wheels = kin.wheel_speeds([1.0, 0.0, 0.0], alpha)
-    config = OdometryConfig(gyro_yaw_noise=0.003, tilt_yaw_noise=0.01, yaw_noise=0.02)
+    config = OdometryConfig(gyro_yaw_noise=0.003, yaw_noise=0.02)
     grown = {}
     for name, rates in (('wheels', None), ('level', [0.0, 0.0, 0.0]),
                         ('rocking', [0.3, -0.4, 0.0])):  # 0.5 rad/s of roll and pitch
@@ -112,7 +117,7 @@ def test_the_gyro_yaw_drifts_with_the_distance_and_the_rocking_not_the_wheels_no
         grown[name] = odom.covariance[2, 2] - before
     assert grown['wheels'] == pytest.approx(0.02 ** 2 * 1.0, abs=1e-9)
     assert grown['level'] == pytest.approx(0.003 ** 2 * 1.0, abs=1e-9)
-    assert grown['rocking'] == pytest.approx(0.003 ** 2 + 0.01 ** 2 * 0.5, abs=1e-9)
+    assert grown['rocking'] == pytest.approx(grown['level'], abs=1e-12)
 
 
 def test_fixes_move_map_to_odom_and_never_the_dead_reckoning():
@@ -314,15 +319,15 @@ def test_imu_velocity_carries_a_skid_the_wheels_miss_and_learns_the_bias():
         fused.predict(still, alpha, dt, specific_force=[0.0, np.nan, 9.8], attitude=level)
 
 
-def test_a_tilted_gyro_turns_the_heading_at_its_rate_about_the_vertical():
+def test_a_tilted_gyro_turns_the_heading_at_the_yaws_rate():
     """A turn in place at 0.5 rad/s on a 20 degree slope: the gyro's z reads cos(20) of it."""
-    from asoc_ros.geometry import axis_angle_quaternion, quat_to_matrix, vertical_rate
+    from asoc_ros.geometry import axis_angle_quaternion, heading_rate, quat_to_matrix
     robot = RobotDescription()
     dt, rate, tilt = 0.01, 0.5, math.radians(20.0)
     attitude = axis_angle_quaternion((1.0, 0.0, 0.0), tilt)  # rolled, heading 0
     gyro = quat_to_matrix(attitude).T @ np.array([0.0, 0.0, rate])  # body-frame reading
     assert gyro[2] == pytest.approx(rate * math.cos(tilt))
-    assert vertical_rate(gyro, attitude) == pytest.approx(rate)
+    assert heading_rate(gyro, attitude) == pytest.approx(rate)
     still, alpha = np.zeros(robot.num_wheels), np.zeros(robot.num_modules)
     vertical = OdometryEstimator(robot)
     body_z = OdometryEstimator(robot, OdometryConfig(gyro_vertical=False))

@@ -97,22 +97,22 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     The normalised error squared of the estimate (/odom's covariance, which Nav2 reads).
 
     Near 2 for x-y and the body velocity and at most 1 for the yaw where the covariance
-    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro) and a gyro
-    yaw that ignores the rocking are the negative controls.
+    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro) and a yaw
+    integrated from the gyro's body z rate are the negative controls.
     """
     from asoc_ros.closed_loop import run_many
-    earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02), ('tilt_yaw_noise', 0.0))
-    variants = {'default': (), 'earlier': earlier, 'no tilt': (('tilt_yaw_noise', 0.0),)}
+    earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02))
+    variants = {'default': (), 'earlier': earlier, 'body z': (('gyro_vertical', False),)}
     configs = [TrialConfig(sigma_cm=sigma, seed=seed, planner_acceleration=5.0, odometry=ov)
                for ov in variants.values() for sigma in (3.0, 4.5) for seed in range(3)]
     results = run_many(configs, 2, False)
     nees = {(name, sigma): np.mean([r.nees for r in results if r.config.odometry == ov
                                     and r.config.sigma_cm == sigma], axis=0)
             for name, ov in variants.items() for sigma in (3.0, 4.5)}
-    # Measured 2026-12-20: x-y 1.85 / 2.10, yaw 0.30 / 0.73, velocity 1.08 / 1.46 at 3 /
+    # Measured 2026-12-20: x-y 1.91 / 2.24, yaw 0.18 / 0.24, velocity 1.07 / 1.43 at 3 /
     # 4.5 cm (the slip residual alone as the velocity's: 18.3 / 9.2).
     for sigma in (3.0, 4.5):
         xy, yaw, velocity = nees['default', sigma]
         assert 1.4 < xy < 2.8 and yaw < 1.2 and 0.5 < velocity < 3.0, (sigma, nees)
-        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.61
-    assert nees['no tilt', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.67
+        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.60
+    assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.52
