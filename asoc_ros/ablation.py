@@ -12,8 +12,8 @@ Table III sigma, with the same seeds (no rclpy):
 3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
    then the same with each wheel's share of its axle's rolling by its load, as the axle's
    force sensor gives it and as MuJoCo's contacts do (what per-wheel contact is worth);
-   the same with the heading turned at the gyro's body z rate instead of its rate
-   about the world vertical (``gyro_vertical`` off, the odometry before 2026-12-17); the
+   the same with the heading turned at the gyro's body z rate instead of the yaw's
+   own rate (``gyro_vertical`` off, the odometry before 2026-12-17); the
    same with the IMU's acceleration fused into the velocity
    (``use_accelerometer``): an ideal IMU carrying the velocity, the same IMU with a
    0.05 m/s^2 bias (a MEMS part's), and that bias estimated from the wheels; then the

@@ -2,8 +2,8 @@
 ``ros2 run asoc_ros odometry``: dead reckoning fused with absolute position fixes.
 
 Subscribes ``/joint_states`` (wheel speeds, alpha, beta), ``terrain_inclination``
-(optional: terrain-compensated kinematics), ``/imu/data`` (optional: its rate about the
-world vertical turns the heading) and ``/position_fix``; publishes ``odom``
+(optional: terrain-compensated kinematics), ``/imu/data`` (optional: its rates and
+attitude turn the heading at the yaw's own rate) and ``/position_fix``; publishes ``odom``
 (nav_msgs/Odometry: the fused pose in ``map_frame``, the twist in ``base_link``, both with
 their covariances), the least-squares slip residual on ``/diagnostics`` and, with
 ``publish_tf``, REP-105's two transforms on ``/tf``: ``odom -> base_link`` (dead
