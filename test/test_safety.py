@@ -50,6 +50,20 @@ def test_quaternions_are_checked_then_normalised():
                 (math.nan, 0, 0, 1)):
         with pytest.raises(ValueError):
             yaw_of_quaternion(*bad)
+    with pytest.raises(ValueError, match='non-finite'):
+        unit_quaternion(1.0, math.inf, 0.0, 0.0)
+
+
+def test_a_quaternion_is_normalised_to_the_bit_as_numpy_does():
+    """Replay and lockstep compare bits: the float check must round as ``q / norm(q)``."""
+    from asoc_ros.geometry import yaw_of
+    rng = np.random.default_rng(3)
+    for _ in range(5000):
+        q = rng.normal(size=4)
+        q *= (1.0 + 1e-3 * rng.normal()) / np.linalg.norm(q)
+        expected = q / np.linalg.norm(q)
+        assert unit_quaternion(*q).tolist() == expected.tolist()
+        assert yaw_of_quaternion(*q) == yaw_of(expected)
 
 
 def test_joint_values_and_terrain_angles_beyond_physics_are_faults():
