@@ -41,12 +41,14 @@ def heading_rate(angular_velocity: ArrayLike, q: ArrayLike) -> float:
     the rates), which the odometry integrated until 2026-12-20, differs from it by
     sin(pitch) times the roll rate: on a body that rocks, a drift (doc/paper.md).
     """
-    r = quat_to_matrix(q)[2]
-    level = 1.0 - r[0] * r[0]  # cos(pitch)^2
+    # The rotation's bottom row alone, on floats: the odometry calls this every joint state.
+    w, x, y, z = (float(v) for v in q)
+    r0, r1, r2 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    level = 1.0 - r0 * r0  # cos(pitch)^2
     if not level > 1e-9:
-        raise ValueError(f'a pitch of 90 degrees has no heading (attitude {q})')
-    w = np.asarray(angular_velocity, dtype=float)
-    return float((r[1] * w[1] + r[2] * w[2]) / level)
+        raise ValueError(f'a pitch of 90 degrees has no heading (attitude {list(q)})')
+    _, rate_y, rate_z = (float(v) for v in angular_velocity)
+    return (r1 * rate_y + r2 * rate_z) / level
 
 
 def horizontal_rows(q, yaw: float) -> tuple[list, list]:
