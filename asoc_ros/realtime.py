@@ -53,3 +53,60 @@ def _rtprio() -> str:
     import resource
     soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
     return 'unlimited' if soft == resource.RLIM_INFINITY else str(soft)
+
+
+class AnswerLatency:
+    """
+    How long after each joint state the first wheel command came, in wall time.
+
+    A histogram in 0.1 ms bins up to 1 s (the last bin also holds everything later), so a
+    sim running for days keeps a fixed size.  A state that no command followed before the
+    next one was sent (a miss in ``answered_in_time``) is answered by the next command
+    too, and counts with its whole delay: the tail shows how late the misses were, not
+    only that they were late.  States still unanswered after ``max_pending`` more sends
+    (the graph stopped answering) are dropped, not counted.
+    """
+
+    BIN_S = 1e-4
+    BINS = 10_000
+
+    def __init__(self, max_pending: int = 100) -> None:
+        self.counts = [0] * self.BINS
+        self._pending: list[float] = []
+        self._max_pending = max_pending
+
+    def sent(self, now: float) -> None:
+        """Note a joint state sent at wall time ``now`` (s, monotonic)."""
+        if len(self._pending) >= self._max_pending:
+            del self._pending[0]
+        self._pending.append(now)
+
+    def answered(self, now: float) -> None:
+        """Note a wheel command that arrived at ``now``: it answers every pending state."""
+        last = self.BINS - 1
+        for t in self._pending:
+            self.counts[min(last, max(0, int((now - t) / self.BIN_S)))] += 1
+        self._pending.clear()
+
+    def percentiles(self, ps, since: Optional[list] = None) -> list[float]:
+        """
+        Return the latencies (ms) below which ``ps`` percent of the answers fell.
+
+        Each is a bin's upper edge (0.1 ms resolution).  ``since``: ``counts`` copied
+        earlier, to take only what came after it.  NaN where nothing was answered.
+        """
+        counts = self.counts if since is None else [a - b for a, b in
+                                                    zip(self.counts, since)]
+        total = sum(counts)
+        out = []
+        for p in ps:
+            if total == 0:
+                out.append(float('nan'))
+                continue
+            need, seen = p / 100.0 * total, 0
+            for k, c in enumerate(counts):
+                seen += c
+                if seen >= need and seen > 0:
+                    out.append(round((k + 1) * self.BIN_S * 1e3, 1))
+                    break
+        return out

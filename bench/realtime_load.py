@@ -241,7 +241,8 @@ def launch_layout() -> dict:
         print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
               "DDS's participant teardown and were killed (as ros2 launch escalates)")
     result['wall_s'] = time.monotonic() - start
-    result['summary'] = {'answered_pct': None, 'joint_states_skipped': None}
+    result['summary'] = {'answered_pct': None, 'joint_states_skipped': None,
+                         'answer_ms_p50': None, 'answer_ms_p99': None}
     return result
 
 
@@ -290,7 +291,8 @@ def main() -> int:
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
           f'{RUNS} real-time runs per row, {LOADED_RUNS} loaded')
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
-          f'{"answered in time":>22} {"follower ticks":>15} {"skipped":>8}')
+          f'{"answered in time":>22} {"follower ticks":>15} {"skipped":>8} '
+          f'{"answer ms p50 / p99":>20}')
     for name, reports in rows:
         rms = [r['ground_truth']['rms_pct_body'] for r in reports]
         scored = [len(r['trace']['t']) / ticks * 100 for r in reports]
@@ -301,9 +303,15 @@ def main() -> int:
         # States the sim skipped catching up after a hold-up (all runs; sim_paced.py).
         skipped = [r['summary'].get('joint_states_skipped') for r in reports]
         skips = f'{sum(skipped):8d}' if None not in skipped else f'{"-":>8}'
+        # How long after its joint state the wheel command came (the sim's wall clock):
+        # the median run's median and the worst run's 99th percentile.
+        p50 = [r['summary'].get('answer_ms_p50') for r in reports]
+        p99 = [r['summary'].get('answer_ms_p99') for r in reports]
+        late = (f'{sorted(p50)[len(p50) // 2]:9.1f} / {max(p99):.1f}' if None not in p50 + p99
+                else f'{"not reported":>20}')
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% {told} '
-              f'{min(scored):8.1f}-{max(scored):.1f}% {skips}')
+              f'{min(scored):8.1f}-{max(scored):.1f}% {skips} {late:>20}')
     print(f'the VM, a bare 1 kHz sleeper without ROS for {seconds:.1f} s (10 ms periods '
           'with < 3 ms left / with none; longest gap):')
     print(f'  {"its check, a 50 ms sleep in 1 s":<40} {control[0]:6.2f} % / {control[1]:5.2f} %; '

@@ -36,6 +36,8 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     assert first['rms_pct_body'] == second['rms_pct_body']
     assert first['contour_rms_pct_body'] == second['contour_rms_pct_body']
     assert first['answered_pct'] >= 99.9 and second['answered_pct'] >= 99.9
+    # How long the graph took to answer (wall time, so not the same twice): recorded.
+    assert 0.0 < first['answer_ms_p50'] <= first['answer_ms_p99'] < 1000.0, first
     # The same configuration headless: the same seeds, the same nodes' cores, the same
     # rounding of stamps and headings on the wire: the same numbers to the last digit.
     headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,

@@ -1,4 +1,5 @@
 """Real-time scheduling of a process (tier 1: no rclpy)."""
+import math
 import os
 import subprocess
 import sys
@@ -34,3 +35,33 @@ def test_a_granted_policy_holds_for_the_threads_started_after_it():
         assert out[1:] == ['SCHED_FIFO 10', 'SCHED_FIFO 10']
     else:  # refused: said, and nothing changed
         assert 'refused' in out[0] and out[1:] == ['SCHED_OTHER 0', 'SCHED_OTHER 0']
+
+
+def test_answer_latency_counts_each_state_from_its_send_to_the_first_command():
+    latency = realtime.AnswerLatency()
+    t = 0.0
+    for k in range(100):
+        latency.sent(t)
+        if k != 50:  # state 50 goes unanswered until the command for state 51
+            latency.answered(t + 0.00205)
+        t += 0.010
+    # 99 answers 2.05 ms after their states; state 50's came 12.05 ms after it.
+    p50, p98, p100 = latency.percentiles((50, 98, 100))
+    assert p50 == p98 == 2.1
+    assert p100 == 12.1
+    assert sum(latency.counts) == 100
+
+
+def test_answer_latency_since_a_snapshot_and_its_negative_controls():
+    latency = realtime.AnswerLatency(max_pending=3)
+    latency.answered(0.5)  # no state sent yet: answers nothing
+    assert sum(latency.counts) == 0 and math.isnan(latency.percentiles((50,))[0])
+    for t in (1.0, 1.01, 1.02, 1.03, 1.04):  # five sends, only the last three kept
+        latency.sent(t)
+    snapshot = list(latency.counts)
+    latency.answered(1.04535)
+    assert sum(latency.counts) == 3
+    assert latency.percentiles((100,), since=snapshot) == [25.4]
+    latency.sent(2.0)
+    latency.answered(5.0)  # later than the histogram reaches: its last bin
+    assert latency.percentiles((100,)) == [1000.0]

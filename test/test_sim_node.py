@@ -149,9 +149,11 @@ def test_bad_commands_are_rejected_while_publishing_continues(sim):
     probe.send([2.0] * 8)
     assert wait_for(lambda: np.all(node.world.setpoints == 2.0), 10.0)
     before = probe.count['/joint_states']
+    answers = sum(node.answer_latency.counts)
     for bad in ([1.0] * 7, [float('nan')] + [1.0] * 7, [float('inf')] * 8, []):
         probe.send(bad)
     assert wait_for(lambda: node.commands_rejected >= 4, 10.0)
+    assert sum(node.answer_latency.counts) == answers  # a rejected command answers nothing
     assert wait_for(lambda: probe.count['/joint_states'] > before + 20, 10.0)
     np.testing.assert_array_equal(node.world.setpoints, 2.0)  # the last good one, held
 
@@ -303,6 +305,11 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         speed = (sim.world.time - sim_start) / (time.monotonic() - wall_start)
         assert sim.world.time >= sim_start + 4.0, 'the sim did not reach 4 s in 60 s'
         assert sim.commands_received - received > 40  # answering, far faster than the timeout
+        # Each answer timed from its joint state (what bringup and bench/realtime_load.py
+        # report): a controller in the same executor takes milliseconds, not seconds.
+        assert sum(sim.answer_latency.counts) > 40
+        p50, p99 = sim.answer_latency.percentiles((50, 99))
+        assert 0.0 < p50 <= p99 < 1000.0, (p50, p99)
         assert sim.command_timeouts == 0, f'braked at {speed:.2f}x real time'
         assert np.all(np.abs(sim.world.setpoints) > 0.1)  # and the wheels are driven
     finally:

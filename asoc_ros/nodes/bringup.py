@@ -245,6 +245,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     # The sim's own counts (what it sent and got over the topics), for the report only.
     sent0, got0, skipped0 = (sim.joint_states_sent, sim.answered_in_time,
                              sim.joint_states_skipped) if sim else (0, 0, 0)
+    latency0 = list(sim.answer_latency.counts) if sim else None
     deadline = start + args.timeout
     while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -252,6 +253,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     sent, got, skipped = (sim.joint_states_sent - sent0, sim.answered_in_time - got0,
                           sim.joint_states_skipped - skipped0) if sim else (0, 0, 0)
     answered = min(100.0, 100.0 * got / sent) if sent else 0.0
+    p50, p99 = sim.answer_latency.percentiles((50, 99), latency0) if sim else (None, None)
     if not follower.finished:
         print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
         return 1
@@ -271,12 +273,14 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
           f'{", lockstep" if args.lockstep else ", order " + args.order}); '
           f'{answered:.1f} % of {sent} joint '
           'states answered by a wheel command before the next one'
-          f'{f" ({skipped} skipped while the sim caught up)" if skipped else ""}')
+          f'{f" ({skipped} skipped while the sim caught up)" if skipped else ""}; the '
+          f'command came {p50} ms after its joint state (median), {p99} ms (99th percentile)')
     print(f'Path plot: {png}')
     print(json.dumps({'rms_pct_body': scored['rms_pct_body'],
                       'contour_rms_pct_body': scored['contour_rms_pct_body'],
                       'answered_pct': round(answered, 2), 'joint_states_sent': sent,
-                      'joint_states_skipped': skipped}))
+                      'joint_states_skipped': skipped, 'answer_ms_p50': p50,
+                      'answer_ms_p99': p99}))
     return 0
 
 

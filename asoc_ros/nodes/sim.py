@@ -37,6 +37,7 @@ from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
 from asoc_ros.nodes.sim_paced import PacedStepping
+from asoc_ros.realtime import AnswerLatency
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.lockstep import LockstepGate
 from asoc_ros.sim.noise import PositionFixSource, SensorNoise
@@ -86,6 +87,7 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         self.commands_received = 0  # good wheel commands (not the watchdog's)
         self.joint_states_sent = 0
         self.answered_in_time = 0  # joint states a command followed before the next one
+        self.answer_latency = AnswerLatency()  # and how long after them it came
         self.joint_states_skipped = 0  # paced: superseded before they were sent
         self._commands_at_send: Optional[int] = None
         self._paused = params.start_paused
@@ -163,11 +165,13 @@ class SimNode(LockstepStepping, PacedStepping, Node):
                 f'wheel command {float(np.max(np.abs(command))):.3g} rad/s beyond the drive '
                 f'limit robot.max_wheel_speed = {limit} rad/s: clamped', 2.0)
             command = np.clip(command, -limit, limit)
+        arrived = time.monotonic()  # before the lock: the step holds it, not the graph
         with self._lock:
             if self._off_terrain:
                 return  # stopped until ~/reset
             if not is_watchdog(msg):
                 self.commands_received += 1
+                self.answer_latency.answered(arrived)
             self._command = command
             self.watchdog.feed(self.world.time, time.monotonic())
             # A watchdog's zeros answer no step: they brake, and the wait goes on.
@@ -267,6 +271,7 @@ class SimNode(LockstepStepping, PacedStepping, Node):
             throttled(self, 'error', f'sensor messages failed: {exc}', 1.0)
             return []
         self.joint_states_sent += 1
+        self.answer_latency.sent(time.monotonic())
         if self._commands_at_send is not None \
                 and self.commands_received > self._commands_at_send:
             self.answered_in_time += 1
