@@ -257,8 +257,12 @@ def _verdict(reports: list, headless: float) -> str:
 
 def main() -> int:
     planned = PlannerConfig().acceleration
+    start = time.monotonic()
     headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
                                      planner_acceleration=planned)).metrics.rms_pct_body
+    # The same Python and physics without ROS: how fast the VM is in this run (it varies
+    # 2-3x between spells, and a graph that takes 5 ms a period in one takes 9 in another).
+    headless_s = time.monotonic() - start
     ticks = int(round((square().duration + TAIL_S) / 0.01)) + 1  # 100 Hz, both ends
     rows = [('lockstep', [bringup('--lockstep')])]
     seconds = ticks * 0.01  # as long as a run's path
@@ -288,8 +292,10 @@ def main() -> int:
         hog.join(timeout=5)
     layout = [launch_layout() for _ in range(RUNS)]
     rows.append(('real time, idle, every node its own process', layout))
-    print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline); '
-          f'{RUNS} real-time runs per row, {LOADED_RUNS} loaded')
+    simulated = (ticks - 1) * 0.01
+    print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline), '
+          f'{headless_s:.1f} s of wall time for {simulated:.1f} s ({simulated / headless_s:.1f}x '
+          f"real time: the VM's speed); {RUNS} real-time runs per row, {LOADED_RUNS} loaded")
     print(f'{"graph":<42} {"RMS % (each run)":>24} {"mean vs headless":>17} '
           f'{"answered in time":>22} {"follower ticks":>15} {"skipped":>8} '
           f'{"answer ms p50 / p99":>20}')
