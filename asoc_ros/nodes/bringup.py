@@ -35,7 +35,7 @@ from asoc_ros.nodes.graph_start import (
 )
 from asoc_ros.nodes.lean_executor import LeanExecutor
 from asoc_ros.nodes.main import (
-    drop_qos_event_handlers, freeze_startup_objects, teardown_deadline
+    drop_qos_event_handlers, freeze_startup_objects, share_clock, teardown_deadline
 )
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
@@ -311,6 +311,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         # beats one executor thread per node (GIL contention) and rclpy's
         # multi-threaded executor (which starves timers).
         executor = LeanExecutor() if args.executor == 'lean' else SingleThreadedExecutor()
+        share_clock(graph.sim, graph.nodes)  # one /clock subscription, not five
         for node in graph.nodes:
             drop_qos_event_handlers(node)
             executor.add_node(node)

@@ -16,6 +16,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.time_source import TimeSource
 
 #: Seconds the node's teardown may take before the process leaves without it.
 TEARDOWN_TIMEOUT_S = 5.0
@@ -139,3 +140,29 @@ def drop_qos_event_handlers(node: Node) -> int:
             removed += 1
         entity.event_handlers = []  # destroy_publisher/_subscription walk this list
     return removed
+
+
+def share_clock(carrier: Node, nodes: Sequence[Node]) -> Optional[TimeSource]:
+    """
+    Drive the clock of every node in ``nodes`` on sim time from one ``/clock`` subscription.
+
+    Each node on ``use_sim_time`` subscribes to ``/clock`` itself; composed in one
+    executor, that is one more take and callback a step per node, five in bringup, for the
+    same message (about 8 % of a lockstep run's wall time, 2026-12-23).  Here one time
+    source, subscribed through ``carrier`` (bringup's sim, whose own clock is the wall's),
+    sets every such node's clock, and each node's own subscription is removed.  The clocks
+    still follow the ``/clock`` topic, so nothing is shared that a node on another host
+    would not get.  A node's ``use_sim_time`` still switches its own clock between sim and
+    wall time.  Returns the shared time source, or None if no node is on sim time.
+    """
+    timed = [n for n in nodes if n.get_parameter('use_sim_time').value]
+    if not timed:
+        return None
+    shared = TimeSource(node=carrier)
+    shared.ros_time_is_active = True  # subscribes to /clock through the carrier
+    for node in timed:
+        # rclpy keeps a node's time source private; detach_node only drops its /clock
+        # subscription (its clock and parameter callback stay).
+        node._time_source.detach_node()
+        shared.attach_clock(node.get_clock())
+    return shared
