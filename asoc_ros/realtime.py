@@ -15,6 +15,9 @@ limits.conf``); Linux caps real-time threads at 95 % of each CPU
 
 from __future__ import annotations
 
+from bisect import bisect_left
+from collections import deque
+from itertools import accumulate
 import os
 from typing import Optional
 
@@ -72,13 +75,10 @@ class AnswerLatency:
 
     def __init__(self, max_pending: int = 100) -> None:
         self.counts = [0] * self.BINS
-        self._pending: list[float] = []
-        self._max_pending = max_pending
+        self._pending: deque[float] = deque(maxlen=max_pending)  # the oldest drops out
 
     def sent(self, now: float) -> None:
         """Note a joint state sent at wall time ``now`` (s, monotonic)."""
-        if len(self._pending) >= self._max_pending:
-            del self._pending[0]
         self._pending.append(now)
 
     def answered(self, now: float) -> None:
@@ -88,25 +88,19 @@ class AnswerLatency:
             self.counts[min(last, max(0, int((now - t) / self.BIN_S)))] += 1
         self._pending.clear()
 
-    def percentiles(self, ps, since: Optional[list] = None) -> list[float]:
+    def percentiles(self, ps, since: Optional[list] = None) -> list[Optional[float]]:
         """
         Return the latencies (ms) below which ``ps`` percent of the answers fell.
 
         Each is a bin's upper edge (0.1 ms resolution).  ``since``: ``counts`` copied
-        earlier, to take only what came after it.  NaN where nothing was answered.
+        earlier, to take only what came after it.  None where nothing was answered.
         """
         counts = self.counts if since is None else [a - b for a, b in
                                                     zip(self.counts, since)]
-        total = sum(counts)
-        out = []
-        for p in ps:
-            if total == 0:
-                out.append(float('nan'))
-                continue
-            need, seen = p / 100.0 * total, 0
-            for k, c in enumerate(counts):
-                seen += c
-                if seen >= need and seen > 0:
-                    out.append(round((k + 1) * self.BIN_S * 1e3, 1))
-                    break
-        return out
+        cumulative = list(accumulate(counts))
+        total = cumulative[-1]
+        if total == 0:
+            return [None] * len(ps)
+        # The first bin whose running count reaches p % of the answers (at least one).
+        return [round((bisect_left(cumulative, max(p / 100.0 * total, 1)) + 1)
+                      * self.BIN_S * 1e3, 1) for p in ps]

@@ -1,5 +1,4 @@
 """Real-time scheduling of a process (tier 1: no rclpy)."""
-import math
 import os
 import subprocess
 import sys
@@ -55,7 +54,7 @@ def test_answer_latency_counts_each_state_from_its_send_to_the_first_command():
 def test_answer_latency_since_a_snapshot_and_its_negative_controls():
     latency = realtime.AnswerLatency(max_pending=3)
     latency.answered(0.5)  # no state sent yet: answers nothing
-    assert sum(latency.counts) == 0 and math.isnan(latency.percentiles((50,))[0])
+    assert sum(latency.counts) == 0 and latency.percentiles((50, 99)) == [None, None]
     for t in (1.0, 1.01, 1.02, 1.03, 1.04):  # five sends, only the last three kept
         latency.sent(t)
     snapshot = list(latency.counts)

@@ -253,8 +253,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     sent, got, skipped = (sim.joint_states_sent - sent0, sim.answered_in_time - got0,
                           sim.joint_states_skipped - skipped0) if sim else (0, 0, 0)
     answered = min(100.0, 100.0 * got / sent) if sent else 0.0
-    p50, p99 = [None if v != v else v for v in  # NaN (nothing answered): JSON's null
-                sim.answer_latency.percentiles((50, 99), latency0)] if sim else (None, None)
+    p50, p99 = sim.answer_latency.percentiles((50, 99), latency0) if sim else (None, None)
     if not follower.finished:
         print(f'bringup: the path did not finish within {args.timeout} s', file=sys.stderr)
         return 1

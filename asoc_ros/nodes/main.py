@@ -148,7 +148,7 @@ def share_clock(carrier: Node, nodes: Sequence[Node]) -> Optional[TimeSource]:
 
     Each node on ``use_sim_time`` subscribes to ``/clock`` itself; composed in one
     executor, that is one more take and callback a step per node, five in bringup, for the
-    same message (about 8 % of a lockstep run's wall time, 2026-12-23).  Here one time
+    same message (shared, 7 of 10 alternated lockstep runs were faster, 2026-12-23).  Here one time
     source, subscribed through ``carrier`` (bringup's sim, whose own clock is the wall's),
     sets every such node's clock, and each node's own subscription is removed.  The clocks
     still follow the ``/clock`` topic, so nothing is shared that a node on another host
