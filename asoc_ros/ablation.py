@@ -4,7 +4,7 @@ Where the tracking error comes from: the ablation table (executable ``ablation``
 Each row adds one source of error to the one above it, on the paper's square at each
 Table III sigma, with the same seeds (no rclpy):
 
-1. the **floor**: the planned reference (|a| <= A per axis) driven perfectly, scored
+1. the **floor**: the planned reference (|a| <= A, the friction circle) driven perfectly, scored
    against the paper's timed path; no simulation, the same at every sigma;
 2. the planned follower on MuJoCo with **perfect state** (the follower and the
    controller's frame get the true pose) and true terrain angles: what execution adds
@@ -145,7 +145,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--seeds', type=int, default=5, help='terrain seeds per cell')
     parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
     parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
-                        metavar='A', help='per-axis limit of the planned rows, m/s^2')
+                        metavar='A', help='acceleration limit of the planned rows, m/s^2')
     parser.add_argument('--json', action='store_true', help='print the rows as JSON only')
     args = parser.parse_args(argv)
     if args.seeds < 1 or not args.planner > 0.0:

@@ -60,7 +60,8 @@ class TrialConfig:
     :ivar imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
         paper's "simple dead reckoning" from the wheels alone.
     :ivar planner_acceleration: > 0: the planned follower (:mod:`asoc_ros.planning`) with
-        this per-axis limit, m/s^2; 0: the paper's reference and follower.
+        this acceleration limit (the friction circle), m/s^2; 0: the paper's reference and
+        follower.
     :ivar planner_gain: The planned follower's position gain, 1/s (None: its default).
     :ivar perfect_state: The follower and the controller's frame get MuJoCo's true pose
         instead of the odometry estimate (the ablation's "perfect state" row).

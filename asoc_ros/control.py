@@ -18,6 +18,11 @@ from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
 import numpy as np
 
+#: g / sqrt(2), m/s^2: a per-axis acceleration limit at which no command asks the wheels
+#: for more than mu g in total (Coulomb mu = 1, the sim's).  At 5 m/s^2 (until 2026-12-23)
+#: the limiter cut the planned follower's feedback in every corner (doc/paper.md).
+FRICTION_ACCELERATION = 6.9
+
 
 @dataclasses.dataclass(frozen=True)
 class AxisLimits:
@@ -47,8 +52,8 @@ class ControllerConfig:
         singular at 90 degrees.
     """
 
-    linear_x: AxisLimits = nested(lambda: AxisLimits(3.0, 5.0), 'linear.x.')
-    linear_y: AxisLimits = nested(lambda: AxisLimits(3.0, 5.0), 'linear.y.')
+    linear_x: AxisLimits = nested(lambda: AxisLimits(3.0, FRICTION_ACCELERATION), 'linear.x.')
+    linear_y: AxisLimits = nested(lambda: AxisLimits(3.0, FRICTION_ACCELERATION), 'linear.y.')
     angular_z: AxisLimits = nested(lambda: AxisLimits(3.0, 6.0), 'angular.z.')
     max_wheel_speed: float = param(40.0, 'wheel speed saturation, rad/s', 0.1, 1000.0)
     terrain_compensation: bool = param(True, 'eq 9 with terrain angles (false: flat eq 8)',

@@ -144,7 +144,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         help='where the Fig. 10 / 11 PNGs go')
     parser.add_argument('--no-plots', action='store_true')
     parser.add_argument('--planner', type=float, default=0.0, metavar='A',
-                        help='Table III with the planned follower, per-axis limit A m/s^2 '
+                        help='Table III with the planned follower, |a| <= A m/s^2 '
                              '(0: the paper reference and follower)')
     parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
                         help="Table III with the odometry's velocity carried by the IMU "
@@ -195,8 +195,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if 'table_3' in output:
         _print_table_three(output['table_3'])
         if args.planner > 0.0:
-            print(f'(planned follower: reference planned with |a| <= {args.planner} m/s^2 '
-                  'per axis)')
+            print(f'(planned follower: reference planned with |a| <= {args.planner} m/s^2)')
         print()
     if 'table_4' in output:
         _print_table_four(output['table_4'])

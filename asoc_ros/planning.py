@@ -2,32 +2,48 @@
 A reference that plans with the robot's limits: the layer above Fig. 8 (no rclpy).
 
 The paper's desired point turns each 90 degree corner instantly and starts at full speed
-from rest, which no robot can follow.  :func:`plan_reference` finds, per axis, the
-double-integrator trajectory closest to that desired point (least squares over the whole
-path, the error the paper scores) whose acceleration never exceeds ``acceleration``:
+from rest, which no robot can follow.  :func:`plan_reference` finds the double-integrator
+trajectory closest to that desired point (least squares over the whole path, the error
+the paper scores) whose acceleration stays inside the friction circle, ``|a| <= A``:
 
-    minimise  sum_k |p_k - r(t_k)|^2 + lambda sum_k a_k^2 dt   over  |a_k| <= A,
+    minimise  sum_k |p_k - r(t_k)|^2 + lambda sum_k |a_k|^2 dt   over  |a_k| <= A,
     p_{k+1} = p_k + v_k dt + a_k dt^2 / 2,  v_{k+1} = v_k + a_k dt,  p_0 = r(0), v_0 = 0.
 
-Why A = 5 m/s^2 per axis: with Coulomb mu = 1 the wheels give at most g = 9.81 m/s^2 in
-total, so per-axis limits must keep the vector sum sqrt(2) A below that (A <= 6.9); the
-drive torque limit (10 N m / R = 100 N per wheel, 800 N on 22 kg: 36 m/s^2) does not bind.
-It is also the controller's own ``linear.*.max_acceleration``.  The planned follower then
-feeds the planned velocity forward (``lead_time`` ahead, for the inner loop's lag) and
-feeds back the planned position on the estimate, so Fig. 8 is the inner loop unchanged.
+Why A = g / sqrt(2) = 6.9 m/s^2 (:data:`FRICTION_ACCELERATION`): with Coulomb mu = 1 the
+wheels give at most g = 9.81 m/s^2 in total.  The controller limits each axis
+(``linear.x`` / ``linear.y.max_acceleration``, as ros2_controllers do), and at g / sqrt(2)
+per axis no command it passes asks for more than mu g.  The plan's circle of the same
+radius lies inside that square, so the limiter never cuts the plan, only the feedback,
+and the plan keeps 30 % of mu g in reserve for slopes, lifted wheels and feedback.  The
+drive torque limit (10 N m / R = 100 N per wheel, 800 N on 22 kg: 36 m/s^2) does not
+bind.  Until 2026-12-23 the plan had a box, 5 m/s^2 per axis (``limit: box``): its corners
+already asked for 5 sqrt(2) = 7.1 m/s^2, while its start from rest, along one axis, got
+5, and the start is most of the floor (3.79 % of the body against 2.47 % in the circle;
+doc/paper.md).  The planned follower feeds the planned velocity forward (``lead_time``
+ahead, for the inner loop's lag) and feeds back the planned position on the estimate, so
+Fig. 8 is the inner loop unchanged.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import functools
 import math
 from typing import Optional
 
+from asoc_ros.control import FRICTION_ACCELERATION
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.params import param
 from asoc_ros.path import Trajectory
 import numpy as np
+
+
+class AccelerationLimit(str, enum.Enum):
+    """The shape of the plan's acceleration limit."""
+
+    DISK = 'disk'  # |a| <= A in any direction: the friction circle
+    BOX = 'box'    # |a_x|, |a_y| <= A each (up to sqrt(2) A in the corners)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,7 +51,8 @@ class PlannerConfig:
     """
     The planned follower, the ROS graph's default (``acceleration`` 0: the paper's).
 
-    :ivar acceleration: Per-axis acceleration limit of the plan, m/s^2 (module docstring).
+    :ivar acceleration: Acceleration limit of the plan, m/s^2 (module docstring).
+    :ivar limit: Its shape: the friction circle, or per axis (the plan until 2026-12-23).
     :ivar lead_time: The planned velocity is fed forward this far ahead, s: 0.09 of 0.08,
         0.09, 0.1 and 0.12 took the most off on seeds 0-4 with perfect state and with
         the odometry, and did so on seeds 5-9 too (2026-12-20; doc/paper.md).
@@ -43,15 +60,19 @@ class PlannerConfig:
     :ivar dt: Planning step, s.
     """
 
-    acceleration: float = param(5.0, 'plan the reference with this per-axis acceleration '
-                                'limit, m/s^2 (0: the paper reference, corners turned at once)',
-                                0.0, 20.0)
+    acceleration: float = param(FRICTION_ACCELERATION, 'plan the reference with this '
+                                'acceleration limit, m/s^2 (0: the paper reference, corners '
+                                'turned at once)', 0.0, 20.0)
+    limit: AccelerationLimit = param(AccelerationLimit.DISK, "the limit's shape: disk (|a| "
+                                     'in any direction, the friction circle) or box (per axis)')
     lead_time: float = param(0.09, 'planned velocity feed-forward lead, s', 0.0, 2.0)
     position_gain: float = param(6.0, 'feedback gain on the planned position, 1/s', 0.0,
                                  100.0)
     dt: float = 0.05
 
     def __post_init__(self) -> None:
+        if not isinstance(self.limit, AccelerationLimit):
+            object.__setattr__(self, 'limit', AccelerationLimit(self.limit))
         if not (self.acceleration >= 0.0 and self.lead_time >= 0.0
                 and self.position_gain >= 0.0 and self.dt > 0.0):
             raise ValueError('planner acceleration, lead_time and gain must be >= 0')
@@ -99,10 +120,47 @@ def _plan_axis(reference: tuple, dt: float, acceleration: float,
                       method='bvls').x  # an active-set method: exact (trf stops short)
 
 
-def plan_reference(trajectory: Trajectory, acceleration: float, dt: float = 0.05,
-                   tail: float = 1.0, smoothing: float = 1e-3) -> PlannedReference:
+@functools.lru_cache(maxsize=16)
+def _plan_disk(reference: tuple, dt: float, acceleration: float,
+               smoothing: float) -> np.ndarray:
     """
-    Plan the reference closest to ``trajectory`` with ``|a| <= acceleration`` per axis.
+    Return the (steps, 2) accelerations of the least-squares plan with ``|a_k| <= A``.
+
+    ADMM on ``a = z``, ``z`` in the disks: the a-step is the unconstrained least squares
+    (one Cholesky factor for all iterations), the z-step projects each step's
+    acceleration onto its disk.  Gradient methods need about 10^5 iterations here (the
+    double integrator makes the problem stiff); ADMM with rho = 20 lambda dt (twenty times
+    the Hessian's smallest eigenvalue) converges in about 300, 40 ms for the square.
+    """
+    from scipy.linalg import cho_factor, cho_solve
+    rel = np.asarray(reference)
+    steps = len(rel) - 1
+    matrix = effect_matrix(steps, dt)
+    rho = 20.0 * smoothing * dt
+    factor = cho_factor(matrix.T @ matrix + (smoothing * dt + rho) * np.eye(steps))
+    rhs = matrix.T @ rel[1:]
+    z = np.zeros((steps, 2))
+    u = np.zeros((steps, 2))
+    for _ in range(20000):
+        a = cho_solve(factor, rhs + rho * (z - u))
+        w = a + u
+        z_new = w / np.maximum(np.hypot(w[:, 0], w[:, 1]) / acceleration, 1.0)[:, None]
+        u += a - z_new
+        done = (np.abs(a - z_new).max() < 1e-10 * acceleration
+                and np.abs(z_new - z).max() < 1e-10 * acceleration)
+        z = z_new
+        if done:
+            return z
+    raise RuntimeError('the disk-limited plan did not converge')  # never seen
+
+
+def plan_reference(trajectory: Trajectory, acceleration: float, dt: float = 0.05,
+                   tail: float = 1.0, smoothing: float = 1e-3,
+                   limit: AccelerationLimit = AccelerationLimit.DISK) -> PlannedReference:
+    """
+    Plan the reference closest to ``trajectory`` with ``|a| <= acceleration``.
+
+    ``limit`` DISK bounds the acceleration's length, BOX each axis apart.
 
     Solved for the path relative to its first point (cached), so the same shape planned
     again elsewhere costs nothing.  ``smoothing`` weighs ``sum a^2 dt`` against the squared
@@ -120,8 +178,11 @@ def plan_reference(trajectory: Trajectory, acceleration: float, dt: float = 0.05
     ref, _ = trajectory.sample(times)
     origin = ref[0]
     rel = ref - origin
-    acc = np.column_stack([_plan_axis(tuple(np.round(rel[:, i], 12)), dt, acceleration,
-                                      smoothing) for i in (0, 1)])
+    if AccelerationLimit(limit) is AccelerationLimit.DISK:
+        acc = _plan_disk(tuple(map(tuple, np.round(rel, 12))), dt, acceleration, smoothing)
+    else:
+        acc = np.column_stack([_plan_axis(tuple(np.round(rel[:, i], 12)), dt,
+                                          acceleration, smoothing) for i in (0, 1)])
     velocity = np.vstack([np.zeros(2), np.cumsum(acc, axis=0) * dt])
     # The same recursion forwards: exact positions of the planned accelerations.
     position = np.zeros((steps + 1, 2))
@@ -148,7 +209,7 @@ class PlannedFollower:
         self.config = config
         self.yaw_gain = yaw_gain
         self.reference = reference if reference is not None else plan_reference(
-            trajectory, config.acceleration, config.dt)
+            trajectory, config.acceleration, config.dt, limit=config.limit)
 
     def command(self, t: float, pose: np.ndarray):
         """Inertial-frame velocity (2,) and yaw rate for estimated pose (x, y, yaw) at t."""

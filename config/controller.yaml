@@ -18,10 +18,10 @@ controller:
     linear:
       x:
         max_velocity: 3.0  # velocity limit
-        max_acceleration: 5.0  # acceleration limit
+        max_acceleration: 6.9  # acceleration limit
       y:
         max_velocity: 3.0  # velocity limit
-        max_acceleration: 5.0  # acceleration limit
+        max_acceleration: 6.9  # acceleration limit
     angular:
       z:
         max_velocity: 3.0  # velocity limit

@@ -270,7 +270,8 @@ def test_the_controller_refuses_bad_input_and_keeps_its_last_command(bad):
     with pytest.raises(ValueError):
         ctrl.update(**{**good, **bad})
     second = ctrl.update(**good)  # one more acceleration step from the first command
-    assert second.twist[0] == pytest.approx(first.twist[0] + 0.05)
+    step = ctrl.config.linear_x.max_acceleration * good['dt']
+    assert second.twist[0] == pytest.approx(first.twist[0] + step)
     # Angles beyond max_tilt are clipped to it, not refused (a steep slope is real).
     steep = ctrl.update(**{**good, 'beta': np.full(4, 1.5)})
     np.testing.assert_array_equal(

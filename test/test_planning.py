@@ -1,7 +1,7 @@
 """The planned reference: limits held, optimal, and what it buys (tier 1: no rclpy)."""
-from asoc_ros.path import square, tracking_errors
+from asoc_ros.path import square, tracking_errors, Trajectory
 from asoc_ros.planning import (
-    _plan_axis, plan_reference, PlannedFollower, PlannerConfig
+    _plan_axis, AccelerationLimit, plan_reference, PlannedFollower, PlannerConfig
 )
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ pytestmark = pytest.mark.unit
 
 @pytest.fixture(scope='module')
 def planned():
-    return square(), plan_reference(square(), 5.0)
+    return square(), plan_reference(square(), 5.0, limit=AccelerationLimit.BOX)
 
 
 def test_plan_respects_the_limit_starts_at_rest_and_integrates_exactly(planned):
@@ -60,7 +60,7 @@ def test_a_higher_limit_lowers_the_floor_and_the_plan_moves_with_the_path():
         floors.append(tracking_errors(plan.times[scored], plan.position[scored], trajectory,
                                       1.0).rms_pct_body)
     assert floors[0] > floors[1] > floors[2] > 0.5
-    assert 3.0 < floors[1] < 5.0  # the physical floor at 5 m/s^2: about 3.8 % of the body
+    assert 3.0 < floors[1] < 5.0  # the floor in the 5 m/s^2 circle: about 3.9 % of the body
     plan = plan_reference(trajectory, 5.0)
     jumps = np.abs(np.diff(np.diff(plan.velocity, axis=0), axis=0)) / plan.times[1]
     assert (jumps > 5.0).sum() <= 2  # smoothing: no +A / -A chatter along the sides
@@ -74,7 +74,8 @@ def test_a_higher_limit_lowers_the_floor_and_the_plan_moves_with_the_path():
 
 def test_planned_follower_feeds_the_plan_forward_and_back(planned):
     trajectory, plan = planned
-    config = PlannerConfig(acceleration=5.0, lead_time=0.1, position_gain=6.0)
+    config = PlannerConfig(acceleration=5.0, lead_time=0.1, position_gain=6.0,
+                           limit=AccelerationLimit.BOX)
     follower = PlannedFollower(trajectory, config)
     p, _ = plan.sample(2.0)
     _, v_ahead = plan.sample(2.1)
@@ -85,3 +86,61 @@ def test_planned_follower_feeds_the_plan_forward_and_back(planned):
     assert omega == 0.0
     _, v_end = plan.sample(plan.times[-1] + 1.0)
     assert np.all(v_end == 0.0)
+
+
+def _objective(plan, trajectory, smoothing=1e-3):
+    """Return the planner's cost, from the plan's own positions and velocities."""
+    dt = plan.times[1] - plan.times[0]
+    ref, _ = trajectory.sample(plan.times)
+    acc = np.diff(plan.velocity, axis=0) / dt
+    return (np.sum((plan.position[1:] - ref[1:]) ** 2)
+            + smoothing * dt * np.sum(acc ** 2)), acc
+
+
+def test_disk_plan_keeps_the_friction_circle_and_lies_between_the_boxes():
+    """Box(A / sqrt 2) is inside the disk, which is inside box(A): so are their optima."""
+    trajectory = square()
+    disk = plan_reference(trajectory, 6.9)
+    cost, acc = _objective(disk, trajectory)
+    norms = np.hypot(acc[:, 0], acc[:, 1])
+    assert norms.max() <= 6.9 + 1e-6
+    assert norms.max() > 6.85  # the start and the corners press on the circle
+    np.testing.assert_allclose(disk.velocity[0], 0.0)
+    dt = disk.times[1]
+    again = disk.position[:-1] + disk.velocity[:-1] * dt + 0.5 * acc * dt * dt
+    np.testing.assert_allclose(disk.position[1:], again, atol=1e-9)
+    outer, _ = _objective(plan_reference(trajectory, 6.9, limit=AccelerationLimit.BOX),
+                          trajectory)
+    inner, _ = _objective(plan_reference(trajectory, 6.9 / np.sqrt(2),
+                                         limit=AccelerationLimit.BOX), trajectory)
+    assert outer < cost < inner
+
+
+def test_disk_plan_is_optimal_and_on_one_axis_is_the_box_plan():
+    """KKT on the disk: zero gradient inside, the gradient along -a on the circle."""
+    trajectory = square()
+    plan = plan_reference(trajectory, 6.9)
+    dt = plan.times[1]
+    ref, _ = trajectory.sample(plan.times)
+    acc = np.diff(plan.velocity, axis=0) / dt
+    steps = len(acc)
+    # d cost / d a_j = sum over k > j of 2 (p_k - r_k) dt^2 (k - j - 1/2) + 2 lambda dt a_j
+    err = plan.position[1:] - ref[1:]
+    k = np.arange(1, steps + 1)[:, None]
+    j = np.arange(steps)[None, :]
+    effect = np.where(j < k, dt * dt * (k - j - 0.5), 0.0)
+    gradient = 2 * effect.T @ err + 2e-3 * dt * acc
+    scale = np.abs(gradient).max()
+    norms = np.hypot(acc[:, 0], acc[:, 1])
+    inside = norms < 6.9 - 1e-3
+    assert np.abs(gradient[inside]).max() < 1e-4 * scale
+    on = ~inside
+    along = np.sum(gradient[on] * acc[on], axis=1) / norms[on]
+    across = gradient[on, 0] * acc[on, 1] - gradient[on, 1] * acc[on, 0]
+    assert np.all(along <= 1e-4 * scale)  # pushing outward, held by the circle
+    assert np.abs(across / norms[on]).max() < 1e-4 * scale
+    line = Trajectory([[0.0, 0.0], [4.5, 0.0]], 1.5)
+    np.testing.assert_allclose(
+        plan_reference(line, 6.9).position,
+        plan_reference(line, 6.9, limit=AccelerationLimit.BOX).position, atol=1e-6)
+    assert PlannerConfig(limit='box').limit is AccelerationLimit.BOX

@@ -50,7 +50,7 @@ class TrialSettings:
 
     :ivar sigma_cm: Terrain roughness, cm.
     :ivar seed: Terrain, sensor noise and position fix seed.
-    :ivar planner_acceleration: The planned follower's per-axis limit, m/s^2 (0: paper's).
+    :ivar planner_acceleration: The planned follower's acceleration limit, m/s^2 (0: paper's).
     :ivar planner_gain: The planned follower's position gain, 1/s.
     :ivar torque_limit: Wheel drive torque limit, N m.
     :ivar friction: Wheel-terrain Coulomb friction.

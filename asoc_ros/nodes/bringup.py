@@ -117,7 +117,7 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         'the Kalman filter), the sim giving its accelerometer a bias of std '
                         'BIAS m/s^2 (0.05: a MEMS part)')
     parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
-                        metavar='A', help='plan the reference with |a| <= A m/s^2 per axis '
+                        metavar='A', help='plan the reference with |a| <= A m/s^2 '
                         '(default %(default)s; 0: the paper reference and follower)')
     parser.add_argument('--no-tf', action='store_true',
                         help='no /tf, /tf_static or /robot_description (state publisher off)')

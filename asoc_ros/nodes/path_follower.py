@@ -59,7 +59,8 @@ class PathFollowerNode(Node):
             # Before any subscription: a node others can see takes their messages at once
             # (solving takes a second or two; meanwhile the odom would queue and be dropped).
             self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
-                                              params.planner.acceleration, params.planner.dt)
+                                              params.planner.acceleration, params.planner.dt,
+                                              limit=params.planner.limit)
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Odometry, 'odom', self._on_odom, any_qos)
         if gt_topic:
