@@ -136,7 +136,7 @@ def _plan_disk(reference: tuple, dt: float, acceleration: float,
     rel = np.asarray(reference)
     steps = len(rel) - 1
     matrix = effect_matrix(steps, dt)
-    rho = 20.0 * smoothing * dt
+    rho = 20.0 * max(smoothing, 1e-4) * dt  # (without smoothing: as for lambda = 1e-4)
     factor = cho_factor(matrix.T @ matrix + (smoothing * dt + rho) * np.eye(steps))
     rhs = matrix.T @ rel[1:]
     z = np.zeros((steps, 2))
@@ -151,7 +151,7 @@ def _plan_disk(reference: tuple, dt: float, acceleration: float,
         z = z_new
         if done:
             return z
-    raise RuntimeError('the disk-limited plan did not converge')  # never seen
+    raise RuntimeError('the disk-limited plan did not converge in 20000 iterations')
 
 
 def plan_reference(trajectory: Trajectory, acceleration: float, dt: float = 0.05,

@@ -25,8 +25,11 @@ from _timing import call_times
 from asoc_ros.ablation import KALMAN
 from asoc_ros.closed_loop import run_many, TrialConfig
 from asoc_ros.odometry import OdometryConfig, OdometryEstimator
+from asoc_ros.planning import PlannerConfig
 from asoc_ros.robot_description import load_robot_description
 import numpy as np
+
+PLANNED = PlannerConfig().acceleration  # the ROS graph's default plan
 
 ROBOT = load_robot_description()
 PLANAR = (('rolling', False),)
@@ -59,7 +62,7 @@ def predict_times(odometry: tuple, calls: int = 5000):
 
 
 def accuracy(seeds: int = 3, sigmas=SIGMAS):
-    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=5.0, odometry=odometry,
+    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=PLANNED, odometry=odometry,
                            accel_bias=0.05)
                for _, odometry in VARIANTS for s in sigmas for k in range(seeds)]
     results = iter(run_many(configs, progress=False))
@@ -77,7 +80,7 @@ def accuracy(seeds: int = 3, sigmas=SIGMAS):
 def consistency(seeds: int = 3, sigmas=SIGMAS, interval: float = 2.0):
     """Return {sigma: (NEES default, NEES earlier, drift RMS over ``interval``, cm)}."""
     rows = (((), True), (EARLIER, True), ((), False))  # default, earlier, no fixes
-    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=5.0, odometry=odometry,
+    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=PLANNED, odometry=odometry,
                            absolute_position=fixes)
                for odometry, fixes in rows for s in sigmas for k in range(seeds)]
     results = iter(run_many(configs, progress=False))
