@@ -133,24 +133,29 @@ def _plan_disk(reference: tuple, dt: float, acceleration: float,
     the Hessian's smallest eigenvalue) converges in about 300, 40 ms for the square.
     """
     from scipy.linalg import cho_factor, cho_solve
+    from threadpoolctl import threadpool_limits
     rel = np.asarray(reference)
     steps = len(rel) - 1
     matrix = effect_matrix(steps, dt)
     rho = 20.0 * max(smoothing, 1e-4) * dt  # (without smoothing: as for lambda = 1e-4)
-    factor = cho_factor(matrix.T @ matrix + (smoothing * dt + rho) * np.eye(steps))
-    rhs = matrix.T @ rel[1:]
-    z = np.zeros((steps, 2))
-    u = np.zeros((steps, 2))
-    for _ in range(20000):
-        a = cho_solve(factor, rhs + rho * (z - u))
-        w = a + u
-        z_new = w / np.maximum(np.hypot(w[:, 0], w[:, 1]) / acceleration, 1.0)[:, None]
-        u += a - z_new
-        done = (np.abs(a - z_new).max() < 1e-10 * acceleration
-                and np.abs(z_new - z).max() < 1e-10 * acceleration)
-        z = z_new
-        if done:
-            return z
+    tolerance = 1e-10 * acceleration
+    # One BLAS thread: OpenBLAS's product and Cholesky round differently on one thread and
+    # on two, so the plan (and every trial after it) would depend on OMP_NUM_THREADS.
+    with threadpool_limits(limits=1, user_api='blas'):
+        factor = cho_factor(matrix.T @ matrix + (smoothing * dt + rho) * np.eye(steps))
+        rhs = matrix.T @ rel[1:]
+        z = np.zeros((steps, 2))
+        u = np.zeros((steps, 2))
+        for _ in range(20000):
+            a = cho_solve(factor, rhs + rho * (z - u))
+            w = a + u
+            z_new = w / np.maximum(np.hypot(w[:, 0], w[:, 1]) / acceleration, 1.0)[:, None]
+            u += a - z_new
+            done = (np.abs(a - z_new).max() < tolerance
+                    and np.abs(z_new - z).max() < tolerance)
+            z = z_new
+            if done:
+                return z
     raise RuntimeError('the disk-limited plan did not converge in 20000 iterations')
 
 

@@ -144,3 +144,18 @@ def test_disk_plan_is_optimal_and_on_one_axis_is_the_box_plan():
         plan_reference(line, 6.9).position,
         plan_reference(line, 6.9, limit=AccelerationLimit.BOX).position, atol=1e-6)
     assert PlannerConfig(limit='box').limit is AccelerationLimit.BOX
+
+
+def test_disk_plan_has_the_same_bits_on_any_number_of_blas_threads():
+    """One BLAS thread rounds a product unlike two (OpenBLAS); the plan must not differ."""
+    from asoc_ros.planning import _plan_disk
+    from threadpoolctl import threadpool_limits
+    trajectory = square()
+    times = np.arange(261) * 0.05
+    ref, _ = trajectory.sample(times)
+    rel = tuple(map(tuple, np.round(ref - ref[0], 12)))
+    plans = []
+    for threads in (1, 2):
+        with threadpool_limits(limits=threads, user_api='blas'):
+            plans.append(_plan_disk.__wrapped__(rel, 0.05, 6.9, 1e-3))
+    np.testing.assert_array_equal(plans[0], plans[1])

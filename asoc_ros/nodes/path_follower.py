@@ -57,7 +57,7 @@ class PathFollowerNode(Node):
         self._shape_plan = None  # the plan depends only on the path's shape: solve it now
         if params.planner.acceleration > 0.0:
             # Before any subscription: a node others can see takes their messages at once
-            # (solving takes a second or two; meanwhile the odom would queue and be dropped).
+            # (solving takes 0.1-0.5 s; meanwhile the odom would queue and be dropped).
             self._shape_plan = plan_reference(self._trajectory(0.0, 0.0),
                                               params.planner.acceleration, params.planner.dt,
                                               limit=params.planner.limit)
