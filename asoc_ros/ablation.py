@@ -114,7 +114,7 @@ def ablation_table(seeds: int, workers: int = 0, progress: bool = True,
                     for s in sigmas_cm for k in range(seeds)]
     results = run_many(configs, workers, progress)
     floor = round(floor_pct(acceleration), 3)
-    rows = [{'name': f'floor: the plan (|a| <= {acceleration:g} m/s^2) driven perfectly',
+    rows = [{'name': f'floor: the plan (a <= {acceleration:g} m/s^2) driven perfectly',
              **{f'rms_{s}': floor for s in sigmas_cm}, **{f'std_{s}': 0.0 for s in sigmas_cm}}]
     for i, (name, _) in enumerate(VARIANTS):
         row = {'name': name}

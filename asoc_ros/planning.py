@@ -63,8 +63,9 @@ class PlannerConfig:
     acceleration: float = param(FRICTION_ACCELERATION, 'plan the reference with this '
                                 'acceleration limit, m/s^2 (0: the paper reference, corners '
                                 'turned at once)', 0.0, 20.0)
-    limit: AccelerationLimit = param(AccelerationLimit.DISK, "the limit's shape: disk (|a| "
-                                     'in any direction, the friction circle) or box (per axis)')
+    limit: AccelerationLimit = param(AccelerationLimit.DISK, "the limit's shape: disk (on "
+                                     "the acceleration's length: the friction circle) or box "
+                                     '(on each axis)')
     lead_time: float = param(0.09, 'planned velocity feed-forward lead, s', 0.0, 2.0)
     position_gain: float = param(6.0, 'feedback gain on the planned position, 1/s', 0.0,
                                  100.0)
