@@ -72,8 +72,6 @@ class PlannerConfig:
     dt: float = 0.05
 
     def __post_init__(self) -> None:
-        if not isinstance(self.limit, AccelerationLimit):
-            object.__setattr__(self, 'limit', AccelerationLimit(self.limit))
         if not (self.acceleration >= 0.0 and self.lead_time >= 0.0
                 and self.position_gain >= 0.0 and self.dt > 0.0):
             raise ValueError('planner acceleration, lead_time and gain must be >= 0')

@@ -1,4 +1,5 @@
 """The planned reference: limits held, optimal, and what it buys (tier 1: no rclpy)."""
+from asoc_ros.params import build
 from asoc_ros.path import square, tracking_errors, Trajectory
 from asoc_ros.planning import (
     _plan_axis, AccelerationLimit, plan_reference, PlannedFollower, PlannerConfig
@@ -7,6 +8,18 @@ import numpy as np
 import pytest
 
 pytestmark = pytest.mark.unit
+
+
+def _effect_by_recursion(steps, dt):
+    """Return p_k's response to a unit a_j, built apart from the planner's effect_matrix."""
+    effect = np.zeros((steps, steps))
+    for j in range(steps):
+        v = p = 0.0
+        for k in range(steps):
+            unit = 1.0 if k == j else 0.0
+            p, v = p + v * dt + 0.5 * unit * dt * dt, v + unit * dt
+            effect[k, j] = p
+    return effect
 
 
 @pytest.fixture(scope='module')
@@ -31,16 +44,7 @@ def test_plan_is_the_least_squares_optimum_under_the_box(planned):
     trajectory, plan = planned
     dt = plan.times[1] - plan.times[0]
     ref, _ = trajectory.sample(plan.times)
-    # Built here independently of the planner's effect_matrix: p by the recursion itself.
-    steps = len(ref) - 1
-    effect = np.zeros((steps, steps))
-    for j in range(steps):
-        a = np.zeros(steps)
-        a[j] = 1.0
-        v = p = 0.0
-        for k in range(steps):
-            p, v = p + v * dt + 0.5 * a[k] * dt * dt, v + a[k] * dt
-            effect[k, j] = p
+    effect = _effect_by_recursion(len(ref) - 1, dt)
     for axis in (0, 1):
         a = _plan_axis(tuple(np.round(ref[:, axis] - ref[0, axis], 12)), dt, 5.0, 1e-3)
         gradient = effect.T @ (effect @ a - (ref[1:, axis] - ref[0, axis])) + 1e-3 * dt * a
@@ -123,13 +127,8 @@ def test_disk_plan_is_optimal_and_on_one_axis_is_the_box_plan():
     dt = plan.times[1]
     ref, _ = trajectory.sample(plan.times)
     acc = np.diff(plan.velocity, axis=0) / dt
-    steps = len(acc)
-    # d cost / d a_j = sum over k > j of 2 (p_k - r_k) dt^2 (k - j - 1/2) + 2 lambda dt a_j
     err = plan.position[1:] - ref[1:]
-    k = np.arange(1, steps + 1)[:, None]
-    j = np.arange(steps)[None, :]
-    effect = np.where(j < k, dt * dt * (k - j - 0.5), 0.0)
-    gradient = 2 * effect.T @ err + 2e-3 * dt * acc
+    gradient = 2 * _effect_by_recursion(len(acc), dt).T @ err + 2e-3 * dt * acc
     scale = np.abs(gradient).max()
     norms = np.hypot(acc[:, 0], acc[:, 1])
     inside = norms < 6.9 - 1e-3
@@ -143,7 +142,10 @@ def test_disk_plan_is_optimal_and_on_one_axis_is_the_box_plan():
     np.testing.assert_allclose(
         plan_reference(line, 6.9).position,
         plan_reference(line, 6.9, limit=AccelerationLimit.BOX).position, atol=1e-6)
-    assert PlannerConfig(limit='box').limit is AccelerationLimit.BOX
+    # A ROS value becomes the enum through the parameters' one mechanism, or is refused.
+    assert build(PlannerConfig, {'limit': 'box'}).limit is AccelerationLimit.BOX
+    with pytest.raises(ValueError, match='limit must be one of'):
+        build(PlannerConfig, {'limit': 'circle'})
 
 
 def test_disk_plan_has_the_same_bits_on_any_number_of_blas_threads():
