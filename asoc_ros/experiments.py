@@ -2,7 +2,9 @@
 The paper's simulation study (§VI, Tables III and IV), headless: no DDS.
 
 Each cell is a set of closed-loop trials (:mod:`asoc_ros.closed_loop`: the nodes' core
-objects in the graph's order), over terrain seeds, scored as the paper scores them.
+objects in the graph's order), over terrain seeds, scored as the paper scores them.  The
+follower is the ROS graph's (the planned reference, ``PlannerConfig``'s limit) unless
+``--planner 0`` asks for the paper's reference and follower, the paper's setting.
 
 Executable ``experiments``: ``experiments --table 3 --seeds 3 --json``.
 """
@@ -19,6 +21,7 @@ from typing import Optional, Sequence
 from asoc_ros.closed_loop import run_many, TrialConfig, TrialResult
 from asoc_ros.code_version import physics_versions
 from asoc_ros.node_parameters import TerrainSource
+from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 import numpy as np
 
@@ -34,6 +37,7 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True,
     """
     Table III: RMS error per sigma (absolute position on, perfect terrain knowledge).
 
+    ``planner_acceleration``: as :class:`TrialConfig`'s (0: the paper's follower).
     ``accelerometer``: the odometry's velocity carried by the IMU (``use_accelerometer``),
     whose accelerometer has a bias of this std, m/s^2; None: the wheels'.
     """
@@ -51,20 +55,22 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True,
         rows.append({'sigma_cm': s, 'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(contour.mean()), 3),
+                     'planner_acceleration': planner_acceleration,
                      'paper_rms_pct_body': PAPER_TABLE_III[s]})
     return rows, results
 
 
 def table_four(seeds: int, workers: int = 0, progress: bool = True,
-               sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False):
+               sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False,
+               planner_acceleration: float = 0.0):
     """
     Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
 
-    By default with the paper's wheel-only dead reckoning (``imu_yaw`` False).
+    By default with the paper's wheel-only dead reckoning (``imu_yaw`` False) and follower.
     """
     combos = [(True, True), (True, False), (False, True), (False, False)]
     configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t,
-                           imu_yaw=imu_yaw)
+                           imu_yaw=imu_yaw, planner_acceleration=planner_acceleration)
                for a, t in combos for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -72,7 +78,7 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
         runs = [r for r in results if (r.config.absolute_position, r.config.terrain) == (a, t)]
         rms = np.array([r.metrics.rms_pct_body for r in runs])
         rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
-                     'imu_yaw': imu_yaw,
+                     'imu_yaw': imu_yaw, 'planner_acceleration': planner_acceleration,
                      'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(np.mean(
@@ -81,9 +87,11 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
     return rows, results
 
 
-def estimator_table(seeds: int, workers: int = 0, progress: bool = True):
+def estimator_table(seeds: int, workers: int = 0, progress: bool = True,
+                    planner_acceleration: float = 0.0):
     """Compare the force-sensor terrain estimator with ground truth, per sigma (fixes on)."""
-    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE)
+    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE,
+                           planner_acceleration=planner_acceleration)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -143,15 +151,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--out-dir', type=Path, default=Path('out/experiments'),
                         help='where the Fig. 10 / 11 PNGs go')
     parser.add_argument('--no-plots', action='store_true')
-    parser.add_argument('--planner', type=float, default=0.0, metavar='A',
-                        help='Table III with the planned follower, |a| <= A m/s^2 '
-                             '(0: the paper reference and follower)')
+    parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
+                        metavar='A', help='every table with the planned follower, |a| <= A '
+                        "m/s^2, the ROS graph's default (0: the paper's reference and "
+                        "follower, the paper's setting)")
     parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
                         help="Table III with the odometry's velocity carried by the IMU "
                              '(use_accelerometer), its accelerometer biased by std BIAS m/s^2')
     args = parser.parse_args(argv)
-    if args.seeds < 1:
-        parser.error('--seeds must be >= 1')
+    if args.seeds < 1 or not 0.0 <= args.planner <= 20.0:
+        parser.error('--seeds must be >= 1 and --planner in [0, 20]')
     start = time.monotonic()
     output = {}
     progress = not args.json or sys.stderr.isatty()
@@ -166,11 +175,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         args.out_dir / 'fig10_square_by_sigma.png',
                         'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
     if args.table in ('4', 'all'):
-        rows, results = table_four(args.seeds, args.workers, progress)
+        rows, results = table_four(args.seeds, args.workers, progress,
+                                   planner_acceleration=args.planner)
         output['table_4'] = rows
         if args.table == 'all':
             output['table_4_imu'], _ = table_four(args.seeds, args.workers, progress,
-                                                  imu_yaw=True)
+                                                  imu_yaw=True,
+                                                  planner_acceleration=args.planner)
         if not args.no_plots:
             firsts = [next(r for r in results
                            if (r.config.absolute_position, r.config.terrain) == k)
@@ -180,7 +191,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             plot_trials(firsts, labels, args.out_dir / 'fig11_knowledge.png',
                         f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
     if args.table in ('estimator', 'all'):
-        rows, _ = estimator_table(args.seeds, args.workers, progress)
+        rows, _ = estimator_table(args.seeds, args.workers, progress, args.planner)
         output['estimator'] = rows
     if args.json:
         physics = physics_versions()  # each row keeps what its numbers were computed with
@@ -192,10 +203,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         else:
             print(json.dumps(next(iter(output.values()))))
         return 0
+    graph = " (the ROS graph's default)" if args.planner == PlannerConfig().acceleration else ''
+    print(f'Follower: the planned reference, |a| <= {args.planner} m/s^2{graph}\n'
+          if args.planner > 0.0 else "Follower: the paper's reference and follower\n")
     if 'table_3' in output:
         _print_table_three(output['table_3'])
-        if args.planner > 0.0:
-            print(f'(planned follower: reference planned with |a| <= {args.planner} m/s^2)')
         print()
     if 'table_4' in output:
         _print_table_four(output['table_4'])

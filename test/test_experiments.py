@@ -26,6 +26,8 @@ def test_trial_is_deterministic_and_scored_against_ground_truth():
 
 @pytest.mark.e2e  # worker processes
 def test_table_json_interface(capsys):
+    """The tables run the ROS graph's follower unless ``--planner 0`` asks for the paper's."""
+    from asoc_ros.planning import PlannerConfig
     assert experiments.main(['--table', '3', '--seeds', '1', '--json', '--no-plots',
                              '--workers', '2']) == 0
     rows = json.loads(capsys.readouterr().out)
@@ -33,6 +35,19 @@ def test_table_json_interface(capsys):
     assert {'sigma_cm', 'rms_pct_body', 'rms_std'} <= set(rows[0])
     assert all(0.0 < r['rms_pct_body'] < 60.0 for r in rows)
     assert {r['physics'] for r in rows} == {physics_versions()}  # a row keeps its versions
+    graph = PlannerConfig().acceleration
+    assert {r['planner_acceleration'] for r in rows} == {graph}
+    planned = run_trial(TrialConfig(sigma_cm=0.0, seed=0, planner_acceleration=graph))
+    assert rows[0]['rms_pct_body'] == round(planned.metrics.rms_pct_body, 3)
+    assert experiments.main(['--table', '4', '--seeds', '1', '--json', '--no-plots',
+                             '--workers', '2', '--planner', '0']) == 0
+    rows = json.loads(capsys.readouterr().out)
+    paper = run_trial(TrialConfig(sigma_cm=4.5, seed=0, planner_acceleration=0.0,
+                                  imu_yaw=False))
+    assert {r['planner_acceleration'] for r in rows} == {0.0}
+    assert rows[0]['rms_pct_body'] == round(paper.metrics.rms_pct_body, 3)
+    with pytest.raises(SystemExit):
+        experiments.main(['--table', '3', '--planner', '-1'])
 
 
 @pytest.mark.e2e  # worker processes
