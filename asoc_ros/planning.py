@@ -53,10 +53,14 @@ class PlannerConfig:
 
     :ivar acceleration: Acceleration limit of the plan, m/s^2 (module docstring).
     :ivar limit: Its shape: the friction circle, or per axis (the plan until 2026-12-23).
-    :ivar lead_time: The planned velocity is fed forward this far ahead, s: 0.09 of 0.08,
-        0.09, 0.1 and 0.12 took the most off on seeds 0-4 with perfect state and with
-        the odometry, and did so on seeds 5-9 too (2026-12-20; doc/paper.md).
-    :ivar position_gain: Feedback gain on the planned position, 1/s.
+    :ivar lead_time: The planned velocity is fed forward this far ahead, s (for the
+        inner loop's lag).
+    :ivar position_gain: Feedback gain on the planned position, 1/s.  With the friction
+        circle's limits, lead 0.11 s and gain 10 took the most off seeds 0-4 with the
+        odometry of leads 0.07-0.12 s and gains 4.5-15 (the former 0.09 s and 6, chosen
+        with the 5 m/s^2 box on 2026-12-20, lost 0.2 points at 1.5-4.5 cm), and did so on
+        seeds 5-9 and 10-14 too; gain 12, best on 0-4, lost on 10-14 (2026-12-23;
+        doc/paper.md).
     :ivar dt: Planning step, s.
     """
 
@@ -66,8 +70,8 @@ class PlannerConfig:
     limit: AccelerationLimit = param(AccelerationLimit.DISK, "the limit's shape: disk (on "
                                      "the acceleration's length: the friction circle) or box "
                                      '(on each axis)')
-    lead_time: float = param(0.09, 'planned velocity feed-forward lead, s', 0.0, 2.0)
-    position_gain: float = param(6.0, 'feedback gain on the planned position, 1/s', 0.0,
+    lead_time: float = param(0.11, 'planned velocity feed-forward lead, s', 0.0, 2.0)
+    position_gain: float = param(10.0, 'feedback gain on the planned position, 1/s', 0.0,
                                  100.0)
     dt: float = 0.05
 

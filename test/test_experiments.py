@@ -116,18 +116,23 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     integrated from the gyro's body z rate are the negative controls.
     """
     from asoc_ros.closed_loop import run_many
+    from asoc_ros.planning import PlannerConfig
     earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02))
     variants = {'default': (), 'earlier': earlier, 'body z': (('gyro_vertical', False),)}
-    configs = [TrialConfig(sigma_cm=sigma, seed=seed, planner_acceleration=5.0, odometry=ov)
+    # The graph's follower: how hard it corners sets how far the wheels slip (with its
+    # gains of 2026-12-20, 6 and 0.09 s, x-y 1.81 / 2.21 at 3 / 4.5 cm on 2026-12-23).
+    configs = [TrialConfig(sigma_cm=sigma, seed=seed,
+                           planner_acceleration=PlannerConfig().acceleration, odometry=ov)
                for ov in variants.values() for sigma in (3.0, 4.5) for seed in range(3)]
     results = run_many(configs, 2, False)
     nees = {(name, sigma): np.mean([r.nees for r in results if r.config.odometry == ov
                                     and r.config.sigma_cm == sigma], axis=0)
             for name, ov in variants.items() for sigma in (3.0, 4.5)}
-    # Measured 2026-12-20: x-y 1.91 / 2.24, yaw 0.18 / 0.24, velocity 1.07 / 1.43 at 3 /
-    # 4.5 cm (the slip residual alone as the velocity's: 18.3 / 9.2).
+    # Measured 2026-12-23: x-y 1.54 / 1.84, yaw 0.17 / 0.24, velocity 0.94 / 1.35 at 3 /
+    # 4.5 cm (on 2026-12-20 with the 5 m/s^2 follower 1.91 / 2.24, 0.18 / 0.24, 1.07 /
+    # 1.43; the slip residual alone as the velocity's: 18.3 / 9.2).
     for sigma in (3.0, 4.5):
         xy, yaw, velocity = nees['default', sigma]
         assert 1.4 < xy < 2.8 and yaw < 1.2 and 0.5 < velocity < 3.0, (sigma, nees)
-        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.60
-    assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.52
+        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.59
+    assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.20
