@@ -37,7 +37,11 @@ class InertialConfig:
         vibration), m/s^2 per sqrt(Hz).
     :ivar bias_std: Prior std of the horizontal accelerometer bias, m/s^2.
     :ivar bias_walk: Random walk of the bias, m/s^2 per sqrt(s).
-    :ivar wheel_noise: Std of the wheels' velocity while they agree with one rigid motion, m/s.
+    :ivar wheel_noise: Std of the wheels' velocity while they agree with one rigid motion,
+        m/s: 0.015 makes the twist covariance honest with the graph's follower (normalised
+        error squared 1.10 / 1.67 / 2.03 at sigma = 0 / 3 / 4.5 cm, 2 is honest; 0.30 /
+        0.94 / 1.35 with 0.03, chosen with the follower of 2026-12-20; bench odometry,
+        2026-12-23).
     :ivar slip_scale: RMS slip residual, m/s, at which the wheels' variance doubles.
     :ivar slip_tau: Time over which that RMS is taken, s: on rough terrain the wheels are
         wrong for long stretches in which single steps look clean.
@@ -48,7 +52,7 @@ class InertialConfig:
     bias_std: float = param(0.1, "prior std of the accelerometer's horizontal bias, m/s^2",
                             1e-6, 10.0)
     bias_walk: float = param(0.002, 'random walk of that bias, m/s^2 per sqrt(s)', 0.0, 10.0)
-    wheel_noise: float = param(0.03, "std of the wheels' velocity without slip, m/s",
+    wheel_noise: float = param(0.015, "std of the wheels' velocity without slip, m/s",
                                1e-6, 100.0)
     slip_scale: float = param(0.001, "RMS slip residual doubling the wheels' variance, m/s",
                               1e-6, 10.0)

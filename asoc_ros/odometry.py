@@ -290,7 +290,7 @@ class OdometryEstimator:
 
         Without it the wheels': ``inertial.wheel_noise`` (their std while they agree with
         one rigid motion) plus the slip residual. The residual alone said 1 mm/s on flat
-        ground where MuJoCo's velocity was 3 cm/s off (bench odometry).
+        ground where MuJoCo's velocity was 1-3 cm/s off (bench odometry).
         """
         if self.inertial is None:
             return np.eye(2) * (self.config.inertial.wheel_noise ** 2 + self.slip ** 2)

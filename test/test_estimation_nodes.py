@@ -148,6 +148,8 @@ def test_odometry_node_fuses_the_imu_acceleration_when_asked(ros_context):
 
 def test_odometry_node_reports_the_kalman_velocitys_covariance(ros_context):
     """The odom's twist covariance: the Kalman IMU velocity's, else the wheels'."""
+    from asoc_ros.inertial import InertialConfig
+    wheel = InertialConfig().wheel_noise
     with odometry_with_imu(ros_context, use_accelerometer=True) as rig:
         imu = Imu()
         imu.orientation.w, imu.linear_acceleration.z = 1.0, 9.81
@@ -158,14 +160,14 @@ def test_odometry_node_reports_the_kalman_velocitys_covariance(ros_context):
         # the wheels, and the IMU's bias is unknown at first.
         assert 1e-6 < cov[0, 0] < 1e-2 and 1e-6 < cov[1, 1] < 1e-2
         assert cov[0, 1] == cov[1, 0]
-        assert cov[0, 0] != pytest.approx(0.03 ** 2, rel=1e-3)  # not the wheels' (below)
+        assert cov[0, 0] != pytest.approx(wheel ** 2, rel=1e-3)  # not the wheels' (below)
     with odometry_with_imu(ros_context) as rig:
         feed(rig, imu, 30)
         assert wait_for(lambda: rig.rec.count['odom'] >= 25, 10.0), rig.rec.count
         cov = np.array(rig.rec.last['odom'].twist.covariance).reshape(6, 6)
-        # The wheels' own: their std while they agree, 3 cm/s (the slip residual alone
-        # said 1 mm/s on flat ground where MuJoCo's velocity was 3 cm/s off).
-        assert cov[0, 0] == pytest.approx(0.03 ** 2) and cov[1, 1] == pytest.approx(0.03 ** 2)
+        # The wheels' own: their std while they agree, 1.5 cm/s (the slip residual alone
+        # said 1 mm/s on flat ground where MuJoCo's velocity was 1-3 cm/s off).
+        assert cov[0, 0] == pytest.approx(wheel ** 2) and cov[1, 1] == pytest.approx(wheel ** 2)
         assert cov[0, 1] == 0.0
 
 

@@ -44,13 +44,15 @@ def test_clean_wheels_hold_the_velocity_slipping_ones_give_it_to_the_imu():
     """The wheels say 0.3 m/s, the IMU says the base stands: who wins depends on the slip."""
     clean, slipping = InertialFilter(), InertialFilter()
     for _ in range(30):  # 0.3 s
-        for f, slip in ((clean, 0.0), (slipping, 0.02)):
+        for f, slip in ((clean, 0.0), (slipping, 0.04)):
             f.predict(np.zeros(2), 0.0, DT)
             f.wheels(np.array([0.3, 0.0]), slip, DT)
     # Flat ground: the wheels are right, the IMU is only noise and bias.
     assert clean.velocity[0] > 0.25
-    # Rough ground, an RMS slip 20 times slip_scale: the wheels slide, the IMU carries the
-    # velocity (a slide that lasts seconds still wins in the end: white noise is the model).
+    # Rough ground, an RMS slip of 4 cm/s (a wheel on sigma = 3 cm terrain slips at about
+    # 8, doc/status.md): 40 times slip_scale, the wheels' std 0.6 m/s with wheel_noise
+    # 1.5 cm/s.  The wheels slide, the IMU carries the velocity (a slide that lasts seconds
+    # still wins in the end: white noise is the model).
     assert slipping.velocity[0] < 0.1
     assert abs(clean.velocity[1]) < 1e-9 and abs(slipping.velocity[1]) < 1e-9
 
@@ -125,8 +127,9 @@ def test_the_kalman_velocity_covariance_is_the_filters_in_the_body_frame():
     robot, kalman, wheels_only = _estimators()
     # The wheels': their std while they agree (inertial.wheel_noise) plus the slip residual.
     wheels_only.slip = 0.04
+    wheel = InertialConfig().wheel_noise
     np.testing.assert_allclose(wheels_only.velocity_covariance(),
-                               np.eye(2) * (0.03 ** 2 + 0.04 ** 2), atol=1e-15)
+                               np.eye(2) * (wheel ** 2 + 0.04 ** 2), atol=1e-15)
     kalman.inertial.covariance[2:4, 2:4] = [[4e-4, 1e-4], [1e-4, 1e-4]]  # world frame
     kalman.pose[2] = math.pi / 2  # body x is world y
     np.testing.assert_allclose(kalman.velocity_covariance(), [[1e-4, -1e-4], [-1e-4, 4e-4]],
