@@ -250,6 +250,18 @@ def test_plots_are_written(tmp_path):
     assert all(p.stat().st_size > 10_000 for p in paths)
 
 
+def test_a_failed_design_puts_the_error_axis_on_a_log_scale():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from asoc_ros.design.plots import _log_if_wide
+    fig, (wide, narrow) = plt.subplots(1, 2)
+    _log_if_wide(wide, [255.8, 3.9, 5.3])  # a ratio of 1 drove off (2026-12-23 study)
+    _log_if_wide(narrow, [3.9, 5.3, 7.2])
+    assert wide.get_yscale() == 'log' and narrow.get_yscale() == 'linear'
+    plt.close(fig)
+
+
 def test_knowledge_table_pairs_each_seed_with_and_without_terrain(tmp_path):
     """Table IV explained: reductions are per seed, paired; a lone or failed run is left out."""
     from asoc_ros.design.knowledge import markdown, reductions

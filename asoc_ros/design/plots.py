@@ -61,6 +61,7 @@ def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
                           label=label)
             right.plot(x, [c['isotropy'] for c in series], marker='o', label=label)
         left.set_ylabel('closed-loop RMS tracking error (% body)')
+        _log_if_wide(left, [c['rms_pct_body'] for c in table])
         right.set_ylabel('robot isotropy (mean over alpha, this terrain)')
         for ax in (left, right):
             ax.set_xlabel('l_split / l_offset'), ax.grid(alpha=0.3)
@@ -81,10 +82,20 @@ def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
             ax.set_xlabel('number of modules N'), ax.legend(fontsize=7)
             ax.set_xticks(sorted({c['num_modules'] for c in here}))
         axes[0][0].set_ylabel('RMS tracking error (% body)')
+        for ax, sigma in zip(axes[0], sigmas):
+            _log_if_wide(ax, [c['rms_pct_body'] for c in table if c['sigma_cm'] == sigma])
         written.append(_save(plt, fig, folder / 'modules.png'))
     if len(table) > 1:
         written.append(_pareto(plt, table, folder / 'pareto.png'))
     return written
+
+
+def _log_if_wide(ax, values: Sequence[float]) -> None:
+    # One design that fails (a ratio of 1 can drive off at 250 % of the body) would
+    # flatten every other curve onto the axis; on a log scale they stay apart.
+    positive = [v for v in values if v > 0.0]
+    if positive and max(positive) > 10.0 * min(positive):
+        ax.set_yscale('log')
 
 
 def _pareto(plt, table, path: Path) -> Path:
