@@ -1,4 +1,4 @@
-"""The shape of the code: rclpy stays in nodes/ and bag/, no import cycles (tier 1)."""
+"""The shape of the code: rclpy in nodes/ and bag/, no import cycles, deps declared (tier 1)."""
 import ast
 from pathlib import Path
 import subprocess
@@ -90,3 +90,34 @@ def test_every_test_file_holds_one_tier():
         tiers = [t for t in ('unit', 'node', 'e2e')
                  if f'pytestmark = pytest.mark.{t}' in path.read_text()]
         assert len(tiers) == 1, (path.name, tiers)
+
+
+# What a Jazzy user gets for each third-party module the package imports: a rosdep key in
+# package.xml (python3-<name> for these), the README's pip line (no key used here), or
+# setup.py's extra.
+ROSDEP_PYTHON = {'numpy', 'scipy', 'yaml', 'matplotlib', 'tqdm', 'zstandard'}
+PIP_ONLY = {'mujoco', 'mcap', 'imageio', 'threadpoolctl'}
+EXTRA = {'ray'}
+
+
+def test_every_imported_package_is_declared_for_a_jazzy_install():
+    imported = set()
+    for path in modules().values():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                imported.update(a.name.split('.')[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                imported.add(node.module.split('.')[0])
+    third_party = imported - set(sys.stdlib_module_names) - {'asoc_ros'}
+    package_xml = (REPO / 'package.xml').read_text()
+    pip_line = next(line for line in (REPO / 'README.md').read_text().splitlines()
+                    if line.startswith('pip install '))
+    for name in sorted(third_party):
+        if name in ROSDEP_PYTHON:
+            assert f'<exec_depend>python3-{name}</exec_depend>' in package_xml, name
+        elif name in PIP_ONLY:
+            assert f' {name}' in pip_line, name
+        elif name in EXTRA:
+            assert f"'{name}':" in (REPO / 'setup.py').read_text(), name
+        else:  # a ROS package: its own key
+            assert f'<exec_depend>{name}</exec_depend>' in package_xml, name
