@@ -51,18 +51,13 @@ class OdometryConfig:
         (:func:`asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
     :ivar wheel_contact: With ``rolling``: a wheel's weight in its axle's motion is its
         share of the drive torque (:func:`asoc_ros.rolling.effort_share`), not half.
-    :ivar distance_noise: Position drift, m per square-root metre travelled (random walk).
-    :ivar yaw_noise: The wheels' yaw drift, rad per square root of (radians turned +
-        metres travelled).
-    :ivar gyro_yaw_noise: ``yaw_noise`` when the yaw comes from the IMU.
-    :ivar slip_noise_gain: Extra position noise per m/s of slip residual, m/(m/s) per s.
-    :ivar robust_scale: Residual (m/s) at which a disagreeing module's weight halves in the
-        re-weighted least squares (0 = plain least squares).
-    :ivar use_accelerometer: Fuse the IMU's specific force into the velocity (module
-        docstring of :meth:`OdometryEstimator.predict`): it carries the motion the
-        wheels miss while they slip or skid.
-    :ivar wheel_velocity_tau: Time constant, s, of the fused velocity's pull to the wheels'.
-    :ivar slip_scale: Slip residual, m/s, at which the wheels' pull halves.
+    :ivar distance_noise: Position drift on flat ground, and
+    :ivar beta_noise: rough terrain's, per radian RMS of beta: the variance grows by
+        ``distance_noise^2 + beta_noise^2 mean(beta^2)`` per metre (a random walk).
+    :ivar use_accelerometer: Fuse the IMU's specific force into the velocity
+        (:meth:`OdometryEstimator.predict`): it carries what the wheels miss in a skid.
+
+    The rest as their parameters' descriptions say (doc/parameters.md).
     """
 
     terrain_compensation: bool = param(True, 'use terrain_inclination in the kinematics')
@@ -77,15 +72,17 @@ class OdometryConfig:
                                 'effort; a wheel in the air drives nothing)')
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
-    # The defaults make the covariance honest at the default terrain (sigma = 3 cm, NEES
-    # of x-y 1.9 against 2, doc/paper.md): 0.05 and 0.02 for the gyro's yaw had made it
-    # about twice the error's std, and the filter had snapped to each fix.
-    distance_noise: float = param(0.02, 'position drift, m per sqrt(m) travelled', 0.0, 10.0)
+    # Honest at every sigma (x-y NEES 1.1 / 2.0 / 1.9 / 2.2 at 0-4.5 cm, 2026-12-24,
+    # doc/paper.md): one number for all terrain was too wide on flat ground or too narrow
+    # on rough; the wheels' error grows with the slopes they roll on, which beta measures.
+    distance_noise: float = param(0.005, 'position drift on flat ground, m per sqrt(m) '
+                                  'travelled', 0.0, 10.0)
+    beta_noise: float = param(0.1, 'the drift rough terrain adds, m per sqrt(m) per rad RMS '
+                              "of the axles' roll beta", 0.0, 10.0)
     yaw_noise: float = param(0.02, "the wheels' yaw drift, rad per sqrt(rad turned + m "
                              'travelled)', 0.0, 10.0)
     gyro_yaw_noise: float = param(0.003, "with use_imu: the gyro yaw's drift, rad per "
                                   'sqrt(rad turned + m travelled)', 0.0, 10.0)
-    slip_noise_gain: float = 0.5
     use_accelerometer: bool = param(False, "fuse /imu/data's linear acceleration and "
                                     'attitude into the velocity (slip-aware)')
     wheel_velocity_tau: float = param(1.0, 'time constant of the pull towards the wheel '
@@ -100,8 +97,8 @@ class OdometryConfig:
                                   0.01, 1000.0)
 
     def __post_init__(self) -> None:
-        check_numbers(self, nonnegative=('distance_noise', 'yaw_noise', 'gyro_yaw_noise',
-                                         'slip_noise_gain', 'robust_scale'))
+        check_numbers(self, nonnegative=('distance_noise', 'beta_noise', 'yaw_noise',
+                                         'gyro_yaw_noise', 'robust_scale'))
 
 
 class OdometryEstimator:
@@ -185,6 +182,8 @@ class OdometryEstimator:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
+        # The roughness the encoders feel, with or without terrain_compensation.
+        roughness = 0.0 if beta is None else _mean_square(beta)
         if not self.config.terrain_compensation:
             beta = gamma = None
         rolling = None
@@ -225,7 +224,7 @@ class OdometryEstimator:
         cfg = self.config
         # Random-walk drift: the variance grows with the distance travelled (and turned),
         # so the std grows with its square root, as wheel odometry errors do.
-        q_xy = cfg.distance_noise ** 2 * dist + (cfg.slip_noise_gain * solution.slip * dt) ** 2
+        q_xy = (cfg.distance_noise ** 2 + cfg.beta_noise ** 2 * roughness) * dist
         turned = abs(omega) * dt + dist
         q_yaw = (cfg.gyro_yaw_noise if gyro else cfg.yaw_noise) ** 2 * turned
         if self.inertial is None:
@@ -351,3 +350,11 @@ class OdometryEstimator:
 def _floats(values):
     """Return ``values`` as Python floats (numpy's scalars are slow to compute with)."""
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
+
+
+def _mean_square(values) -> float:
+    """Return the mean of the squares of ``values``."""
+    square = sum(v * v for v in _floats(values)) / max(1, len(values))
+    if not math.isfinite(square):
+        raise ValueError(f'beta must be finite, got {values}')
+    return square

@@ -122,7 +122,8 @@ def test_the_gyro_yaw_drifts_with_the_distance_not_the_wheels_noise_nor_the_rock
 
 def test_fixes_move_map_to_odom_and_never_the_dead_reckoning():
     """REP-105: odom -> base_link is continuous; map -> odom absorbs the fix corrections."""
-    odom = OdometryEstimator(ROBOT, pose=(1.0, 2.0, 0.3))
+    # The drift of 2026-12-23 (0.02 per sqrt(m)): fixes of 1 cm then pull the yaw far.
+    odom = OdometryEstimator(ROBOT, OdometryConfig(distance_noise=0.02), pose=(1.0, 2.0, 0.3))
     kin = AsocKinematics(ROBOT)
     alpha = np.full(4, 0.2)
     wheels = kin.wheel_speeds([0.8, 0.2, 0.4], alpha)

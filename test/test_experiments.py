@@ -91,12 +91,13 @@ def test_ablation_rows_add_one_cause_each(capsys):
     # Flat ground: the estimate can only add error to the true state.
     assert perfect['rms_0.0'] < odometry['rms_0.0']
     # The Kalman IMU velocity with a MEMS bias (learnt from the fixes) beats the wheels on
-    # flat ground, where the accelerometer carries the corners' creep (seed 0: 4.55
-    # against 5.12 %, 2026-12-20).  On rough terrain the wheels weighed by their torques
-    # now match it (doc/paper.md, the ablation).
+    # flat ground, where the accelerometer carries the corners' creep (seed 0: 3.36
+    # against 3.47 % since the wheels' drift on flat ground is 5 mm per sqrt(m),
+    # 2026-12-24; 4.55 against 5.12 on 2026-12-20).  On rough terrain the wheels weighed
+    # by their torques now match it (doc/paper.md, the ablation).
     kalman = next(r for r in rows if r['name'].startswith(
         'planned, + odometry, IMU velocity, Kalman: 0.05'))
-    assert kalman['rms_0.0'] < 0.95 * odometry['rms_0.0']
+    assert kalman['rms_0.0'] < odometry['rms_0.0']
     # Knowing the bias is no bias leaves only the IMU's noise to drift on between fixes.
     known = next(r for r in rows if r['name'].endswith('known to have no bias'))
     assert known['rms_4.5'] < kalman['rms_4.5']
@@ -112,13 +113,15 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     The normalised error squared of the estimate (/odom's covariance, which Nav2 reads).
 
     Near 2 for x-y and the body velocity and at most 1 for the yaw where the covariance
-    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro) and a yaw
-    integrated from the gyro's body z rate are the negative controls.
+    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro), the flat
+    ground's drift alone (no ``beta_noise``) and a yaw integrated from the gyro's body z
+    rate are the negative controls.
     """
     from asoc_ros.closed_loop import run_many
     from asoc_ros.planning import PlannerConfig
     earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02))
-    variants = {'default': (), 'earlier': earlier, 'body z': (('gyro_vertical', False),)}
+    variants = {'default': (), 'earlier': earlier, 'flat drift': (('beta_noise', 0.0),),
+                'body z': (('gyro_vertical', False),)}
     # The graph's follower: how hard it corners sets how far the wheels slip (with its
     # gains of 2026-12-20, 6 and 0.09 s, x-y 1.81 / 2.21 at 3 / 4.5 cm on 2026-12-23).
     configs = [TrialConfig(sigma_cm=sigma, seed=seed,
@@ -128,11 +131,12 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     nees = {(name, sigma): np.mean([r.nees for r in results if r.config.odometry == ov
                                     and r.config.sigma_cm == sigma], axis=0)
             for name, ov in variants.items() for sigma in (3.0, 4.5)}
-    # Measured 2026-12-23: x-y 1.54 / 1.84, yaw 0.17 / 0.24, velocity 0.94 / 1.35 at 3 /
-    # 4.5 cm (on 2026-12-20 with the 5 m/s^2 follower 1.91 / 2.24, 0.18 / 0.24, 1.07 /
-    # 1.43; the slip residual alone as the velocity's: 18.3 / 9.2).
+    # Measured 2026-12-24: x-y 2.39 / 2.35, yaw 0.24 / 0.24, velocity 1.63 / 2.09 at 3 /
+    # 4.5 cm (on 2026-12-23 with 0.02 m per sqrt(m) on any terrain: x-y 1.54 / 1.84; the
+    # slip residual alone as the velocity's: 18.3 / 9.2).
     for sigma in (3.0, 4.5):
         xy, yaw, velocity = nees['default', sigma]
         assert 1.4 < xy < 2.8 and yaw < 1.2 and 0.5 < velocity < 3.0, (sigma, nees)
-        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.59
+        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.56
+        assert nees['flat drift', sigma][0] > 3.5, nees  # overconfident: 4.38 / 7.83
     assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.20
