@@ -25,6 +25,7 @@ from asoc_ros.inertial import InertialConfig, InertialFilter
 from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
+from asoc_ros.skid import SkidMonitor
 from asoc_ros.twist_fit import TwistFit
 import numpy as np
 
@@ -51,9 +52,10 @@ class OdometryConfig:
         (:func:`asoc_ros.rolling.rolling_link_velocity`), not eq 7's plane.
     :ivar wheel_contact: With ``rolling``: a wheel's weight in its axle's motion is its
         share of the drive torque (:func:`asoc_ros.rolling.effort_share`), not half.
-    :ivar distance_noise: Position drift on flat ground, and
-    :ivar beta_noise: rough terrain's, per radian RMS of beta: the variance grows by
-        ``distance_noise^2 + beta_noise^2 mean(beta^2)`` per metre (a random walk).
+    :ivar distance_noise: Position drift while the wheels grip, and
+    :ivar skid_noise: while they skid (:mod:`asoc_ros.skid`): the variance grows by
+        ``distance_noise^2`` per metre and ``skid_noise^2 d^2`` per second, d the wheels'
+        world acceleration minus the IMU's, m/s^2 (random walks).
     :ivar use_accelerometer: Fuse the IMU's specific force into the velocity
         (:meth:`OdometryEstimator.predict`): it carries what the wheels miss in a skid.
 
@@ -72,13 +74,12 @@ class OdometryConfig:
                                 'effort; a wheel in the air drives nothing)')
     robust_scale: float = param(0.1, "residual (m/s) halving a slipping module's weight "
                                 '(0 = plain least squares)', 0.0, 10.0)
-    # Honest at every sigma (x-y NEES 1.1 / 2.0 / 1.9 / 2.2 at 0-4.5 cm, 2026-12-24,
-    # doc/paper.md): one number for all terrain was too wide on flat ground or too narrow
-    # on rough; the wheels' error grows with the slopes they roll on, which beta measures.
-    distance_noise: float = param(0.005, 'position drift on flat ground, m per sqrt(m) '
-                                  'travelled', 0.0, 10.0)
-    beta_noise: float = param(0.1, 'the drift rough terrain adds, m per sqrt(m) per rad RMS '
-                              "of the axles' roll beta", 0.0, 10.0)
+    # Honest for either follower on any terrain (doc/paper.md, 2026-12-24): one distance
+    # noise was too wide where the wheels grip or too narrow where they skid.
+    distance_noise: float = param(0.005, 'position drift while the wheels grip, m per '
+                                  'sqrt(m) travelled', 0.0, 10.0)
+    skid_noise: float = param(0.05, "position drift while the wheels' acceleration "
+                              'disagrees with /imu/data, m per sqrt(s) per m/s^2', 0.0, 10.0)
     yaw_noise: float = param(0.02, "the wheels' yaw drift, rad per sqrt(rad turned + m "
                              'travelled)', 0.0, 10.0)
     gyro_yaw_noise: float = param(0.003, "with use_imu: the gyro yaw's drift, rad per "
@@ -97,7 +98,7 @@ class OdometryConfig:
                                   0.01, 1000.0)
 
     def __post_init__(self) -> None:
-        check_numbers(self, nonnegative=('distance_noise', 'beta_noise', 'yaw_noise',
+        check_numbers(self, nonnegative=('distance_noise', 'skid_noise', 'yaw_noise',
                                          'gyro_yaw_noise', 'robust_scale'))
 
 
@@ -133,6 +134,7 @@ class OdometryEstimator:
         self.slip = 0.0
         self.velocity = np.zeros(2)  # fused, world x-y, m/s (with use_accelerometer)
         self.accel_bias = np.zeros(3)  # learnt accelerometer bias, IMU frame, m/s^2
+        self._skid = SkidMonitor()
         cfg = self.config
         self.inertial = (InertialFilter(cfg.inertial, self.pose[:2])
                          if cfg.use_accelerometer and
@@ -182,8 +184,6 @@ class OdometryEstimator:
         """
         if not (dt > 0.0 and math.isfinite(dt)):
             raise ValueError(f'dt must be finite and > 0, got {dt}')
-        # The roughness the encoders feel, with or without terrain_compensation.
-        roughness = 0.0 if beta is None else _mean_square(beta)
         if not self.config.terrain_compensation:
             beta = gamma = None
         rolling = None
@@ -207,14 +207,14 @@ class OdometryEstimator:
                 if q.shape != (4,) or not np.isfinite(q).all():
                     raise ValueError(f'attitude must be (4,) and finite, got {q}')
                 omega = heading_rate(rates, q)
+        imu = self._imu_world(omega, dt, specific_force, attitude)  # checks the IMU's input
+        c, s = math.cos(imu[0]), math.sin(imu[0])
+        skid = self._skid.update((c * vx - s * vy, s * vx + c * vy), imu[2], dt)
         if self.inertial is not None:
-            vx, vy = self._inertial_velocity(vx, vy, omega, dt, solution.slip,
-                                             specific_force, attitude)
-        elif self.config.use_accelerometer and specific_force is not None \
-                and attitude is not None:
-            vx, vy = self._fuse_velocity(vx, vy, omega, dt, solution.slip,
-                                         np.asarray(specific_force, dtype=float),
-                                         np.asarray(attitude, dtype=float))
+            vx, vy = self._inertial_velocity(vx, vy, dt, solution.slip, imu)
+        elif self.config.use_accelerometer and imu[1] is not None:
+            vx, vy = self._fuse_velocity(vx, vy, dt, solution.slip,
+                                         np.asarray(specific_force, dtype=float), imu)
         last, self._last_velocity = self._last_velocity, (vx, vy)
         self.dead_reckoning, _, _ = integrate_planar(self.dead_reckoning, vx, vy, omega, dt, last)
         self.pose, dx, dy = integrate_planar(self.pose, vx, vy, omega, dt, last)
@@ -224,7 +224,7 @@ class OdometryEstimator:
         cfg = self.config
         # Random-walk drift: the variance grows with the distance travelled (and turned),
         # so the std grows with its square root, as wheel odometry errors do.
-        q_xy = (cfg.distance_noise ** 2 + cfg.beta_noise ** 2 * roughness) * dist
+        q_xy = cfg.distance_noise ** 2 * dist + cfg.skid_noise ** 2 * skid * dt
         turned = abs(omega) * dt + dist
         q_yaw = (cfg.gyro_yaw_noise if gyro else cfg.yaw_noise) ** 2 * turned
         if self.inertial is None:
@@ -238,34 +238,35 @@ class OdometryEstimator:
         self.slip = solution.slip
         return solution
 
-    def _horizontal_world(self, omega, dt, force, attitude):
-        """Return the interval's mid yaw and the IMU-to-world x and y rows (inputs checked)."""
+    def _imu_world(self, omega, dt, force, attitude):
+        """Return the mid yaw, IMU-to-world x and y rows and world acceleration (or None)."""
+        yaw = float(self.pose[2]) + 0.5 * omega * dt
+        if force is None or attitude is None:
+            return yaw, None, None
         force, attitude = _floats(force), _floats(attitude)
         if len(force) != 3 or len(attitude) != 4 or not all(
                 math.isfinite(v) for v in (*force, *attitude)):
             raise ValueError('specific_force must be (3,) and attitude (4,), finite')
-        yaw = float(self.pose[2]) + 0.5 * omega * dt
-        return yaw, horizontal_rows(attitude, yaw)
+        w0, w1 = horizontal_rows(attitude, yaw)
+        fx, fy, fz = force
+        return yaw, (w0, w1), (w0[0] * fx + w0[1] * fy + w0[2] * fz,
+                               w1[0] * fx + w1[1] * fy + w1[2] * fz)
 
-    def _inertial_velocity(self, vx, vy, omega, dt, slip, force, attitude):
+    def _inertial_velocity(self, vx, vy, dt, slip, imu):
         f = self.inertial
-        if force is None or attitude is None:  # no IMU reading: the wheels carry it
-            yaw = float(self.pose[2]) + 0.5 * omega * dt
-            c, s = math.cos(yaw), math.sin(yaw)
-            f.predict(None, yaw, dt)
+        yaw, rows, acceleration = imu
+        c, s = math.cos(yaw), math.sin(yaw)
+        f.predict(acceleration, yaw, dt)  # None: no IMU reading, the wheels carry it
+        if rows is None:
             f.wheels((c * vx - s * vy, s * vx + c * vy), slip, dt)
         else:
-            yaw, (w0, w1) = self._horizontal_world(omega, dt, force, attitude)
-            c, s = math.cos(yaw), math.sin(yaw)
-            fx, fy, fz = _floats(force)
-            f.predict((w0[0] * fx + w0[1] * fy + w0[2] * fz,
-                       w1[0] * fx + w1[1] * fy + w1[2] * fz), yaw, dt)
-            f.wheels((w0[0] * vx + w0[1] * vy, w1[0] * vx + w1[1] * vy), slip, dt)
+            (w00, w01, _), (w10, w11, _) = rows
+            f.wheels((w00 * vx + w01 * vy, w10 * vx + w11 * vy), slip, dt)
         v0, v1 = float(f.state[2]), float(f.state[3])
         return c * v0 + s * v1, -s * v0 + c * v1
 
-    def _fuse_velocity(self, vx, vy, omega, dt, slip, force, attitude):
-        yaw, rows = self._horizontal_world(omega, dt, force, attitude)
+    def _fuse_velocity(self, vx, vy, dt, slip, force, imu):
+        yaw, rows, _ = imu
         world = np.array(rows)  # 2 x 3: gravity has no horizontal part
         acceleration = world @ (force - self.accel_bias)
         wheels = world[:, :2] @ np.array([vx, vy])
@@ -350,11 +351,3 @@ class OdometryEstimator:
 def _floats(values):
     """Return ``values`` as Python floats (numpy's scalars are slow to compute with)."""
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
-
-
-def _mean_square(values) -> float:
-    """Return the mean of the squares of ``values``."""
-    square = sum(v * v for v in _floats(values)) / max(1, len(values))
-    if not math.isfinite(square):
-        raise ValueError(f'beta must be finite, got {values}')
-    return square

@@ -113,14 +113,14 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     The normalised error squared of the estimate (/odom's covariance, which Nav2 reads).
 
     Near 2 for x-y and the body velocity and at most 1 for the yaw where the covariance
-    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro), the flat
-    ground's drift alone (no ``beta_noise``) and a yaw integrated from the gyro's body z
+    is honest; the earlier noise (0.05 m per sqrt(m), 0.02 rad for the gyro), the gripping
+    wheels' drift alone (no ``skid_noise``) and a yaw integrated from the gyro's body z
     rate are the negative controls.
     """
     from asoc_ros.closed_loop import run_many
     from asoc_ros.planning import PlannerConfig
     earlier = (('distance_noise', 0.05), ('gyro_yaw_noise', 0.02))
-    variants = {'default': (), 'earlier': earlier, 'flat drift': (('beta_noise', 0.0),),
+    variants = {'default': (), 'earlier': earlier, 'grip only': (('skid_noise', 0.0),),
                 'body z': (('gyro_vertical', False),)}
     # The graph's follower: how hard it corners sets how far the wheels slip (with its
     # gains of 2026-12-20, 6 and 0.09 s, x-y 1.81 / 2.21 at 3 / 4.5 cm on 2026-12-23).
@@ -131,12 +131,12 @@ def test_the_fused_covariance_is_honest_on_rough_terrain():
     nees = {(name, sigma): np.mean([r.nees for r in results if r.config.odometry == ov
                                     and r.config.sigma_cm == sigma], axis=0)
             for name, ov in variants.items() for sigma in (3.0, 4.5)}
-    # Measured 2026-12-24: x-y 2.39 / 2.35, yaw 0.24 / 0.24, velocity 1.63 / 2.09 at 3 /
-    # 4.5 cm (on 2026-12-23 with 0.02 m per sqrt(m) on any terrain: x-y 1.54 / 1.84; the
+    # Measured 2026-12-24: x-y 2.00 / 1.70, yaw 0.21 / 0.20, velocity 1.64 / 2.11 at 3 /
+    # 4.5 cm (on 2026-12-23 with 0.02 m per sqrt(m) and no skid term: x-y 1.54 / 1.84; the
     # slip residual alone as the velocity's: 18.3 / 9.2).
     for sigma in (3.0, 4.5):
         xy, yaw, velocity = nees['default', sigma]
         assert 1.4 < xy < 2.8 and yaw < 1.2 and 0.5 < velocity < 3.0, (sigma, nees)
-        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.56
-        assert nees['flat drift', sigma][0] > 3.5, nees  # overconfident: 4.38 / 7.83
-    assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.20
+        assert nees['earlier', sigma][0] < 0.8, nees  # about twice the error's std: 0.51
+        assert nees['grip only', sigma][0] > 3.5, nees  # overconfident: 4.38 / 7.83
+    assert nees['body z', 4.5][1] > 2.0, nees  # overconfident where the body rocks: 3.34
