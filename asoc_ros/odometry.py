@@ -223,7 +223,7 @@ class OdometryEstimator:
         dist = math.hypot(dx, dy)
         cfg = self.config
         # Random-walk drift: the variance grows with the distance travelled (and turned),
-        # so the std grows with its square root, as wheel odometry errors do.
+        # as wheel odometry errors do, and with time while the wheels skid.
         q_xy = cfg.distance_noise ** 2 * dist + cfg.skid_noise ** 2 * skid * dt
         turned = abs(omega) * dt + dist
         q_yaw = (cfg.gyro_yaw_noise if gyro else cfg.yaw_noise) ** 2 * turned
