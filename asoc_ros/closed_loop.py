@@ -144,7 +144,7 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     start = world.base_pose()
     odometry = OdometryEstimator(robot, dataclasses.replace(OdometryConfig(
         terrain_compensation=config.terrain, use_gyro=config.imu_yaw), **dict(config.odometry)),
-        pose=start)
+        pose=start, z=float(world.read().base_position[2]))
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
     if config.planner_acceleration > 0.0:
@@ -199,9 +199,11 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                            yaw_of(reading.base_orientation))
         if fix is not None:
             odometry.correct(fix[0], fix[1], wire_yaw(fix[2]), fix[3])
-        x, y, yaw = ((pose[0], pose[1], yaw_of(reading.base_orientation))
-                     if config.perfect_state else odometry.pose)
-        state = np.array([x, y, wire_yaw(float(yaw))])
+        if config.perfect_state:
+            x, y, yaw, tilt = pose[0], pose[1], yaw_of(reading.base_orientation), ()
+        else:  # the odometry's quaternion is tilted by its roll and pitch
+            (x, y, yaw), tilt = odometry.pose, (odometry.tilt.roll, odometry.tilt.pitch)
+        state = np.array([x, y, wire_yaw(float(yaw), *tilt)])
         velocity, omega = follower.command(t, state)
         out = controller.command(Command(Frame.INERTIAL, np.array([*velocity, omega])),
                                  reading.alpha, update_interval(t_last, t, dt),

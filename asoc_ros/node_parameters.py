@@ -116,6 +116,8 @@ class OdometryParameters:
     initial_x: float = param(0.0, 'initial x, m')
     initial_y: float = param(0.0, 'initial y, m')
     initial_yaw: float = param(0.0, 'initial yaw, rad')
+    initial_z: float = param(0.0, 'initial height of base_link in the map frame, m (held: '
+                             'no fix carries one)')
     publish_input_journal: bool = param(False, JOURNAL)
 
 

@@ -26,6 +26,7 @@ from asoc_ros.kinematics import AsocKinematics, OdometrySolution
 from asoc_ros.params import nested, param
 from asoc_ros.robot_description import RobotDescription
 from asoc_ros.skid import SkidMonitor
+from asoc_ros.tilt import Tilt
 from asoc_ros.twist_fit import TwistFit
 import numpy as np
 
@@ -104,21 +105,22 @@ class OdometryConfig:
 
 class OdometryEstimator:
     """
-    Planar pose (x, y, yaw) in the odom frame with its covariance.
+    Planar pose (x, y, yaw) in the odom frame with its covariance, and ``tilt``.
 
     :param robot: The robot description.
     :param config: Options and noise model.
     :param pose: Initial (x, y, yaw).
+    :param z: Height of the base at the start, m (:class:`asoc_ros.tilt.Tilt`).
     """
 
     def __init__(self, robot: RobotDescription, config: OdometryConfig = OdometryConfig(),
-                 pose=(0.0, 0.0, 0.0)) -> None:
+                 pose=(0.0, 0.0, 0.0), z: float = 0.0) -> None:
         self.kinematics = AsocKinematics(robot)
         self._fit = TwistFit(self.kinematics)  # body_twist on floats: the hot path
         self.config = config
-        self.reset(pose)
+        self.reset(pose, z)
 
-    def reset(self, pose=(0.0, 0.0, 0.0)) -> None:
+    def reset(self, pose=(0.0, 0.0, 0.0), z: float = 0.0) -> None:
         """
         Restart at a known pose with a small covariance.
 
@@ -135,6 +137,7 @@ class OdometryEstimator:
         self.velocity = np.zeros(2)  # fused, world x-y, m/s (with use_accelerometer)
         self.accel_bias = np.zeros(3)  # learnt accelerometer bias, IMU frame, m/s^2
         self._skid = SkidMonitor()
+        self.tilt = Tilt(z)  # roll, pitch and height: the pose's and dead reckoning's
         cfg = self.config
         self.inertial = (InertialFilter(cfg.inertial, self.pose[:2])
                          if cfg.use_accelerometer and
@@ -208,6 +211,8 @@ class OdometryEstimator:
                     raise ValueError(f'attitude must be (4,) and finite, got {q}')
                 omega = heading_rate(rates, q)
         imu = self._imu_world(omega, dt, specific_force, attitude)  # checks the IMU's input
+        if imu[1] is not None:
+            self.tilt.update(attitude)
         c, s = math.cos(imu[0]), math.sin(imu[0])
         skid = self._skid.update((c * vx - s * vy, s * vx + c * vy), imu[2], dt)
         if self.inertial is not None:

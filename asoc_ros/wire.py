@@ -15,6 +15,7 @@ import math
 
 from asoc_ros.geometry import yaw_quaternion
 from asoc_ros.safety import yaw_of_quaternion
+from asoc_ros.tilt import pose_quaternion
 
 
 def stamp_parts(seconds: float) -> tuple[int, int]:
@@ -33,6 +34,8 @@ def wire_stamp(seconds: float) -> float:
     return stamp_seconds(*stamp_parts(seconds))
 
 
-def wire_yaw(yaw: float) -> float:
-    """Return a heading as a node reads it back from a yaw quaternion (normalised)."""
-    return yaw_of_quaternion(*yaw_quaternion(yaw))
+def wire_yaw(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> float:
+    """Return a heading as a node reads it back from a quaternion (normalised), tilted too."""
+    if roll == 0.0 and pitch == 0.0:
+        return yaw_of_quaternion(*yaw_quaternion(yaw))
+    return yaw_of_quaternion(*pose_quaternion(yaw, roll, pitch))

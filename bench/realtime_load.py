@@ -201,7 +201,7 @@ def launch_layout() -> dict:
     sim = SimpleNamespace(robot=load_robot_description(), params=SimpleNamespace(
         physics=SimConfig(), terrain=TerrainConfig(sigma=SIGMA_CM / 100.0, seed=SEED),
         start_x=0.0, start_y=0.0, start_yaw=0.0))
-    x0, y0, yaw0 = settled_start(sim)  # what bringup tells its odometry
+    x0, y0, yaw0, z0 = settled_start(sim)  # what bringup tells its odometry
     sim_time = ['-p', 'use_sim_time:=true']
     with tempfile.TemporaryDirectory() as out:
         report = os.path.join(out, 'report.json')
@@ -213,7 +213,8 @@ def launch_layout() -> dict:
             # bringup's default order for the path (--order chain)
             'controller': [*sim_time, '-p', 'trigger:=cmd_vel'],
             'odometry': [*sim_time, '-p', 'publish_tf:=false', '-p', f'initial_x:={x0}',
-                         '-p', f'initial_y:={y0}', '-p', f'initial_yaw:={yaw0}'],
+                         '-p', f'initial_y:={y0}', '-p', f'initial_yaw:={yaw0}',
+                         '-p', f'initial_z:={z0}'],
             # bringup's terrain source (the node's default is the force sensors)
             'terrain_estimator': [*sim_time, '-p', 'source:=ground_truth'],
             'path_follower': [*sim_time, '-p', 'origin_at_start:=false', '-p', 'origin_x:=0.0',

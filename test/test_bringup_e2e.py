@@ -4,6 +4,7 @@ Tier 3: the installed `bringup` (the main job) tracks the square on rough terrai
 In a module of its own so that no other graph shares the domain or the two cores with it.
 """
 import json
+import math
 import re
 import subprocess
 
@@ -190,6 +191,12 @@ def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(
     assert live.p99_abs < 10.0, live.summary()
 
 
+def tilt_truth(poses) -> float:
+    """Return the mean tilt (deg) of MuJoCo's base over ``(stamp, matrix)`` poses."""
+    import numpy as np
+    return float(np.degrees(np.mean([math.acos(min(1.0, m[2, 2])) for _, m in poses])))
+
+
 def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run):
     """REP-105 frames in the bag: map -> odom -> base_link -> asoc_1_wheel_1, latched URDF."""
     from asoc_ros.bag.format import import_message
@@ -223,7 +230,7 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     assert len(odom) > 1000 and len(truth) > 1000
     start, end = odom[0][0], odom[-1][0]
     true_pose = dict(truth)
-    errors = []
+    errors, tilts, heights = [], [], []
     for stamp, map_base in odom[::25]:  # every 0.25 s of the run
         assert start <= stamp <= end
         wheel = tf.lookup('map', 'asoc_1_wheel_1', stamp)  # raises if any link is missing
@@ -238,10 +245,17 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
         np.testing.assert_allclose(ghost, true_pose[stamp], atol=1e-9)
         true_wheel = ghost @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
         errors.append(float(np.hypot(*(wheel[:2, 3] - true_wheel[:2, 3]))))
-    errors = np.array(errors)
+        # The base tilts as MuJoCo's does (the IMU's roll and pitch): the angle between
+        # the two z axes.
+        tilts.append(math.degrees(math.acos(min(1.0, float(map_base[:3, 2] @ ghost[:3, 2])))))
+        heights.append(abs(map_base[2, 3] - ghost[2, 3]))
+    errors, tilts = np.array(errors), np.array(tilts)
     print(f'estimated vs MuJoCo wheel position (horizontal): mean {errors.mean() * 100:.1f} cm, '
           f'p95 {np.percentile(errors, 95) * 100:.1f} cm, max {errors.max() * 100:.1f} cm '
-          f'over {errors.size} samples')
+          f'over {errors.size} samples; base tilt off by {tilts.mean():.2f} deg mean '
+          f'(MuJoCo tilted {tilt_truth(truth):.2f}), height {np.mean(heights) * 100:.1f} cm')
+    assert np.percentile(tilts, 95) < 0.5, tilts  # planar poses: the terrain's 2-4 degrees
+    assert max(heights) < 0.15, heights  # held at the start's on terrain of sigma = 3 cm
     # The estimate's own error (0.5 Hz fixes on sigma = 3 cm): a sanity bound that a frame
     # mix-up (map vs odom, a missing fix correction) exceeds by metres.
     assert np.median(errors) < 0.15, errors

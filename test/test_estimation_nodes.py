@@ -92,12 +92,12 @@ def test_odometry_node_integrates_fuses_and_ignores_bad_input(ros_context):
 
 
 @contextlib.contextmanager
-def odometry_with_imu(context, **overrides):
-    """Yield an odometry node's rig: ``rec`` (its odom), ``joints`` and ``imu`` publishers."""
+def odometry_with_imu(context, watch=None, **overrides):
+    """Yield an odometry node's rig: ``rec`` (odom, ``watch``), ``joints`` and ``imu``."""
     from asoc_ros.nodes.odometry import OdometryNode
     node = OdometryNode(context=context, parameter_overrides=[
         Parameter(name, value=value) for name, value in overrides.items()])
-    rec = TopicWatcher(context, {'odom': Odometry})
+    rec = TopicWatcher(context, {'odom': Odometry, **(watch or {})})
     rig = SimpleNamespace(
         rec=rec, joints=rec.node.create_publisher(JointState, '/joint_states', 10),
         imu=rec.node.create_publisher(Imu, '/imu/data', 10))

@@ -202,7 +202,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from std_srvs.srv import SetBool
     graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
     sim_time = _params(use_sim_time=True)
-    x0, y0, yaw0 = settled_start(sim)
+    x0, y0, yaw0, z0 = settled_start(sim)
     terrain = not args.no_terrain
     # Recorded runs carry the input journals that make replay-as-regression exact.
     journal = _params(publish_input_journal=args.record is not None)
@@ -213,7 +213,7 @@ def make_graph(args: argparse.Namespace) -> Graph:
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, use_position_fix=not args.no_position_fix,
             publish_tf=not args.no_tf, initial_x=x0, initial_y=y0, initial_yaw=yaw0,
-            use_accelerometer=args.accelerometer is not None)))
+            initial_z=z0, use_accelerometer=args.accelerometer is not None)))
         if not args.no_tf:
             from asoc_ros.nodes.state_publisher import StatePublisherNode
             graph.state_publisher = StatePublisherNode(parameter_overrides=sim_time)

@@ -91,9 +91,9 @@ def unpause(client) -> None:
                               else 'got no answer in 10 s'))
 
 
-def settled_start(sim) -> tuple[float, float, float]:
+def settled_start(sim) -> tuple[float, float, float, float]:
     """
-    Return where the robot rests after the sim's reset, computed from its parameters.
+    Return where the robot rests after the sim's reset, (x, y, yaw, z), from its parameters.
 
     The odometry is told its start pose, as ``experiments`` tells its trial's (and as an
     initial pose is given to any localisation): the pose the robot settles to on this
@@ -104,7 +104,7 @@ def settled_start(sim) -> tuple[float, float, float]:
     p = sim.params
     world = World(sim.robot, p.physics, p.terrain)
     world.reset(x=p.start_x, y=p.start_y, yaw=p.start_yaw)
-    return world.base_pose()
+    return (*world.base_pose(), float(world.read().base_position[2]))
 
 
 class Recorder:

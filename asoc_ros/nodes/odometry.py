@@ -8,11 +8,13 @@ attitude turn the heading at the yaw's own rate) and ``/position_fix``; publishe
 their covariances), the least-squares slip residual on ``/diagnostics`` and, with
 ``publish_tf``, REP-105's two transforms on ``/tf``: ``odom -> base_link`` (dead
 reckoning: continuous, never jumps) and ``map -> odom`` (what the fixes corrected), so
-``map -> base_link`` is the fused estimate on ``odom``.
+``map -> base_link`` is the fused estimate on ``odom``.  Both poses carry the IMU's roll
+and pitch and the start's height (:mod:`asoc_ros.tilt`), so ``map -> odom`` is planar.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 from asoc_ros.control import ControllerConfig
@@ -26,6 +28,7 @@ from asoc_ros.nodes.messages import (
 )
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.odometry import OdometryEstimator
+from asoc_ros.tilt import pose_quaternion
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
@@ -50,12 +53,14 @@ class OdometryNode(Node):
         params = declare_parameters(self, OdometryParameters)
         self.diag_period = 1.0 / params.diagnostics_rate
         start = (params.initial_x, params.initial_y, params.initial_yaw)
-        self.estimator = OdometryEstimator(self.robot, params.estimator, pose=start)
+        self.estimator = OdometryEstimator(self.robot, params.estimator, pose=start,
+                                           z=params.initial_z)
         self.joints = JointStateView(self.robot.num_modules)
         self._last_stamp: Optional[float] = None
         self._terrain = None
         self._gyro: Optional[tuple] = None  # (rates (3,), stamp) of the last /imu/data
-        self._imu: Optional[tuple] = None  # (specific force, attitude, stamp) of the last
+        self._tilt_variance = 1e3  # roll's and pitch's, from /imu/data (unknown without)
+        self._imu: Optional[tuple] = None  # (force, attitude, stamp, tilt variance) of the last
         self._imu_stale = False
         self._rates_missing = False  # said once: joint_states without alpha's/beta's rates
         self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
@@ -97,7 +102,10 @@ class OdometryNode(Node):
         # Kept only when usable; a bad sample leaves the previous one, which ages out.
         if np.isfinite(force).all() and np.isfinite(attitude).all() \
                 and abs(np.linalg.norm(attitude) - 1.0) < 1e-3:
-            self._imu = (force, attitude, stamp)
+            variance = max(msg.orientation_covariance[0], msg.orientation_covariance[4])
+            # 0 is an unknown covariance (then a degree's), -1 no orientation at all.
+            self._imu = (force, attitude, stamp, math.radians(1.0) ** 2 if variance == 0.0
+                         else float(variance) if variance > 0.0 else 1e3)
 
     def _imu_at(self, stamp: float) -> tuple:
         # The IMU sample only while it is recent in sensor time: a dead IMU must not be
@@ -176,6 +184,8 @@ class OdometryNode(Node):
         except ValueError as exc:
             throttled(self, 'error', f'odometry update failed: {exc}', 5.0)
             return
+        # The pose's roll and pitch are this IMU sample's; without one, held and unknown.
+        self._tilt_variance = self._imu[3] if attitude is not None else 1e3
         self._take_pending_fix(stamp)
         self._slip_max = max(self._slip_max, solution.slip)
         self._publish(msg.header.stamp)
@@ -190,12 +200,14 @@ class OdometryNode(Node):
         msg.header.frame_id = self.params.map_frame
         msg.child_frame_id = self.params.base_frame
         x, y, yaw = est.pose.tolist()
-        msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
+        h = est.tilt  # z, roll and pitch: the same under map and odom (asoc_ros.tilt)
+        position = msg.pose.pose.position
+        position.x, position.y, position.z = x, y, h.z
         o = msg.pose.pose.orientation
-        o.w, o.x, o.y, o.z = yaw_quaternion(yaw)
-        # (x, y, yaw) of the estimate's covariance; z, roll and pitch unknown (1e3).
+        o.w, o.x, o.y, o.z = pose_quaternion(yaw, h.roll, h.pitch)
         cov = self._pose_covariance
         cov[_XY_YAW] = est.covariance.ravel()
+        cov[21] = cov[28] = self._tilt_variance  # z stays unknown (1e3): held at the start's
         msg.pose.covariance = cov
         vx, vy, omega = est.twist.tolist()
         msg.twist.twist.linear.x, msg.twist.twist.linear.y = vx, vy
@@ -212,7 +224,10 @@ class OdometryNode(Node):
             p = self.params  # (nobody subscribed: a volatile topic, nobody misses it)
             self.pub_tf.publish(TFMessage(transforms=[
                 _planar(p.map_frame, p.odom_frame, est.map_from_odom(), stamp),
-                _planar(p.odom_frame, p.base_frame, est.dead_reckoning, stamp)]))
+                transform_message(p.odom_frame, p.base_frame,
+                                  (*est.dead_reckoning[:2].tolist(), h.z), pose_quaternion(
+                                      float(est.dead_reckoning[2]), h.roll, h.pitch),
+                                  stamp)]))
 
     def _publish_diagnostics(self, stamp, slip: float) -> None:
         status = DiagnosticStatus()
