@@ -202,6 +202,7 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     from asoc_ros.bag.format import import_message
     from asoc_ros.bag.reader import read_messages
     from asoc_ros.tf_buffer import matrix_of, TfBuffer
+    from asoc_ros.tilt import pose_quaternion
     import numpy as np
     from rclpy.serialization import deserialize_message
 
@@ -230,7 +231,7 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     assert len(odom) > 1000 and len(truth) > 1000
     start, end = odom[0][0], odom[-1][0]
     true_pose = dict(truth)
-    errors, tilts, heights = [], [], []
+    errors, planar, tilts, heights = [], [], [], []
     for stamp, map_base in odom[::25]:  # every 0.25 s of the run
         assert start <= stamp <= end
         wheel = tf.lookup('map', 'asoc_1_wheel_1', stamp)  # raises if any link is missing
@@ -245,6 +246,11 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
         np.testing.assert_allclose(ghost, true_pose[stamp], atol=1e-9)
         true_wheel = ghost @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
         errors.append(float(np.hypot(*(wheel[:2, 3] - true_wheel[:2, 3]))))
+        # The same run's baseline: the wheel from the fused pose without its tilt.
+        level = matrix_of(map_base[:3, 3], pose_quaternion(math.atan2(map_base[1, 0],
+                                                                       map_base[0, 0])))
+        level = level @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
+        planar.append(float(np.hypot(*(level[:2, 3] - true_wheel[:2, 3]))))
         # The base tilts as MuJoCo's does (the IMU's roll and pitch): the angle between
         # the two z axes.
         tilts.append(math.degrees(math.acos(min(1.0, float(map_base[:3, 2] @ ghost[:3, 2])))))
@@ -252,7 +258,8 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     errors, tilts = np.array(errors), np.array(tilts)
     print(f'estimated vs MuJoCo wheel position (horizontal): mean {errors.mean() * 100:.1f} cm, '
           f'p95 {np.percentile(errors, 95) * 100:.1f} cm, max {errors.max() * 100:.1f} cm '
-          f'over {errors.size} samples; base tilt off by {tilts.mean():.2f} deg mean '
+          f'over {errors.size} samples (the fused pose untilted: mean {np.mean(planar) * 100:.2f} '
+          f'against {errors.mean() * 100:.2f} cm); base tilt off by {tilts.mean():.2f} deg mean '
           f'(MuJoCo tilted {tilt_truth(truth):.2f}), height {np.mean(heights) * 100:.1f} cm')
     assert np.percentile(tilts, 95) < 0.5, tilts  # planar poses: the terrain's 2-4 degrees
     assert max(heights) < 0.15, heights  # held at the start's on terrain of sigma = 3 cm
