@@ -247,9 +247,9 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
         true_wheel = ghost @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
         errors.append(float(np.hypot(*(wheel[:2, 3] - true_wheel[:2, 3]))))
         # The same run's baseline: the wheel from the fused pose without its tilt.
-        level = matrix_of(map_base[:3, 3], pose_quaternion(math.atan2(map_base[1, 0],
-                                                                       map_base[0, 0])))
-        level = level @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
+        heading = math.atan2(map_base[1, 0], map_base[0, 0])
+        level = matrix_of(map_base[:3, 3], pose_quaternion(heading)) @ tf.lookup(
+            'base_link', 'asoc_1_wheel_1', stamp)
         planar.append(float(np.hypot(*(level[:2, 3] - true_wheel[:2, 3]))))
         # The base tilts as MuJoCo's does (the IMU's roll and pitch): the angle between
         # the two z axes.
