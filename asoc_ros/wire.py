@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-from asoc_ros.geometry import yaw_quaternion
 from asoc_ros.safety import yaw_of_quaternion
 from asoc_ros.tilt import pose_quaternion
 
@@ -35,7 +34,9 @@ def wire_stamp(seconds: float) -> float:
 
 
 def wire_yaw(yaw: float, roll: float = 0.0, pitch: float = 0.0) -> float:
-    """Return a heading as a node reads it back from a quaternion (normalised), tilted too."""
-    if roll == 0.0 and pitch == 0.0:
-        return yaw_of_quaternion(*yaw_quaternion(yaw))
+    """
+    Return a heading as a node reads it back from a quaternion (normalised), tilted too.
+
+    Untilted, ``pose_quaternion`` gives ``yaw_quaternion``'s four floats exactly.
+    """
     return yaw_of_quaternion(*pose_quaternion(yaw, roll, pitch))

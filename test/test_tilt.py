@@ -74,4 +74,8 @@ def test_the_trials_heading_is_read_back_from_the_tilted_quaternion():
     for yaw in headings:
         q = pose_quaternion(yaw, 0.03, -0.02)
         assert wire_yaw(yaw, 0.03, -0.02) == yaw_of_quaternion(*q)
-    assert wire_yaw(0.4) == wire_yaw(0.4, 0.0, 0.0)
+    # Untilted, the nodes' yaw quaternion to the bit: the fixes' headings read back as before.
+    from asoc_ros.geometry import yaw_quaternion
+    for yaw in headings:
+        assert pose_quaternion(yaw) == yaw_quaternion(yaw)
+        assert wire_yaw(yaw) == yaw_of_quaternion(*yaw_quaternion(yaw))
