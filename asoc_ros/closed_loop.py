@@ -33,6 +33,7 @@ from asoc_ros.rolling import load_shares, wheel_loads
 from asoc_ros.safety import check_tilt
 from asoc_ros.sim.model import SimConfig
 from asoc_ros.sim.noise import FixConfig, PositionFixSource, SensorNoise, SensorNoiseConfig
+from asoc_ros.sim.start import sensor_seeds, start_pose
 from asoc_ros.sim.world import World
 from asoc_ros.terrain import TerrainConfig
 from asoc_ros.terrain_estimation import TerrainEstimator
@@ -137,14 +138,15 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
                                                    seed=config.seed))
     world.reset(x=float(trajectory.points[0, 0]), y=float(trajectory.points[0, 1]))
     # The sim node's default sensors, seeded per trial.
-    noise = SensorNoise(config.noise, seed=1000 + config.seed,
+    noise_seed, fix_seed = sensor_seeds(config.seed)
+    noise = SensorNoise(config.noise, seed=noise_seed,
                         config=SensorNoiseConfig(accel_bias=config.accel_bias))
     fixes = PositionFixSource(FixConfig(rate=config.fix_rate if config.absolute_position
-                                        else 0.0), seed=2000 + config.seed)
-    start = world.base_pose()
+                                        else 0.0), seed=fix_seed)
+    *start, z0 = start_pose(world)
     odometry = OdometryEstimator(robot, dataclasses.replace(OdometryConfig(
         terrain_compensation=config.terrain, use_gyro=config.imu_yaw), **dict(config.odometry)),
-        pose=start, z=float(world.read().base_position[2]))
+        pose=start, z=z0)
     controller = AsocController(robot, ControllerConfig(terrain_compensation=config.terrain))
     estimator = TerrainEstimator(robot)
     if config.planner_acceleration > 0.0:

@@ -38,7 +38,6 @@ import sys
 import tempfile
 import threading
 import time
-from types import SimpleNamespace
 
 from asoc_ros.closed_loop import run_trial, TAIL_S, TrialConfig
 from asoc_ros.path import square
@@ -194,27 +193,21 @@ def _stop(procs: list) -> int:
 
 def launch_layout() -> dict:
     """Return the follower's report of the graph run as the launch file runs it."""
-    from asoc_ros.nodes.graph_start import settled_start
     from asoc_ros.robot_description import load_robot_description
-    from asoc_ros.sim.world import SimConfig
-    from asoc_ros.terrain import TerrainConfig
-    sim = SimpleNamespace(robot=load_robot_description(), params=SimpleNamespace(
-        physics=SimConfig(), terrain=TerrainConfig(sigma=SIGMA_CM / 100.0, seed=SEED),
-        start_x=0.0, start_y=0.0, start_yaw=0.0))
-    x0, y0, yaw0, z0 = settled_start(sim)  # what bringup tells its odometry
+    from asoc_ros.sim.start import trial_parameters
+    # What bringup tells its sim and its odometry (the trial's seeds, the settled start).
+    trial = {node: [arg for name, value in params.items() for arg in ('-p', f'{name}:={value}')]
+             for node, params in trial_parameters(load_robot_description(), SIGMA_CM / 100.0,
+                                                  SEED).items()}
     sim_time = ['-p', 'use_sim_time:=true']
     with tempfile.TemporaryDirectory() as out:
         report = os.path.join(out, 'report.json')
         nodes = {
-            'sim': ['-p', f'terrain.sigma:={SIGMA_CM / 100.0}', '-p', f'terrain.seed:={SEED}',
-                    '-p', f'noise_seed:={1000 + SEED}', '-p', f'fix_seed:={2000 + SEED}',
-                    '-p', 'real_time_factor:=1.0', '-p', 'publish_ground_truth_tf:=false',
-                    '-p', 'start_paused:=true'],
+            'sim': [*trial['sim'], '-p', 'real_time_factor:=1.0',
+                    '-p', 'publish_ground_truth_tf:=false', '-p', 'start_paused:=true'],
             # bringup's default order for the path (--order chain)
             'controller': [*sim_time, '-p', 'trigger:=cmd_vel'],
-            'odometry': [*sim_time, '-p', 'publish_tf:=false', '-p', f'initial_x:={x0}',
-                         '-p', f'initial_y:={y0}', '-p', f'initial_yaw:={yaw0}',
-                         '-p', f'initial_z:={z0}'],
+            'odometry': [*sim_time, '-p', 'publish_tf:=false', *trial['odometry']],
             # bringup's terrain source (the node's default is the force sensors)
             'terrain_estimator': [*sim_time, '-p', 'source:=ground_truth'],
             'path_follower': [*sim_time, '-p', 'origin_at_start:=false', '-p', 'origin_x:=0.0',

@@ -9,34 +9,45 @@ file only starts the same executables with the same parameters.
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from asoc_ros.robot_description import load_robot_description
+from asoc_ros.sim.start import trial_parameters
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 
 def generate_launch_description():
-    robot = os.path.join(get_package_share_directory('asoc_ros'), 'config', 'robot.yaml')
-    controller_yaml = os.path.join(get_package_share_directory('asoc_ros'), 'config',
-                                   'controller.yaml')
-    with open(os.path.join(get_package_share_directory('asoc_ros'), 'urdf',
-                           'asoc_robot.urdf')) as stream:
-        urdf = stream.read()  # generated from config/robot.yaml (ros2 run asoc_ros urdf)
-    sigma = LaunchConfiguration('sigma')
-    seed = LaunchConfiguration('seed')
-    source = LaunchConfiguration('terrain_source')
-    sim_time = {'use_sim_time': True}
     return LaunchDescription([
         DeclareLaunchArgument('sigma', default_value='0.03', description='terrain std, m'),
         DeclareLaunchArgument('seed', default_value='0', description='terrain seed'),
         DeclareLaunchArgument('terrain_source', default_value='ground_truth',
                               description='ground_truth or force'),
+        OpaqueFunction(function=_nodes),
+    ])
+
+
+def _nodes(context):
+    """The nodes, once the arguments are known: the sim's seeds and the settled start."""
+    share = get_package_share_directory('asoc_ros')
+    robot = os.path.join(share, 'config', 'robot.yaml')
+    controller_yaml = os.path.join(share, 'config', 'controller.yaml')
+    with open(os.path.join(share, 'urdf', 'asoc_robot.urdf')) as stream:
+        urdf = stream.read()  # generated from config/robot.yaml (ros2 run asoc_ros urdf)
+    # bringup's: the headless trial's terrain and sensor seeds, and the odometry told
+    # where the robot settles (its height too, or RViz draws it sunk into the ground).
+    trial = trial_parameters(load_robot_description(robot),
+                             float(LaunchConfiguration('sigma').perform(context)),
+                             int(LaunchConfiguration('seed').perform(context)))
+    source = LaunchConfiguration('terrain_source').perform(context)
+    sim_time = {'use_sim_time': True}
+    return [
         Node(package='asoc_ros', executable='sim', name='sim',
-             parameters=[robot, {'terrain.sigma': sigma, 'terrain.seed': seed}]),
+             parameters=[robot, trial['sim']]),
         Node(package='asoc_ros', executable='controller', name='controller',
              parameters=[robot, controller_yaml, sim_time, {'trigger': 'joint_states'}]),
         Node(package='asoc_ros', executable='odometry', name='odometry',
-             parameters=[robot, sim_time]),
+             parameters=[robot, sim_time, trial['odometry']]),
         Node(package='asoc_ros', executable='terrain_estimator', name='terrain_estimator',
              parameters=[robot, sim_time, {'source': source}]),
         Node(package='asoc_ros', executable='path_follower', name='path_follower',
@@ -46,4 +57,4 @@ def generate_launch_description():
         Node(package='robot_state_publisher', executable='robot_state_publisher',
              name='robot_state_publisher',
              parameters=[sim_time, {'robot_description': urdf}]),
-    ])
+    ]

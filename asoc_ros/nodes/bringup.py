@@ -31,7 +31,7 @@ from typing import Optional, Sequence
 from asoc_ros.cli import split_ros_args
 from asoc_ros.node_parameters import FollowerTrigger, TerrainSource, Trigger
 from asoc_ros.nodes.graph_start import (
-    Recorder, settled_start, start_when_recording, unpause, wait_for_graph
+    odometry_start_of, Recorder, start_when_recording, unpause, wait_for_graph
 )
 from asoc_ros.nodes.lean_executor import LeanExecutor
 from asoc_ros.nodes.main import (
@@ -187,13 +187,13 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from asoc_ros.nodes.path_follower import PathFollowerNode
     from asoc_ros.nodes.sim import SimNode
     from asoc_ros.nodes.terrain_estimator import TerrainEstimatorNode
+    from asoc_ros.sim.start import sim_parameters
     lockstep = args.lockstep
     chained = args.order == 'chain'  # parse_args resolved auto (lockstep: always chain)
     # The seeds of closed_loop.run_trial for trial `seed`: the same run, headless or not.
     sim = SimNode(parameter_overrides=_params(
-        **{'terrain.sigma': args.sigma_cm / 100.0, 'terrain.seed': args.seed,
-           'noise_seed': 1000 + args.seed, 'fix_seed': 2000 + args.seed,
-           'real_time_factor': args.rtf, 'lockstep': lockstep,
+        **sim_parameters(args.sigma_cm / 100.0, args.seed),
+        **{'real_time_factor': args.rtf, 'lockstep': lockstep,
            # Started once the graph is connected: the run starts at t = 0 as the
            # headless trial's does, whatever discovery took.
            'start_paused': True,
@@ -202,7 +202,6 @@ def make_graph(args: argparse.Namespace) -> Graph:
     from std_srvs.srv import SetBool
     graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
     sim_time = _params(use_sim_time=True)
-    x0, y0, yaw0, z0 = settled_start(sim)
     terrain = not args.no_terrain
     # Recorded runs carry the input journals that make replay-as-regression exact.
     journal = _params(publish_input_journal=args.record is not None)
@@ -212,8 +211,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
             terrain_compensation=terrain, trigger=trigger.value)))
         graph.estimators.append(OdometryNode(parameter_overrides=sim_time + journal + _params(
             terrain_compensation=terrain, use_position_fix=not args.no_position_fix,
-            publish_tf=not args.no_tf, initial_x=x0, initial_y=y0, initial_yaw=yaw0,
-            initial_z=z0, use_accelerometer=args.accelerometer is not None)))
+            publish_tf=not args.no_tf, use_accelerometer=args.accelerometer is not None,
+            **odometry_start_of(sim))))
         if not args.no_tf:
             from asoc_ros.nodes.state_publisher import StatePublisherNode
             graph.state_publisher = StatePublisherNode(parameter_overrides=sim_time)

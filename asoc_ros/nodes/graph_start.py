@@ -91,20 +91,16 @@ def unpause(client) -> None:
                               else 'got no answer in 10 s'))
 
 
-def settled_start(sim) -> tuple[float, float, float, float]:
+def odometry_start_of(sim) -> dict:
     """
-    Return where the robot rests after the sim's reset, (x, y, yaw, z), from its parameters.
+    Return the odometry's ``initial_*`` parameters for the sim node's start.
 
-    The odometry is told its start pose, as ``experiments`` tells its trial's (and as an
-    initial pose is given to any localisation): the pose the robot settles to on this
-    terrain, found by a world of its own built from the sim's parameters, not by
+    From the sim's parameters, by a world of its own (:mod:`asoc_ros.sim.start`), not by
     reaching into the running sim.
     """
-    from asoc_ros.sim.world import World
+    from asoc_ros.sim.start import odometry_start
     p = sim.params
-    world = World(sim.robot, p.physics, p.terrain)
-    world.reset(x=p.start_x, y=p.start_y, yaw=p.start_yaw)
-    return (*world.base_pose(), float(world.read().base_position[2]))
+    return odometry_start(sim.robot, p.physics, p.terrain, p.start_x, p.start_y, p.start_yaw)
 
 
 class Recorder:
