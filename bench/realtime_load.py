@@ -215,9 +215,12 @@ def launch_layout() -> dict:
                               '-p', 'start_delay:=0.0', '-p', 'trigger:=odom'],
         }
         start = time.monotonic()
+        # Each node's log is kept for the run: a run in which the robot never moved (once,
+        # 2026-12-24 02:16, 410.6 %) is said with what its nodes said.
+        logs = {name: open(os.path.join(out, f'{name}.log'), 'w+') for name in nodes}
         procs = [subprocess.Popen([sys.executable, '-m', 'asoc_ros.executables', name,
-                                   '--ros-args', *args], stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL) for name, args in nodes.items()]
+                                   '--ros-args', *args], stdout=logs[name],
+                                  stderr=subprocess.STDOUT) for name, args in nodes.items()]
         try:
             start_when_connected()  # at t = 0, as bringup and the trial start
             while time.monotonic() - start < 600:  # the follower writes it when done
@@ -231,6 +234,10 @@ def launch_layout() -> dict:
                 raise RuntimeError('the launch layout did not finish the path in 600 s')
         finally:
             stuck = _stop(procs)
+            for log in logs.values():
+                log.close()
+        if result['ground_truth']['rms_pct_body'] > STILL_PCT:
+            _print_logs(result['ground_truth']['rms_pct_body'], out, nodes)
     if stuck:
         print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
               "DDS's participant teardown and were killed (as ros2 launch escalates)")
@@ -238,6 +245,22 @@ def launch_layout() -> dict:
     result['summary'] = {'answered_pct': None, 'joint_states_skipped': None,
                          'answer_ms_p50': None, 'answer_ms_p99': None}
     return result
+
+
+#: An RMS above this (% of the body) is a robot that hardly left the start: one that never
+#: moves scores about 410 % on the square.
+STILL_PCT = 100.0
+
+
+def _print_logs(rms: float, folder: str, nodes) -> None:
+    """Print what each node of a launch-layout run warned of (else its last lines)."""
+    print(f'note: the launch layout scored {rms:.1f} %: the robot hardly moved; its nodes '
+          'said:')
+    for name in nodes:
+        with open(os.path.join(folder, f'{name}.log')) as f:
+            lines = f.read().splitlines()
+        said = [line for line in lines if 'WARN' in line or 'ERROR' in line][:5] or lines[-3:]
+        print(f'  {name}: ' + ('\n    '.join(said) if said else '(nothing)'))
 
 
 def _verdict(reports: list, headless: float) -> str:
