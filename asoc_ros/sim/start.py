@@ -4,9 +4,10 @@ Where a run starts, and the parameters that make a graph run a headless trial (n
 The odometry is told its start pose, as ``experiments`` tells its trial's and as any
 localisation is given an initial pose: the pose the robot settles to on its terrain,
 found by a world of its own built from the sim's parameters, never by reaching into a
-running sim (the nodes may be on other hosts).  bringup, the launch file and the realtime
-bench all take their per-node parameters from :func:`trial_parameters`, so the three run
-the same configuration as ``closed_loop.run_trial`` of the same seed.
+running sim (the nodes may be on other hosts).  The launch file and the realtime bench
+take their per-node parameters from :func:`trial_parameters`, bringup from its two parts
+(:func:`sim_parameters`, and :func:`odometry_start` of its sim node's parameters), so
+all three run the configuration ``closed_loop.run_trial`` runs for the same seed.
 """
 
 from __future__ import annotations
