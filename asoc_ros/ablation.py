@@ -10,6 +10,8 @@ Table III sigma, with the same seeds (no rclpy):
    controller's frame get the true pose) and true terrain angles: what execution adds
    (wheel slip and skid, contact, the inner loop's lag);
 3. + the **odometry** (wheels, IMU yaw, 0.5 Hz fixes), true terrain: what estimation adds;
+   then the same with better fixes, of 1 cm std (an RTK receiver's) and exact (the paper
+   gives its updates no noise), instead of the sim's 2 cm: what the fixes' noise costs;
    then the same with each wheel's share of its axle's rolling by its load, as the axle's
    force sensor gives it and as MuJoCo's contacts do (what per-wheel contact is worth);
    the same with the heading turned at the gyro's body z rate instead of the yaw's
@@ -60,6 +62,9 @@ KNOWN_BIAS = InertialConfig(bias_std=1e-6, bias_walk=0.0)
 VARIANTS = (
     ('planned, perfect state', {'perfect_state': True}),
     ('planned, + odometry', {}),
+    ('planned, + odometry, fixes of 1 cm std (RTK-grade) instead of 2', {'fix_noise': 0.01}),
+    ("planned, + odometry, exact fixes (the paper's absolute position updates)",
+     {'fix_noise': 0.0}),
     ("planned, + odometry, each wheel's share by its load from the axle force sensor",
      {'wheel_loads': 'axle_wrench'}),
     ("planned, + odometry, each wheel's share by MuJoCo's contact force (an oracle)",

@@ -58,6 +58,8 @@ class TrialConfig:
         estimator, as the terrain_estimator node's ``source``.
     :ivar noise: Sensor noise on.
     :ivar fix_rate: Absolute position rate, Hz.
+    :ivar fix_noise: Std of each fix's x and y, m (the sim's ``fix_position_noise``; 0:
+        exact fixes, as the paper's absolute position updates read).
     :ivar imu_yaw: Odometry takes the yaw rate from the IMU (our default); False is the
         paper's "simple dead reckoning" from the wheels alone.
     :ivar planner_acceleration: > 0: the planned follower (:mod:`asoc_ros.planning`) with
@@ -84,6 +86,7 @@ class TrialConfig:
     terrain_source: TerrainSource = TerrainSource.GROUND_TRUTH
     noise: bool = True
     fix_rate: float = FixConfig.rate
+    fix_noise: float = FixConfig.position_noise
     imu_yaw: bool = True
     planner_acceleration: float = 0.0
     planner_gain: Optional[float] = None
@@ -142,7 +145,8 @@ def run_trial(config: TrialConfig, robot: Optional[RobotDescription] = None,
     noise = SensorNoise(config.noise, seed=noise_seed,
                         config=SensorNoiseConfig(accel_bias=config.accel_bias))
     fixes = PositionFixSource(FixConfig(rate=config.fix_rate if config.absolute_position
-                                        else 0.0), seed=fix_seed)
+                                        else 0.0, position_noise=config.fix_noise),
+                              seed=fix_seed)
     *start, z0 = start_pose(world)
     odometry = OdometryEstimator(robot, dataclasses.replace(OdometryConfig(
         terrain_compensation=config.terrain, use_gyro=config.imu_yaw), **dict(config.odometry)),

@@ -17,6 +17,10 @@ Benchmark: what the odometry's 3D rolling and its IMU velocity cost and buy.
    is honest; yaw, 1; the body velocity, 2) with the default noise against the earlier
    one (``distance_noise`` 0.05, the wheels' 0.02 for the gyro's yaw), and how far dead
    reckoning drifts in one fix interval (2 s) without fixes, on the same terrain.
+4. Fixes: the estimate's mean distance from MuJoCo's base (and the RMS) at sigma = 3 cm,
+   seeds 0-4, with the sim's fixes of 2 cm std (the default, the baseline), 1 cm (an RTK
+   receiver's), exact (the paper's absolute position updates, given no noise) and none:
+   how much of the estimate's error is the fixes' own.
 Run: ``./run.sh bench odometry``.
 """
 import sys
@@ -99,6 +103,25 @@ def consistency(seeds: int = 3, sigmas=SIGMAS, interval: float = 2.0):
     return table
 
 
+FIXES = (('2 cm std (default)', {}), ('1 cm std (RTK-grade)', {'fix_noise': 0.01}),
+         ("exact (the paper's updates)", {'fix_noise': 0.0}),
+         ('none (dead reckoning)', {'absolute_position': False}))
+
+
+def fix_quality(seeds: int = 5, sigma: float = 3.0):
+    """Return {fixes: (mean distance of the estimate from MuJoCo's base, cm; RMS %)}."""
+    configs = [TrialConfig(sigma_cm=sigma, seed=k, planner_acceleration=PLANNED, **fixes)
+               for _, fixes in FIXES for k in range(seeds)]
+    results = iter(run_many(configs, progress=False))
+    table = {}
+    for name, _ in FIXES:
+        runs = [next(results) for _ in range(seeds)]
+        table[name] = (100.0 * np.mean([np.linalg.norm(r.true_xy - r.estimated_xy,
+                                                       axis=1).mean() for r in runs]),
+                       np.mean([r.metrics.rms_pct_body for r in runs]))
+    return table
+
+
 def main() -> int:
     print('odometry predict, one joint state (4 modules, IMU), microseconds per call:')
     # Interleaved rounds, the least mean of each: run one after the other, the variants
@@ -141,7 +164,21 @@ def main() -> int:
     print(f'  default covariance honest (x-y 0.8-3, yaw under 1.5, velocity 0.5-3) at every '
           f'sigma: '
           f'{"yes" if honest else "NO"}')
-    return 0 if ok and better and honest else 1
+    print("\nfixes, sigma 3.0 cm, seeds 0-4 (the estimate's mean distance from MuJoCo's base):")
+    fixes = fix_quality()
+    names = [name for name, _ in FIXES]
+    base_off, base_rms = fixes[names[0]]
+    print(f'  {names[0]} (baseline): estimate off by {base_off:.2f} cm, RMS {base_rms:.2f} %')
+    for name in names[1:]:
+        off, rms = fixes[name]
+        print(f'  {name}: estimate off by {off:.2f} cm ({100 * (off / base_off - 1):+.0f} %), '
+              f'RMS {rms:.2f} % ({100 * (rms / base_rms - 1):+.1f} %)')
+    offs = [fixes[name][0] for name in names]
+    # Better fixes, a closer estimate; none, the farthest.
+    ordered = 0.0 < offs[2] < offs[1] < offs[0] < offs[3]
+    print(f'  the better the fixes, the closer the estimate (exact < 1 cm < 2 cm < none): '
+          f'{"yes" if ordered else "NO"}')
+    return 0 if ok and better and honest and ordered else 1
 
 
 if __name__ == '__main__':

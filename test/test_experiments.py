@@ -24,6 +24,18 @@ def test_trial_is_deterministic_and_scored_against_ground_truth():
     assert flat.metrics.samples == 1201
 
 
+def test_fix_noise_sets_how_close_a_fix_puts_the_estimate():
+    """``fix_noise`` reaches the sim's fixes: exact fixes put the estimate on MuJoCo's base."""
+    def closest_after_the_second_fix(fix_noise):  # the fixes come at 0, 2 and 4 s
+        r = run_trial(TrialConfig(sigma_cm=3.0, seed=0, planner_acceleration=6.9,
+                                  fix_noise=fix_noise), trajectory=square(1.5))
+        window = (r.times > 1.9) & (r.times < 2.5)
+        return float(np.hypot(*(r.estimated_xy - r.true_xy)[window].T).min())
+    # Measured 2026-12-24: 0.06 mm exact, 5.6 mm at 1 cm, 16.8 mm at the default 2 cm.
+    assert closest_after_the_second_fix(0.0) < 0.5e-3
+    assert closest_after_the_second_fix(TrialConfig.fix_noise) > 5e-3
+
+
 @pytest.mark.e2e  # worker processes
 def test_table_json_interface(capsys):
     """The tables run the ROS graph's follower unless ``--planner 0`` asks for the paper's."""
@@ -105,6 +117,10 @@ def test_ablation_rows_add_one_cause_each(capsys):
     # 5.08 against 5.59 %, 2026-12-20; by the axle force sensor 5.02).
     oracle = next(r for r in rows if r['name'].endswith('(an oracle)'))
     assert oracle['rms_3.0'] < 0.95 * odometry['rms_3.0']
+    # The fixes' own 2 cm noise is much of what the estimate adds (seed 0, sigma 3 cm:
+    # 3.84 % with exact fixes against 4.46, 2026-12-24).
+    exact = next(r for r in rows if r['name'].startswith('planned, + odometry, exact fixes'))
+    assert exact['rms_3.0'] < 0.9 * odometry['rms_3.0']
 
 
 @pytest.mark.e2e  # worker processes

@@ -40,6 +40,7 @@ from asoc_ros.nodes.main import (
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 from asoc_ros.realtime import sched_fifo
+from asoc_ros.sim.noise import FixConfig
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -112,6 +113,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='controller and odometry assume flat terrain')
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
+    parser.add_argument('--fix-noise', type=float, default=FixConfig.position_noise, metavar='M',
+                        help="std of each fix's x and y, m (the sim's fix_position_noise, "
+                        "default %(default)s; 0: exact, as the paper's updates)")
     parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
                         help="the odometry's velocity carried by the IMU (use_accelerometer, "
                         'the Kalman filter), the sim giving its accelerometer a bias of std '
@@ -138,8 +142,10 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
-    if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0:
-        parser.error('--sigma-cm must be in [0, 50], --rtf >= 0 and --planner in [0, 20]')
+    if not (0.0 <= args.sigma_cm <= 50.0) or args.rtf < 0.0 or not 0.0 <= args.planner <= 20.0 \
+            or not 0.0 <= args.fix_noise <= 10.0:
+        parser.error('--sigma-cm must be in [0, 50], --rtf >= 0, --planner in [0, 20] and '
+                     '--fix-noise in [0, 10]')
     if args.sched_fifo and not 1 <= args.sched_fifo <= 99:
         parser.error(f'--sched-fifo must be 0 (off) or a priority in [1, 99], got '
                      f'{args.sched_fifo}')
@@ -198,7 +204,8 @@ def make_graph(args: argparse.Namespace) -> Graph:
            # headless trial's does, whatever discovery took.
            'start_paused': True,
            'publish_ground_truth_tf': not args.no_tf,
-           'accel_bias_noise': args.accelerometer or 0.0}))
+           'accel_bias_noise': args.accelerometer or 0.0,
+           'fix_position_noise': args.fix_noise}))
     from std_srvs.srv import SetBool
     graph = Graph(sim, [], pause_client=sim.create_client(SetBool, '~/pause'))
     sim_time = _params(use_sim_time=True)
@@ -265,7 +272,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
           f'(contour {scored["contour_rms_pct_body"]:.2f} %, max '
           f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
           f'{"off" if args.no_terrain else args.terrain_source}, position fix '
-          f'{"off" if args.no_position_fix else "0.5 Hz"}')
+          f'{"off" if args.no_position_fix else f"0.5 Hz, {args.fix_noise * 100:g} cm std"}')
     simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
     print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time '
           f'({simulated / max(wall, 1e-9):.2f}x real time'
