@@ -2,9 +2,15 @@
 """
 Benchmark: what /tf costs the main job, with and without it in the same run.
 
-Runs ``bringup`` (the square on sigma = 3 cm terrain, real time) in its own process, with
-the state publisher and the transforms (the default) and with ``--no-tf`` as the baseline,
-alternated twice each, and prints the CPU time (user + system of the process) of each.
+Runs ``bringup --lockstep`` (the main job's graph on its square, sigma = 3 cm, every step
+answered before the next, so every run does the same work: the same RMS to the last
+digit) in its own process, with the state publisher and the transforms (the default) and
+with ``--no-tf`` as the baseline, in six alternated rounds, and prints the CPU time
+(user + system, every thread) of the path in each, the process's as well, and the
+median of the rounds' paired ratios.  At
+real time the runs' CPU differed by 17-40 % between two runs of one configuration
+(2026-12-18), more than the configurations did; a lockstep run has no idle polling and
+no skipped states, and pairing the rounds takes the VM's slow spells out.
 The nodes compose /tf only while someone subscribes it, so "with /tf" runs twice: alone,
 and with a /tf subscriber in this process (as RViz or Foxglove would be; its own CPU is
 not the main job's and is not counted).  Run: ``./run.sh bench tf``.
@@ -18,14 +24,14 @@ import tempfile
 import threading
 import time
 
-REPEATS = 2
+REPEATS = 6
 
 
 def run(extra, out_dir):
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     result = subprocess.run([sys.executable, '-m', 'asoc_ros.nodes.bringup', '--sigma-cm', '3',
-                             '--seed', '1', '--out-dir', out_dir, *extra],
+                             '--seed', '1', '--lockstep', '--out-dir', out_dir, *extra],
                             capture_output=True, text=True, timeout=600)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -33,7 +39,9 @@ def run(extra, out_dir):
         raise RuntimeError(result.stdout[-2000:] + result.stderr[-2000:])
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    return cpu, wall, summary['rms_pct_body']
+    # The path's CPU (bringup's own count, every thread) and the whole process's (imports,
+    # discovery and teardown too).
+    return summary['cpu_s'], wall, summary['rms_pct_body'], cpu
 
 
 class TfListener:
@@ -65,6 +73,10 @@ class TfListener:
     def close(self) -> None:
         import rclpy
         self.executor.shutdown(timeout_sec=2.0)
+        # Joined before the node goes: a spin thread still in rcl's wait when the
+        # interpreter exits aborts the process ("terminate called without an active
+        # exception", seen once in four runs on 2026-12-24).
+        self.thread.join(timeout=5.0)
         self.node.destroy_node()
         rclpy.try_shutdown()
 
@@ -94,18 +106,26 @@ def main() -> int:
     for label, results in runs.items():
         cpus = [r[0] for r in results]
         cpu[label] = sum(cpus) / len(cpus)
-        shares = ', '.join(f'{100 * c / w:.0f} %' for c, w, _ in results)
+        total = ', '.join(f'{r[3]:.2f}' for r in results)
         rms = ', '.join(f'{r[2]:.2f}' for r in results)
-        print(f'main job {label:23}: {cpu[label]:6.2f} s CPU mean of {len(cpus)} '
-              f'({", ".join(f"{c:.2f}" for c in cpus)}; of a core: {shares}); RMS {rms} %')
+        print(f'main job {label:23}: the path {cpu[label]:5.2f} s CPU mean of {len(cpus)} '
+              f'({", ".join(f"{c:.2f}" for c in cpus)}; the process {total}); RMS {rms} %')
     base = cpu['without /tf (baseline)']
+    baseline = [r[0] for r in runs['without /tf (baseline)']]
     for label in ('with /tf, nobody subscribed', 'with /tf and a subscriber'):
+        paired = sorted(r[0] / b for r, b in zip(runs[label], baseline))
+        median = (paired[(len(paired) - 1) // 2] + paired[len(paired) // 2]) / 2
         print(f'{label}: /tf costs {cpu[label] - base:+.2f} s CPU '
-              f'({100 * (cpu[label] / base - 1):+.1f} %)')
+              f'({100 * (cpu[label] / base - 1):+.1f} %); rounds paired: '
+              f'{", ".join(f"{100 * (q - 1):+.1f}" for q in paired)} %, median '
+              f'{100 * (median - 1):+.1f} %')
+    # Lockstep: the same floats whatever /tf costs, so a changed RMS is a changed run.
+    same = len({round(r[2], 9) for results in runs.values() for r in results}) == 1
+    print(f'the same RMS in every run (lockstep): {"yes" if same else "NO"}')
     print('(the state publisher at 20 Hz, the odometry transforms and the sim ground truth '
           'at 100 Hz each)')
     # A subscriber that got nothing measured nothing: say so with the exit status.
-    return 0 if base > 0 and all(n > 100 for n in received) else 1
+    return 0 if base > 0 and same and all(n > 100 for n in received) else 1
 
 
 if __name__ == '__main__':

@@ -38,6 +38,10 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     assert first['answered_pct'] >= 99.9 and second['answered_pct'] >= 99.9
     # How long the graph took to answer (wall time, so not the same twice): recorded.
     assert 0.0 < first['answer_ms_p50'] <= first['answer_ms_p99'] < 1000.0, first
+    # The path's CPU, every thread's (what bench tf compares): a lockstep graph never waits
+    # on a clock, so it keeps about one core busy (4.04 s of CPU in 4.05 s, 2026-12-24);
+    # the main thread alone, which sleeps, would count next to nothing.
+    assert 0.5 * first['wall_s'] < first['cpu_s'] < 2.1 * first['wall_s'], first
     # The same configuration headless: the same seeds, the same nodes' cores, the same
     # rounding of stamps and headings on the wire: the same numbers to the last digit.
     headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,

@@ -247,15 +247,14 @@ def make_graph(args: argparse.Namespace) -> Graph:
 
 def report_square(follower, args: argparse.Namespace, sim=None) -> int:
     """Wait for the path to finish; prints the RMS error, writes the plot."""
-    start = time.monotonic()
+    start, cpu0 = time.monotonic(), time.process_time()  # the process's CPU: every thread's
     # The sim's own counts (what it sent and got over the topics), for the report only.
     sent0, got0, skipped0 = (sim.joint_states_sent, sim.answered_in_time,
                              sim.joint_states_skipped) if sim else (0, 0, 0)
     latency0 = list(sim.answer_latency.counts) if sim else None
-    deadline = start + args.timeout
-    while rclpy.ok() and not follower.finished and time.monotonic() < deadline:
+    while rclpy.ok() and not follower.finished and time.monotonic() < start + args.timeout:
         time.sleep(0.02)
-    wall = time.monotonic() - start
+    wall, cpu = time.monotonic() - start, time.process_time() - cpu0
     sent, got, skipped = (sim.joint_states_sent - sent0, sim.answered_in_time - got0,
                           sim.joint_states_skipped - skipped0) if sim else (0, 0, 0)
     answered = min(100.0, 100.0 * got / sent) if sent else 0.0
@@ -274,7 +273,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
           f'{"off" if args.no_terrain else args.terrain_source}, position fix '
           f'{"off" if args.no_position_fix else f"0.5 Hz, {args.fix_noise * 100:g} cm std"}')
     simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
-    print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time '
+    print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time, {cpu:.1f} s of CPU '
           f'({simulated / max(wall, 1e-9):.2f}x real time'
           f'{", lockstep" if args.lockstep else ", order " + args.order}); '
           f'{answered:.1f} % of {sent} joint '
@@ -286,7 +285,7 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
                       'contour_rms_pct_body': scored['contour_rms_pct_body'],
                       'answered_pct': round(answered, 2), 'joint_states_sent': sent,
                       'joint_states_skipped': skipped, 'answer_ms_p50': p50,
-                      'answer_ms_p99': p99}))
+                      'answer_ms_p99': p99, 'cpu_s': round(cpu, 3), 'wall_s': round(wall, 3)}))
     return 0
 
 
