@@ -12,7 +12,7 @@ from asoc_ros.design import cli, store as store_module, trial as trial_module
 from asoc_ros.design.plots import pareto_front, write_plots
 from asoc_ros.design.store import ResultStore, StoreError
 from asoc_ros.design.study import flag_study, load_study, RATIO, Study, TrialSettings
-from asoc_ros.design.summary import best_ratios, cells
+from asoc_ros.design.summary import best_ratios, cells, markdown, other_axes
 from asoc_ros.design.trial import COLUMNS, run_point
 from asoc_ros.robot_description import load_robot_description
 import numpy as np
@@ -224,7 +224,24 @@ def test_a_real_point_is_scored_from_the_ground_truth():
     assert broken['status'] == 'failed' and 'speed' in broken['error']
 
 
-def test_summary_finds_the_best_ratio_per_cell_and_plots():
+def test_the_fixes_noise_is_an_axis_that_reaches_the_trial(tmp_path):
+    """Which receiver a robot needs: ``fix_noise`` in a study's grid, a column of its rows."""
+    path = tmp_path / 'fixes.yaml'
+    path.write_text('name: fixes\ntrial: {side_m: 1.5, sigma_cm: 3.0}\n'
+                    'grid: {fix_noise: [0.0, 0.05]}\n')
+    exact, coarse = load_study(path).points()
+    assert (exact.trial.fix_noise, coarse.trial.fix_noise) == (0.0, 0.05)
+    assert exact.key != coarse.key
+    rows = [run_point(p.payload()) for p in (exact, coarse)]
+    assert [r['status'] for r in rows] == ['ok', 'ok'], rows
+    assert [r['fix_noise'] for r in rows] == [0.0, 0.05]
+    # The same seed, noisier fixes: the estimate, so the path, moves.
+    assert rows[0]['rms_pct_body'] != rows[1]['rms_pct_body']
+    with pytest.raises(ValueError, match='fix_noise must be >= 0'):
+        TrialSettings(fix_noise=-0.01)
+
+
+def test_summary_finds_the_best_ratio_per_cell_and_plots(tmp_path):
     rows = []
     for ratio in (1.5, 2.0, 2.5):
         for seed in (0, 1):
@@ -237,6 +254,34 @@ def test_summary_finds_the_best_ratio_per_cell_and_plots():
     assert len(table) == 3 and table[0]['seeds'] == 2 and table[2]['rms_pct_body'] == 0.5
     best, = best_ratios(table)
     assert best['ratio_min_rms'] == 2.5 and best['ratio_max_isotropy'] == 2.0
+    # Another axis varied (friction): a best ratio and a table per friction, never the two
+    # frictions' cells of one ratio folded into one (the last one won, until 2026-12-24).
+    slippery = [{**r, 'friction': 0.5, 'rms_pct_body': 10.0 + (r[RATIO] - 1.5) ** 2}
+                for r in rows]
+    table = cells(rows + slippery)
+    assert other_axes(table) == ['friction']
+    low, high = best_ratios(table)
+    assert (low['friction'], low['ratio_min_rms']) == (0.0, 2.5)
+    assert (high['friction'], high['ratio_min_rms']) == (0.5, 1.5)
+    text = markdown(table)
+    assert 'sigma = 4.5 cm, friction = 0 (' in text and 'sigma = 4.5 cm, friction = 0.5 (' in text
+    assert '| 1.5 | 1.50 ± 0.50 |' in text and '| 1.5 | **10.00 ± 0.00** |' in text
+    # The ratio moves l_split with it: not an axis of its own.
+    assert other_axes(cells([{**r, 'l_split': r[RATIO] * 0.1} for r in rows])) == []
+    # A curve per friction in the plot, labelled so.
+    import matplotlib.pyplot as plt
+    shown = []
+    real_save = plt.Figure.savefig
+
+    def savefig(fig, *args, **kwargs):  # a spy on what the plots draw
+        shown.extend(fig.axes[0].get_legend_handles_labels()[1])
+        return real_save(fig, *args, **kwargs)
+    plt.Figure.savefig = savefig
+    try:
+        assert (tmp_path / 'ratio.png') in write_plots(rows + slippery, tmp_path)
+    finally:
+        plt.Figure.savefig = real_save
+    assert {'N=4, sigma 4.5 cm, friction = 0', 'N=4, sigma 4.5 cm, friction = 0.5'} <= set(shown)
     front = pareto_front(np.array([[1.0, 5.0], [2.0, 1.0], [3.0, 3.0], [1.5, 4.0]]))
     assert front.tolist() == [0, 3, 1]
 

@@ -4,6 +4,7 @@ A study's plots (matplotlib, Agg; no rclpy).
 - ``ratio.png``: closed-loop RMS against ``l_split / l_offset`` per (N, sigma), beside the
   isotropy against the ratio for the same terrain;
 - ``modules.png``: RMS against the number of modules, one line per ratio, per sigma;
+- a study varying other axes too has a curve per value of them (summary's ``other_axes``);
 - ``pareto.png``: RMS against peak (and RMS) wheel torque of every cell, per sigma, with
   the Pareto front of each panel.
 
@@ -16,7 +17,7 @@ from pathlib import Path
 from typing import Sequence
 
 from asoc_ros.design.study import RATIO
-from asoc_ros.design.summary import cells
+from asoc_ros.design.summary import axes_label, cells, other_axes
 import numpy as np
 
 
@@ -51,11 +52,13 @@ def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
     table = cells(rows)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
+    others = other_axes(table)
     if len({c[RATIO] for c in table}) > 1:
         fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4.5))
-        for (n, sigma), series in _series(table, RATIO, ('num_modules', 'sigma_cm')).items():
+        for (n, sigma, *values), series in _series(table, RATIO,
+                                                   ('num_modules', 'sigma_cm', *others)).items():
             x = [c[RATIO] for c in series]
-            label = f'N={n}, sigma {sigma:g} cm'
+            label = f'N={n}, sigma {sigma:g} cm{axes_label(others, values)}'
             left.errorbar(x, [c['rms_pct_body'] for c in series],
                           [c['rms_pct_body_std'] for c in series], marker='o', capsize=3,
                           label=label)
@@ -73,11 +76,12 @@ def write_plots(rows: Sequence[dict], folder: Path) -> list[Path]:
         fig, axes = plt.subplots(1, len(sigmas), figsize=(5 * len(sigmas), 4.2), squeeze=False)
         for ax, sigma in zip(axes[0], sigmas):
             here = [c for c in table if c['sigma_cm'] == sigma]
-            for (ratio,), series in _series(here, 'num_modules', (RATIO,)).items():
+            for (ratio, *values), series in _series(here, 'num_modules',
+                                                    (RATIO, *others)).items():
                 ax.errorbar([c['num_modules'] for c in series],
                             [c['rms_pct_body'] for c in series],
                             [c['rms_pct_body_std'] for c in series], marker='o', capsize=3,
-                            label=f'ratio {ratio:g}')
+                            label=f'ratio {ratio:g}{axes_label(others, values)}')
             ax.set_title(f'sigma {sigma:g} cm', fontsize=10), ax.grid(alpha=0.3)
             ax.set_xlabel('number of modules N'), ax.legend(fontsize=7)
             ax.set_xticks(sorted({c['num_modules'] for c in here}))

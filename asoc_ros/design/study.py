@@ -58,6 +58,8 @@ class TrialSettings:
     :ivar speed: Path speed, m/s.
     :ivar terrain: Controller and odometry use the terrain angles (Table IV's knowledge).
     :ivar absolute_position: 0.5 Hz position fixes fused (Table IV's absolute position).
+    :ivar fix_noise: Std of each fix's x and y, m (the sim's ``fix_position_noise``; 0:
+        exact, as the paper's updates): which receiver a robot needs.
     :ivar imu_yaw: Odometry yaw rate from the IMU (False: the paper's wheels-only dead
         reckoning).
     """
@@ -72,6 +74,7 @@ class TrialSettings:
     speed: float = _SQUARE['speed'].default
     terrain: bool = TrialConfig.terrain
     absolute_position: bool = TrialConfig.absolute_position
+    fix_noise: float = TrialConfig.fix_noise
     imu_yaw: bool = TrialConfig.imu_yaw
 
     def __post_init__(self) -> None:
@@ -81,14 +84,15 @@ class TrialSettings:
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f'seed must be an integer >= 0, got {self.seed!r}')
         for name in ('sigma_cm', 'planner_acceleration', 'planner_gain', 'torque_limit',
-                     'friction', 'side_m', 'speed'):
+                     'friction', 'side_m', 'speed', 'fix_noise'):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) \
                     or not math.isfinite(value):
                 raise ValueError(f'{name} must be a finite number, got {value!r}')
             object.__setattr__(self, name, float(value))
-        if self.sigma_cm < 0 or self.side_m <= 0 or self.speed <= 0:
-            raise ValueError('sigma_cm must be >= 0, side_m and speed > 0')
+        if self.sigma_cm < 0 or self.fix_noise < 0 or self.side_m <= 0 or self.speed <= 0:
+            raise ValueError('sigma_cm must be >= 0, fix_noise must be >= 0, side_m and '
+                             'speed > 0')
         PlannerConfig(self.planner_acceleration, position_gain=self.planner_gain)
         self.sim_config()  # its own range checks
 

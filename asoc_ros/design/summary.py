@@ -4,7 +4,8 @@ A study's JSON summary: what ran, and the best settings by mean over seeds (no r
 Points that differ only in ``seed`` form a cell; a cell's figures are means over its
 seeds.  ``best`` answers the design question per (``num_modules``, ``sigma_cm``): the
 ``l_split_over_l_offset`` of the lowest mean closed-loop RMS, and the one of the highest
-mean isotropy, among the ratios the study ran.
+mean isotropy, among the ratios the study ran.  A study that varies more (``friction``,
+``fix_noise``, ...) gets that answer, and a Markdown table, per value of the others.
 """
 
 from __future__ import annotations
@@ -20,6 +21,26 @@ import numpy as np
 
 #: What a cell is grouped by: every parameter but the seed.
 CELL_COLUMNS = tuple(c for c in PARAMETER_COLUMNS if c != 'seed')
+#: What one table (and one ``best`` entry) spans: its rows, columns and sigma.
+TABLE_AXES = frozenset({RATIO, 'num_modules', 'sigma_cm'})
+
+
+def other_axes(table: Sequence[dict]) -> list[str]:
+    """Return the cell columns besides ratio, modules and sigma that vary across ``table``."""
+    varied = [c for c in CELL_COLUMNS if c not in TABLE_AXES
+              and len({cell[c] for cell in table}) > 1]
+    # l_split or l_offset follows the ratio; only if both moved is either an axis of its own.
+    derived = [c for c in varied if c in ('l_split', 'l_offset')]
+    rest = [c for c in varied if c not in derived]
+    keys = {(tuple(cell[c] for c in rest), cell['sigma_cm'], cell[RATIO], cell['num_modules'])
+            for cell in table}
+    return rest + derived if len(keys) < len(table) else rest
+
+
+def axes_label(columns: Sequence[str], values: Sequence) -> str:
+    """Return ``', friction = 0.5, ...'``: the other axes' values of a table or a curve."""
+    return ''.join(f', {c} = {v if isinstance(v, bool) else format(v, "g")}'
+                   for c, v in zip(columns, values))
 
 
 def cells(rows: Sequence[dict]) -> list[dict]:
@@ -48,16 +69,18 @@ def best_ratios(table: Sequence[dict]) -> list[dict]:
     ``isotropy_best_ratio`` is the fine-grid isotropy optimum for the terrain met, averaged
     over the group's cells.
     """
+    others = other_axes(table)
     groups = defaultdict(list)
     for cell in table:
-        groups[(cell['num_modules'], cell['sigma_cm'])].append(cell)
+        groups[(tuple(cell[c] for c in others), cell['num_modules'], cell['sigma_cm'])].append(
+            cell)
     out = []
-    for (modules, sigma), members in sorted(groups.items()):
+    for (values, modules, sigma), members in sorted(groups.items()):
         if len({m[RATIO] for m in members}) < 2:
             continue
         rms = min(members, key=lambda m: m['rms_pct_body'])
         iso = max(members, key=lambda m: m['isotropy'])
-        out.append({'num_modules': modules, 'sigma_cm': sigma,
+        out.append({**dict(zip(others, values)), 'num_modules': modules, 'sigma_cm': sigma,
                     'ratio_min_rms': rms[RATIO], 'min_rms_pct_body': round(rms['rms_pct_body'], 3),
                     'ratio_max_isotropy': iso[RATIO], 'max_isotropy': round(iso['isotropy'], 4),
                     'isotropy_best_ratio': round(float(np.mean(
@@ -84,11 +107,14 @@ def markdown(table: Sequence[dict]) -> str:
     Return the cells as Markdown tables, one per sigma (``design --markdown``).
 
     Rows are ratios, columns the numbers of modules: RMS mean ± std over seeds, then the
-    isotropy; the least RMS and the most isotropy of each column in bold.
+    isotropy; the least RMS and the most isotropy of each column in bold.  A study varying
+    other axes too has a table per sigma and value of the others (:func:`other_axes`).
     """
     out = []
-    for sigma in sorted({c['sigma_cm'] for c in table}):
-        here = [c for c in table if c['sigma_cm'] == sigma]
+    others = other_axes(table)
+    for values, sigma in sorted({(tuple(c[k] for k in others), c['sigma_cm']) for c in table}):
+        here = [c for c in table if c['sigma_cm'] == sigma
+                and tuple(c[k] for k in others) == values]
         modules = sorted({c['num_modules'] for c in here})
         ratios = sorted({c[RATIO] for c in here})
         by = {(c[RATIO], c['num_modules']): c for c in here}
@@ -97,8 +123,8 @@ def markdown(table: Sequence[dict]) -> str:
         best_iso = {n: max((c for c in here if c['num_modules'] == n),
                            key=lambda c: c['isotropy']) for n in modules}
         seeds = min(c['seeds'] for c in here)
-        out.append(f'sigma = {sigma:g} cm ({seeds} seeds per cell; RMS tracking error in % '
-                   'of the body, mean ± std; isotropy)\n')
+        out.append(f'sigma = {sigma:g} cm{axes_label(others, values)} ({seeds} seeds per cell; '
+                   'RMS tracking error in % of the body, mean ± std; isotropy)\n')
         out.append('| l_split / l_offset | ' + ' | '.join(
             f'N = {n}: RMS | N = {n}: isotropy' for n in modules) + ' |')
         out.append('|---' * (1 + 2 * len(modules)) + '|')

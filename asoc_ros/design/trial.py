@@ -48,7 +48,7 @@ PARAMETER_COLUMNS = (RATIO, 'num_modules', 'l_split', 'l_offset', 'wheel_radius'
                      'suspension_stiffness', 'suspension_damping', 'sigma_cm', 'seed',
                      'planner_acceleration', 'planner_gain', 'torque_limit', 'friction',
                      'side_m', 'speed', 'suspension_travel', 'terrain', 'absolute_position',
-                     'imu_yaw')
+                     'fix_noise', 'imu_yaw')
 #: The parameter columns that hold true or false.
 BOOLEAN_COLUMNS = ('terrain', 'absolute_position', 'imu_yaw')
 METRIC_COLUMNS = ('rms_pct_body', 'contour_rms_pct_body', 'max_pct_body', 'isotropy',
@@ -122,7 +122,8 @@ def score(robot: RobotDescription, trial: TrialSettings) -> dict:
     config = TrialConfig(sigma_cm=trial.sigma_cm, seed=trial.seed,
                          planner_acceleration=trial.planner_acceleration,
                          planner_gain=trial.planner_gain, terrain=trial.terrain,
-                         absolute_position=trial.absolute_position, imu_yaw=trial.imu_yaw)
+                         absolute_position=trial.absolute_position, fix_noise=trial.fix_noise,
+                         imu_yaw=trial.imu_yaw)
     result = run_trial(config, robot, square(trial.side_m, trial.speed), trial.sim_config(),
                        on_step=probe)
     errors = result.metrics
