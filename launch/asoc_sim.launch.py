@@ -1,7 +1,8 @@
 """
 Full-Jazzy mirror of ``ros2 run asoc_ros bringup``: the same nodes and parameters.
 
-    ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth
+    ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth \
+        fix_noise:=0.02
 
 Kept thin on purpose: bringup (asoc_ros/nodes/bringup.py) is the reference, tested in CI; this
 file only starts the same executables with the same parameters.
@@ -10,6 +11,7 @@ import os
 
 from ament_index_python.packages import get_package_share_directory
 from asoc_ros.robot_description import load_robot_description
+from asoc_ros.sim.noise import FixConfig
 from asoc_ros.sim.start import trial_parameters
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -23,6 +25,9 @@ def generate_launch_description():
         DeclareLaunchArgument('seed', default_value='0', description='terrain seed'),
         DeclareLaunchArgument('terrain_source', default_value='ground_truth',
                               description='ground_truth or force'),
+        DeclareLaunchArgument('fix_noise', default_value=str(FixConfig.position_noise),
+                              description="std of each position fix's x and y, m "
+                                          "(0: exact, as the paper's updates)"),
         OpaqueFunction(function=_nodes),
     ])
 
@@ -40,10 +45,11 @@ def _nodes(context):
                              float(LaunchConfiguration('sigma').perform(context)),
                              int(LaunchConfiguration('seed').perform(context)))
     source = LaunchConfiguration('terrain_source').perform(context)
+    fixes = {'fix_position_noise': float(LaunchConfiguration('fix_noise').perform(context))}
     sim_time = {'use_sim_time': True}
     return [
         Node(package='asoc_ros', executable='sim', name='sim',
-             parameters=[robot, trial['sim']]),
+             parameters=[robot, trial['sim'], fixes]),
         Node(package='asoc_ros', executable='controller', name='controller',
              parameters=[robot, controller_yaml, sim_time, {'trigger': 'joint_states'}]),
         Node(package='asoc_ros', executable='odometry', name='odometry',
