@@ -316,15 +316,22 @@ def test_knowledge_table_pairs_each_seed_with_and_without_terrain(tmp_path):
     for (seed, terrain), rms in cells.items():
         store.append(_row(f'{seed}{terrain}', seed=seed, terrain=terrain, sigma_cm=4.5,
                           suspension_travel=0.0, imu_yaw=False, absolute_position=True,
-                          rms_pct_body=rms))
+                          fix_noise=0.02, rms_pct_body=rms))
+        # The same seeds with exact fixes: a row of their own, never paired with the above.
+        store.append(_row(f'exact{seed}{terrain}', seed=seed, terrain=terrain, sigma_cm=4.5,
+                          suspension_travel=0.0, imu_yaw=False, absolute_position=True,
+                          fix_noise=0.0, rms_pct_body=rms / 2 if terrain else rms))
     store.append(_row('failed', status='failed', seed=3, terrain=True, sigma_cm=4.5,
-                      suspension_travel=0.0, imu_yaw=False, absolute_position=True))
+                      suspension_travel=0.0, imu_yaw=False, absolute_position=True,
+                      fix_noise=0.02))
     rows = ResultStore(path).rows  # read back: booleans come back as booleans
-    assert rows[0]['terrain'] is True and rows[1]['terrain'] is False
-    [entry] = reductions(rows)
+    assert rows[0]['terrain'] is True and rows[2]['terrain'] is False
+    entry, exact = reductions(rows)
     assert entry['seeds'] == 2 and entry['rms_with'] == 5.0 and entry['rms_without'] == 8.0
     assert entry['reduction'] == pytest.approx(0.375) and entry['reduction_std'] == 0.125
+    assert (exact['fix_noise'], exact['rms_with'], exact['rms_without']) == (0.0, 2.5, 8.0)
     assert '| rigid | wheels | 0.5 Hz | 4.5 |' in markdown([entry]) and '60.7 %' in \
         markdown([entry])
+    assert '| rigid | wheels | 0.5 Hz, exact | 4.5 |' in markdown([exact])
     with pytest.raises(ValueError, match='terrain must be true or false'):
         TrialSettings(terrain='yes')

@@ -2,7 +2,8 @@
 Table IV explained: what terrain knowledge buys, per model variant, from a study's store.
 
 ``python -m asoc_ros.design.knowledge STORE.csv`` prints, for every combination of the
-study's other settings (suspension travel, odometry yaw source, position fixes, sigma),
+study's other settings (suspension travel, odometry yaw source, position fixes and their
+noise, sigma),
 the RMS tracking error with and without terrain knowledge and the reduction knowledge
 gives, ``1 - RMS(with) / RMS(without)``: of the means over the seeds (as the paper's
 table gives it), and as the mean and std over the seeds of the per-seed (paired)
@@ -20,12 +21,13 @@ import sys
 from typing import Optional, Sequence
 
 from asoc_ros.design.store import ResultStore
+from asoc_ros.sim.noise import FixConfig
 import numpy as np
 
 #: The paper's Table IV reductions from terrain knowledge (fixes on, off), %.
 PAPER = {True: 1.0 - 6.96 / 17.71, False: 1.0 - 21.28 / 86.31}
 #: What a row of the table is, besides the terrain knowledge and the seed.
-ROW = ('suspension_travel', 'imu_yaw', 'absolute_position', 'sigma_cm')
+ROW = ('suspension_travel', 'imu_yaw', 'absolute_position', 'fix_noise', 'sigma_cm')
 
 
 def reductions(rows: Sequence[dict]) -> list[dict]:
@@ -41,7 +43,7 @@ def reductions(rows: Sequence[dict]) -> list[dict]:
         pairs[tuple(row[c] for c in ROW)][(row['seed'], bool(row['terrain']))] = \
             row['rms_pct_body']
     table = []
-    for key in sorted(pairs, key=lambda k: (-k[0], k[1], not k[2], k[3])):
+    for key in sorted(pairs, key=lambda k: (-k[0], k[1], not k[2], -k[3], k[4])):
         runs = pairs[key]
         seeds = sorted({s for s, _ in runs if (s, True) in runs and (s, False) in runs})
         if not seeds:
@@ -66,11 +68,20 @@ def markdown(table: Sequence[dict]) -> str:
         lines.append(
             f'| {"rigid" if r["suspension_travel"] == 0 else "suspension"} | '
             f'{"IMU" if r["imu_yaw"] else "wheels"} | '
-            f'{"0.5 Hz" if r["absolute_position"] else "none"} | {r["sigma_cm"]:g} | '
+            f'{_fixes(r)} | {r["sigma_cm"]:g} | '
             f'{r["rms_with"]:.2f} % | {r["rms_without"]:.2f} % | '
             f'{(1.0 - r["rms_with"] / r["rms_without"]) * 100:.1f} % | '
             f'{r["reduction"] * 100:.1f} ± {r["reduction_std"] * 100:.1f} % | {paper} |')
     return '\n'.join(lines)
+
+
+def _fixes(row: dict) -> str:
+    if not row['absolute_position']:
+        return 'none'
+    noise = row['fix_noise']
+    if noise == FixConfig.position_noise:
+        return '0.5 Hz'
+    return '0.5 Hz, exact' if noise == 0 else f'0.5 Hz, {noise:g} m'
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
