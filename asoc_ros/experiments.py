@@ -33,18 +33,20 @@ TABLE_IV_SIGMA_CM = 4.5
 
 
 def table_three(seeds: int, workers: int = 0, progress: bool = True,
-                planner_acceleration: float = 0.0, accelerometer: Optional[float] = None):
+                planner_acceleration: float = 0.0, accelerometer: Optional[float] = None,
+                fix_noise: float = TrialConfig.fix_noise):
     """
     Table III: RMS error per sigma (absolute position on, perfect terrain knowledge).
 
-    ``planner_acceleration``: as :class:`TrialConfig`'s (0: the paper's follower).
+    ``planner_acceleration``, ``fix_noise``: as :class:`TrialConfig`'s (0: the paper's
+    follower; exact fixes).
     ``accelerometer``: the odometry's velocity carried by the IMU (``use_accelerometer``),
     whose accelerometer has a bias of this std, m/s^2; None: the wheels'.
     """
     imu = {} if accelerometer is None else {
         'odometry': (('use_accelerometer', True),), 'accel_bias': accelerometer}
     configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=planner_acceleration,
-                           **imu)
+                           fix_noise=fix_noise, **imu)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -55,14 +57,14 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True,
         rows.append({'sigma_cm': s, 'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(contour.mean()), 3),
-                     'planner_acceleration': planner_acceleration,
+                     'planner_acceleration': planner_acceleration, 'fix_noise': fix_noise,
                      'paper_rms_pct_body': PAPER_TABLE_III[s]})
     return rows, results
 
 
 def table_four(seeds: int, workers: int = 0, progress: bool = True,
                sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False,
-               planner_acceleration: float = 0.0):
+               planner_acceleration: float = 0.0, fix_noise: float = TrialConfig.fix_noise):
     """
     Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
 
@@ -70,7 +72,8 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
     """
     combos = [(True, True), (True, False), (False, True), (False, False)]
     configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t,
-                           imu_yaw=imu_yaw, planner_acceleration=planner_acceleration)
+                           imu_yaw=imu_yaw, planner_acceleration=planner_acceleration,
+                           fix_noise=fix_noise)
                for a, t in combos for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -79,7 +82,7 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
         rms = np.array([r.metrics.rms_pct_body for r in runs])
         rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
                      'imu_yaw': imu_yaw, 'planner_acceleration': planner_acceleration,
-                     'rms_pct_body': round(float(rms.mean()), 3),
+                     'fix_noise': fix_noise, 'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(np.mean(
                          [r.metrics.contour_rms_pct_body for r in runs])), 3),
@@ -88,10 +91,11 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
 
 
 def estimator_table(seeds: int, workers: int = 0, progress: bool = True,
-                    planner_acceleration: float = 0.0):
+                    planner_acceleration: float = 0.0,
+                    fix_noise: float = TrialConfig.fix_noise):
     """Compare the force-sensor terrain estimator with ground truth, per sigma (fixes on)."""
     configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE,
-                           planner_acceleration=planner_acceleration)
+                           planner_acceleration=planner_acceleration, fix_noise=fix_noise)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -158,15 +162,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
                         help="Table III with the odometry's velocity carried by the IMU "
                              '(use_accelerometer), its accelerometer biased by std BIAS m/s^2')
+    parser.add_argument('--fix-noise', type=float, default=TrialConfig.fix_noise, metavar='M',
+                        help='every table with fixes of std M m per axis (default '
+                             "%(default)s, the sim's; 0: exact, as the paper's updates)")
     args = parser.parse_args(argv)
-    if args.seeds < 1 or not 0.0 <= args.planner <= 20.0:
-        parser.error('--seeds must be >= 1 and --planner in [0, 20]')
+    if args.seeds < 1 or not 0.0 <= args.planner <= 20.0 or not 0.0 <= args.fix_noise <= 10.0:
+        parser.error('--seeds must be >= 1, --planner in [0, 20] and --fix-noise in [0, 10]')
     start = time.monotonic()
     output = {}
     progress = not args.json or sys.stderr.isatty()
     if args.table in ('3', 'all'):
         rows, results = table_three(args.seeds, args.workers, progress, args.planner,
-                                    args.accelerometer)
+                                    args.accelerometer, args.fix_noise)
         output['table_3'] = rows
         if not args.no_plots:
             firsts = [next(r for r in results if r.config.sigma_cm == s)
@@ -176,12 +183,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
     if args.table in ('4', 'all'):
         rows, results = table_four(args.seeds, args.workers, progress,
-                                   planner_acceleration=args.planner)
+                                   planner_acceleration=args.planner, fix_noise=args.fix_noise)
         output['table_4'] = rows
         if args.table == 'all':
             output['table_4_imu'], _ = table_four(args.seeds, args.workers, progress,
                                                   imu_yaw=True,
-                                                  planner_acceleration=args.planner)
+                                                  planner_acceleration=args.planner,
+                                                  fix_noise=args.fix_noise)
         if not args.no_plots:
             firsts = [next(r for r in results
                            if (r.config.absolute_position, r.config.terrain) == k)
@@ -191,7 +199,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             plot_trials(firsts, labels, args.out_dir / 'fig11_knowledge.png',
                         f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
     if args.table in ('estimator', 'all'):
-        rows, _ = estimator_table(args.seeds, args.workers, progress, args.planner)
+        rows, _ = estimator_table(args.seeds, args.workers, progress, args.planner,
+                                  args.fix_noise)
         output['estimator'] = rows
     if args.json:
         physics = physics_versions()  # each row keeps what its numbers were computed with
@@ -204,8 +213,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             print(json.dumps(next(iter(output.values()))))
         return 0
     graph = " (the ROS graph's default)" if args.planner == PlannerConfig().acceleration else ''
-    print(f'Follower: the planned reference, |a| <= {args.planner} m/s^2{graph}\n'
-          if args.planner > 0.0 else "Follower: the paper's reference and follower\n")
+    print(f'Follower: the planned reference, |a| <= {args.planner} m/s^2{graph}'
+          if args.planner > 0.0 else "Follower: the paper's reference and follower")
+    print(f'Position fixes (where on): 0.5 Hz, {args.fix_noise * 100:g} cm std per axis\n')
     if 'table_3' in output:
         _print_table_three(output['table_3'])
         print()

@@ -36,6 +36,28 @@ def test_fix_noise_sets_how_close_a_fix_puts_the_estimate():
     assert closest_after_the_second_fix(TrialConfig.fix_noise) > 5e-3
 
 
+def test_fix_noise_reaches_every_table(monkeypatch, capsys):
+    """``experiments --fix-noise``: every table's trials get it, every row says it."""
+    import types
+    trials = []
+
+    def run_many(configs, workers=0, progress=True):  # no trial run: what they were asked
+        trials.extend(configs)
+        metrics = types.SimpleNamespace(rms_pct_body=5.0, contour_rms_pct_body=4.0)
+        return [types.SimpleNamespace(config=c, metrics=metrics, gamma_error_deg=1.0)
+                for c in configs]
+
+    monkeypatch.setattr(experiments, 'run_many', run_many)
+    assert experiments.main(['--table', 'all', '--seeds', '1', '--json', '--no-plots',
+                             '--fix-noise', '0']) == 0
+    output = json.loads(capsys.readouterr().out)
+    assert len(trials) == 4 + 4 + 4 + 4 and {c.fix_noise for c in trials} == {0.0}
+    assert {row['fix_noise'] for table in ('table_3', 'table_4', 'table_4_imu')
+            for row in output[table]} == {0.0}
+    with pytest.raises(SystemExit):
+        experiments.main(['--fix-noise', '-1'])
+
+
 @pytest.mark.e2e  # worker processes
 def test_table_json_interface(capsys):
     """The tables run the ROS graph's follower unless ``--planner 0`` asks for the paper's."""
