@@ -42,8 +42,9 @@ from asoc_ros.closed_loop import run_many, TrialConfig
 from asoc_ros.code_version import physics_versions
 from asoc_ros.experiments import TABLE_III_SIGMAS_CM
 from asoc_ros.inertial import InertialConfig
-from asoc_ros.node_parameters import TerrainSource
+from asoc_ros.node_parameters import PathFollowerParameters, TerrainSource
 from asoc_ros.odometry import AccelerometerFilter
+from asoc_ros.params import option_type
 from asoc_ros.path import square, tracking_errors
 from asoc_ros.planning import plan_reference, PlannerConfig
 from asoc_ros.robot_description import load_robot_description
@@ -149,8 +150,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog='ablation', description=__doc__.split('\n')[1])
     parser.add_argument('--seeds', type=int, default=5, help='terrain seeds per cell')
     parser.add_argument('--workers', type=int, default=0, help='processes (0 = one per core)')
-    parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
-                        metavar='A', help='acceleration limit of the planned rows, m/s^2')
+    parser.add_argument('--planner', default=PlannerConfig().acceleration, metavar='A',
+                        type=option_type(PathFollowerParameters, 'planner.acceleration'),
+                        help='acceleration limit of the planned rows, m/s^2 (> 0)')
     parser.add_argument('--json', action='store_true', help='print the rows as JSON only')
     args = parser.parse_args(argv)
     if args.seeds < 1 or not args.planner > 0.0:

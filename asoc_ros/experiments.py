@@ -12,6 +12,7 @@ Executable ``experiments``: ``experiments --table 3 --seeds 3 --json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 import sys
@@ -20,7 +21,8 @@ from typing import Optional, Sequence
 
 from asoc_ros.closed_loop import run_many, TrialConfig, TrialResult
 from asoc_ros.code_version import physics_versions
-from asoc_ros.node_parameters import TerrainSource
+from asoc_ros.node_parameters import PathFollowerParameters, SimParameters, TerrainSource
+from asoc_ros.params import option_type
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.plots import plot_paths
 import numpy as np
@@ -30,23 +32,33 @@ PAPER_TABLE_IV = {(True, True): 6.96, (True, False): 17.71, (False, True): 21.28
                   (False, False): 86.31}
 TABLE_III_SIGMAS_CM = (0.0, 1.5, 3.0, 4.5)
 TABLE_IV_SIGMA_CM = 4.5
+#: What every row says of the trials it scores, besides the table's own axes: the
+#: settings a table's ``base`` trial carries into every cell.
+SETTINGS = ('planner_acceleration', 'fix_noise')
+
+
+def _settings(base: TrialConfig) -> dict:
+    return {name: getattr(base, name) for name in SETTINGS}
+
+
+def with_accelerometer(base: TrialConfig, bias: Optional[float]) -> TrialConfig:
+    """
+    Return ``base`` with the odometry's velocity carried by the IMU (``use_accelerometer``).
+
+    Its accelerometer has a bias of std ``bias``, m/s^2; None: ``base`` (the wheels').
+    """
+    return base if bias is None else dataclasses.replace(
+        base, odometry=(*base.odometry, ('use_accelerometer', True)), accel_bias=bias)
 
 
 def table_three(seeds: int, workers: int = 0, progress: bool = True,
-                planner_acceleration: float = 0.0, accelerometer: Optional[float] = None,
-                fix_noise: float = TrialConfig.fix_noise):
+                base: TrialConfig = TrialConfig()):
     """
     Table III: RMS error per sigma (absolute position on, perfect terrain knowledge).
 
-    ``planner_acceleration``, ``fix_noise``: as :class:`TrialConfig`'s (0: the paper's
-    follower; exact fixes).
-    ``accelerometer``: the odometry's velocity carried by the IMU (``use_accelerometer``),
-    whose accelerometer has a bias of this std, m/s^2; None: the wheels'.
+    Every cell is ``base`` (its follower, fixes, odometry) at that sigma and seed.
     """
-    imu = {} if accelerometer is None else {
-        'odometry': (('use_accelerometer', True),), 'accel_bias': accelerometer}
-    configs = [TrialConfig(sigma_cm=s, seed=k, planner_acceleration=planner_acceleration,
-                           fix_noise=fix_noise, **imu)
+    configs = [dataclasses.replace(base, sigma_cm=s, seed=k)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -57,23 +69,22 @@ def table_three(seeds: int, workers: int = 0, progress: bool = True,
         rows.append({'sigma_cm': s, 'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(contour.mean()), 3),
-                     'planner_acceleration': planner_acceleration, 'fix_noise': fix_noise,
-                     'paper_rms_pct_body': PAPER_TABLE_III[s]})
+                     **_settings(base), 'paper_rms_pct_body': PAPER_TABLE_III[s]})
     return rows, results
 
 
 def table_four(seeds: int, workers: int = 0, progress: bool = True,
                sigma_cm: float = TABLE_IV_SIGMA_CM, imu_yaw: bool = False,
-               planner_acceleration: float = 0.0, fix_noise: float = TrialConfig.fix_noise):
+               base: TrialConfig = TrialConfig()):
     """
     Table IV: absolute position yes/no x terrain knowledge yes/no at one sigma.
 
-    By default with the paper's wheel-only dead reckoning (``imu_yaw`` False) and follower.
+    By default with the paper's wheel-only dead reckoning (``imu_yaw`` False) and follower;
+    every cell is ``base`` otherwise.
     """
     combos = [(True, True), (True, False), (False, True), (False, False)]
-    configs = [TrialConfig(sigma_cm=sigma_cm, seed=k, absolute_position=a, terrain=t,
-                           imu_yaw=imu_yaw, planner_acceleration=planner_acceleration,
-                           fix_noise=fix_noise)
+    configs = [dataclasses.replace(base, sigma_cm=sigma_cm, seed=k, absolute_position=a,
+                                   terrain=t, imu_yaw=imu_yaw)
                for a, t in combos for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -81,8 +92,8 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
         runs = [r for r in results if (r.config.absolute_position, r.config.terrain) == (a, t)]
         rms = np.array([r.metrics.rms_pct_body for r in runs])
         rows.append({'absolute_position': a, 'terrain': t, 'sigma_cm': sigma_cm,
-                     'imu_yaw': imu_yaw, 'planner_acceleration': planner_acceleration,
-                     'fix_noise': fix_noise, 'rms_pct_body': round(float(rms.mean()), 3),
+                     'imu_yaw': imu_yaw, **_settings(base),
+                     'rms_pct_body': round(float(rms.mean()), 3),
                      'rms_std': round(float(rms.std()), 3),
                      'contour_rms_pct_body': round(float(np.mean(
                          [r.metrics.contour_rms_pct_body for r in runs])), 3),
@@ -91,11 +102,9 @@ def table_four(seeds: int, workers: int = 0, progress: bool = True,
 
 
 def estimator_table(seeds: int, workers: int = 0, progress: bool = True,
-                    planner_acceleration: float = 0.0,
-                    fix_noise: float = TrialConfig.fix_noise):
+                    base: TrialConfig = TrialConfig()):
     """Compare the force-sensor terrain estimator with ground truth, per sigma (fixes on)."""
-    configs = [TrialConfig(sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE,
-                           planner_acceleration=planner_acceleration, fix_noise=fix_noise)
+    configs = [dataclasses.replace(base, sigma_cm=s, seed=k, terrain_source=TerrainSource.FORCE)
                for s in TABLE_III_SIGMAS_CM for k in range(seeds)]
     results = run_many(configs, workers, progress)
     rows = []
@@ -155,25 +164,29 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument('--out-dir', type=Path, default=Path('out/experiments'),
                         help='where the Fig. 10 / 11 PNGs go')
     parser.add_argument('--no-plots', action='store_true')
-    parser.add_argument('--planner', type=float, default=PlannerConfig().acceleration,
-                        metavar='A', help='every table with the planned follower, |a| <= A '
+    parser.add_argument('--planner', default=PlannerConfig().acceleration, metavar='A',
+                        type=option_type(PathFollowerParameters, 'planner.acceleration'),
+                        help='every table with the planned follower, |a| <= A '
                         "m/s^2, the ROS graph's default (0: the paper's reference and "
                         "follower, the paper's setting)")
-    parser.add_argument('--accelerometer', type=float, default=None, metavar='BIAS',
+    parser.add_argument('--accelerometer', default=None, metavar='BIAS',
+                        type=option_type(SimParameters, 'accel_bias_noise'),
                         help="Table III with the odometry's velocity carried by the IMU "
                              '(use_accelerometer), its accelerometer biased by std BIAS m/s^2')
-    parser.add_argument('--fix-noise', type=float, default=TrialConfig.fix_noise, metavar='M',
+    parser.add_argument('--fix-noise', default=TrialConfig.fix_noise, metavar='M',
+                        type=option_type(SimParameters, 'fix_position_noise'),
                         help='every table with fixes of std M m per axis (default '
                              "%(default)s, the sim's; 0: exact, as the paper's updates)")
     args = parser.parse_args(argv)
-    if args.seeds < 1 or not 0.0 <= args.planner <= 20.0 or not 0.0 <= args.fix_noise <= 10.0:
-        parser.error('--seeds must be >= 1, --planner in [0, 20] and --fix-noise in [0, 10]')
+    if args.seeds < 1:
+        parser.error('--seeds must be >= 1')
+    base = TrialConfig(planner_acceleration=args.planner, fix_noise=args.fix_noise)
     start = time.monotonic()
     output = {}
     progress = not args.json or sys.stderr.isatty()
     if args.table in ('3', 'all'):
-        rows, results = table_three(args.seeds, args.workers, progress, args.planner,
-                                    args.accelerometer, args.fix_noise)
+        rows, results = table_three(args.seeds, args.workers, progress,
+                                    with_accelerometer(base, args.accelerometer))
         output['table_3'] = rows
         if not args.no_plots:
             firsts = [next(r for r in results if r.config.sigma_cm == s)
@@ -182,14 +195,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         args.out_dir / 'fig10_square_by_sigma.png',
                         'Square at 1.5 m/s on rough terrain (seed 0), like Fig. 10')
     if args.table in ('4', 'all'):
-        rows, results = table_four(args.seeds, args.workers, progress,
-                                   planner_acceleration=args.planner, fix_noise=args.fix_noise)
+        rows, results = table_four(args.seeds, args.workers, progress, base=base)
         output['table_4'] = rows
         if args.table == 'all':
             output['table_4_imu'], _ = table_four(args.seeds, args.workers, progress,
-                                                  imu_yaw=True,
-                                                  planner_acceleration=args.planner,
-                                                  fix_noise=args.fix_noise)
+                                                  imu_yaw=True, base=base)
         if not args.no_plots:
             firsts = [next(r for r in results
                            if (r.config.absolute_position, r.config.terrain) == k)
@@ -199,8 +209,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             plot_trials(firsts, labels, args.out_dir / 'fig11_knowledge.png',
                         f'Controller knowledge, sigma {TABLE_IV_SIGMA_CM} cm, like Fig. 11')
     if args.table in ('estimator', 'all'):
-        rows, _ = estimator_table(args.seeds, args.workers, progress, args.planner,
-                                  args.fix_noise)
+        rows, _ = estimator_table(args.seeds, args.workers, progress, base)
         output['estimator'] = rows
     if args.json:
         physics = physics_versions()  # each row keeps what its numbers were computed with

@@ -12,11 +12,12 @@ are generated from them (``python -m asoc_ros.node_parameters --write``).  A fie
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import enum
 import math
 import sys
-from typing import Any, get_type_hints, Iterator, Mapping, Optional
+from typing import Any, Callable, get_type_hints, Iterator, Mapping, Optional
 
 
 @dataclasses.dataclass(frozen=True)
@@ -150,6 +151,43 @@ def replace(instance, name: str, value: Any):
     if name not in {p.name for p in parameters(type(instance), defaults=instance)}:
         raise KeyError(name)
     return build(type(instance), {name: value}, base=instance)
+
+
+def check_range(cls, name: str, value: float, scale: float = 1.0,
+                label: Optional[str] = None) -> float:
+    """
+    Return ``value`` if it is in the range of the float parameter ``name`` of ``cls``.
+
+    ``value`` is the parameter times ``scale`` (100: a parameter in m given in cm), so the
+    range is stated once, in the field, wherever else a value for it comes from.
+
+    :raises ValueError: naming ``label`` (default: ``name``), the range and the parameter.
+    """
+    spec = next(p.spec for p in parameters(cls) if p.name == name)
+    low = -math.inf if spec.low is None else spec.low * scale
+    high = math.inf if spec.high is None else spec.high * scale
+    if not low <= value <= high:  # NaN too
+        raise ValueError(f'{label or name} must be in [{low:g}, {high:g}] (the parameter '
+                         f'{name}), got {value!r}')
+    return value
+
+
+def option_type(cls, name: str, scale: float = 1.0) -> Callable[[str], float]:
+    """
+    Return an argparse ``type`` for an option that sets the float parameter ``name`` of ``cls``.
+
+    As :func:`check_range`: a command line refuses what the node would refuse.
+    """
+    def convert(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
+        try:
+            return check_range(cls, name, value, scale, label='the value')
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    return convert
 
 
 # --------------------------------------------------------------------------- docs

@@ -36,4 +36,5 @@ def test_a_negative_fix_noise_is_refused(capsys):
     with pytest.raises(SystemExit) as exit_:
         parse_args(['--fix-noise', '-0.01'])
     assert exit_.value.code == 2
-    assert '--fix-noise in [0, 10]' in capsys.readouterr().err
+    assert 'argument --fix-noise: the value must be in [0, 10] (the parameter ' \
+        'fix_position_noise), got -0.01' in capsys.readouterr().err

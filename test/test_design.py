@@ -237,7 +237,7 @@ def test_the_fixes_noise_is_an_axis_that_reaches_the_trial(tmp_path):
     assert [r['fix_noise'] for r in rows] == [0.0, 0.05]
     # The same seed, noisier fixes: the estimate, so the path, moves.
     assert rows[0]['rms_pct_body'] != rows[1]['rms_pct_body']
-    with pytest.raises(ValueError, match='fix_noise must be >= 0'):
+    with pytest.raises(ValueError, match=r'fix_noise must be in \[0, 10\]'):
         TrialSettings(fix_noise=-0.01)
 
 

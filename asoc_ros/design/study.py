@@ -29,10 +29,12 @@ from typing import Any, Mapping, Optional, Sequence
 
 from asoc_ros.closed_loop import TrialConfig
 from asoc_ros.code_version import code_version
+from asoc_ros.params import check_range
 from asoc_ros.path import square
 from asoc_ros.planning import PlannerConfig
 from asoc_ros.robot_description import load_robot_description, RobotDescription
 from asoc_ros.sim.model import SimConfig
+from asoc_ros.sim.noise import FixConfig
 import numpy as np
 import yaml
 
@@ -90,9 +92,9 @@ class TrialSettings:
                     or not math.isfinite(value):
                 raise ValueError(f'{name} must be a finite number, got {value!r}')
             object.__setattr__(self, name, float(value))
-        if self.sigma_cm < 0 or self.fix_noise < 0 or self.side_m <= 0 or self.speed <= 0:
-            raise ValueError('sigma_cm must be >= 0, fix_noise must be >= 0, side_m and '
-                             'speed > 0')
+        if self.sigma_cm < 0 or self.side_m <= 0 or self.speed <= 0:
+            raise ValueError('sigma_cm must be >= 0, side_m and speed > 0')
+        check_range(FixConfig, 'fix_position_noise', self.fix_noise, label='fix_noise')
         PlannerConfig(self.planner_acceleration, position_gain=self.planner_gain)
         self.sim_config()  # its own range checks
 
