@@ -18,30 +18,35 @@ not the main job's and is not counted).  Run: ``./run.sh bench tf``.
 import json
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import tempfile
 import threading
-import time
+from typing import NamedTuple
 
 REPEATS = 6
 
 
-def run(extra, out_dir):
+class Run(NamedTuple):
+    """One bringup run's figures."""
+
+    path_cpu: float     # the path's CPU, s: bringup's own count, every thread
+    rms: float          # its RMS tracking error, % of the body
+    process_cpu: float  # the whole process's CPU, s: imports, discovery, teardown too
+
+
+def run(extra, out_dir) -> Run:
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
     result = subprocess.run([sys.executable, '-m', 'asoc_ros.nodes.bringup', '--sigma-cm', '3',
                              '--seed', '1', '--lockstep', '--out-dir', out_dir, *extra],
                             capture_output=True, text=True, timeout=600)
-    wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if result.returncode != 0:
         raise RuntimeError(result.stdout[-2000:] + result.stderr[-2000:])
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     summary = json.loads(result.stdout.strip().splitlines()[-1])
-    # The path's CPU (bringup's own count, every thread) and the whole process's (imports,
-    # discovery and teardown too).
-    return summary['cpu_s'], wall, summary['rms_pct_body'], cpu
+    return Run(summary['cpu_s'], summary['rms_pct_body'], cpu)
 
 
 class TfListener:
@@ -104,23 +109,23 @@ def main() -> int:
     print(f'/tf messages the subscriber got per run: {received}')
     cpu = {}
     for label, results in runs.items():
-        cpus = [r[0] for r in results]
+        cpus = [r.path_cpu for r in results]
         cpu[label] = sum(cpus) / len(cpus)
-        total = ', '.join(f'{r[3]:.2f}' for r in results)
-        rms = ', '.join(f'{r[2]:.2f}' for r in results)
+        total = ', '.join(f'{r.process_cpu:.2f}' for r in results)
+        rms = ', '.join(f'{r.rms:.2f}' for r in results)
         print(f'main job {label:23}: the path {cpu[label]:5.2f} s CPU mean of {len(cpus)} '
               f'({", ".join(f"{c:.2f}" for c in cpus)}; the process {total}); RMS {rms} %')
     base = cpu['without /tf (baseline)']
-    baseline = [r[0] for r in runs['without /tf (baseline)']]
+    baseline = [r.path_cpu for r in runs['without /tf (baseline)']]
     for label in ('with /tf, nobody subscribed', 'with /tf and a subscriber'):
-        paired = sorted(r[0] / b for r, b in zip(runs[label], baseline))
-        median = (paired[(len(paired) - 1) // 2] + paired[len(paired) // 2]) / 2
+        paired = sorted(r.path_cpu / b for r, b in zip(runs[label], baseline))
+        median = statistics.median(paired)
         print(f'{label}: /tf costs {cpu[label] - base:+.2f} s CPU '
               f'({100 * (cpu[label] / base - 1):+.1f} %); rounds paired: '
               f'{", ".join(f"{100 * (q - 1):+.1f}" for q in paired)} %, median '
               f'{100 * (median - 1):+.1f} %')
     # Lockstep: the same floats whatever /tf costs, so a changed RMS is a changed run.
-    same = len({round(r[2], 9) for results in runs.values() for r in results}) == 1
+    same = len({round(r.rms, 9) for results in runs.values() for r in results}) == 1
     print(f'the same RMS in every run (lockstep): {"yes" if same else "NO"}')
     print('(the state publisher at 20 Hz, the odometry transforms and the sim ground truth '
           'at 100 Hz each)')
