@@ -99,7 +99,7 @@ def odometry_with_imu(context, watch=None, **overrides):
         Parameter(name, value=value) for name, value in overrides.items()])
     rec = TopicWatcher(context, {'odom': Odometry, **(watch or {})})
     rig = SimpleNamespace(
-        rec=rec, joints=rec.node.create_publisher(JointState, '/joint_states', 10),
+        node=node, rec=rec, joints=rec.node.create_publisher(JointState, '/joint_states', 10),
         imu=rec.node.create_publisher(Imu, '/imu/data', 10))
     spinner = Spinner(context, node, rec.node)
     try:

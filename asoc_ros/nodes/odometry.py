@@ -64,6 +64,7 @@ class OdometryNode(Node):
         self._imu_stale = False
         self._rates_missing = False  # said once: joint_states without alpha's/beta's rates
         self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
+        self._pending_joints: Optional[tuple] = None  # (msg, stamp) awaiting its IMU sample
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -106,6 +107,8 @@ class OdometryNode(Node):
             # 0 is an unknown covariance (then a degree's), -1 no orientation at all.
             self._imu = (force, attitude, stamp, math.radians(1.0) ** 2 if variance == 0.0
                          else float(variance) if variance > 0.0 else 1e3)
+        if self._pending_joints is not None and stamp >= self._pending_joints[1]:
+            self._integrate(*self._pending_joints)
 
     def _imu_at(self, stamp: float) -> tuple:
         # The IMU sample only while it is recent in sensor time: a dead IMU must not be
@@ -148,6 +151,20 @@ class OdometryNode(Node):
 
     def _on_joints(self, msg: JointState) -> None:
         stamp = time_of(msg.header.stamp)
+        if self._pending_joints is not None:  # its IMU sample never came: the latest one
+            self._integrate(*self._pending_joints)
+        # An IMU stamped as the joint states (the sim's, a ros2_control loop's) whose
+        # sample of this stamp is still on its way: integrated when it comes, as the
+        # headless trial pairs them.  With the previous step's sample instead, the Kalman
+        # IMU velocity tracked 14.6 % RMS live against 3.3 % headless (2026-12-24).
+        if self._gyro is not None and self._last_stamp is not None \
+                and self._gyro[1] == self._last_stamp < stamp:
+            self._pending_joints = (msg, stamp)
+            return
+        self._integrate(msg, stamp)
+
+    def _integrate(self, msg: JointState, stamp: float) -> None:
+        self._pending_joints = None
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         if self._last_stamp is not None and stamp == self._last_stamp:
