@@ -1,10 +1,12 @@
 """Tier 2: the odometry integrates each joint state with the IMU sample of its stamp."""
 import math
 
+from asoc_ros.nodes.journal import parse_journal
 from conftest import wait_for
 import numpy as np
 import pytest
 from sensor_msgs.msg import Imu
+from std_msgs.msg import UInt64MultiArray
 from test_estimation_nodes import joint_state, odometry_with_imu
 
 pytestmark = pytest.mark.node
@@ -28,8 +30,12 @@ def run(context, order, lag=0, **overrides):
 
     ``lag``: step k's IMU stamped k but holding step k - lag's data (what pairing a joint
     state with the previous step's sample computes).  Returns every odom's (x, y, yaw).
+    Each step's input journal entry names that step's joint state and IMU sample, so a
+    replay gives the node the same pairs.
     """
-    with odometry_with_imu(context, **overrides) as rig:
+    journal = '/odometry/input_journal'
+    with odometry_with_imu(context, watch={journal: UInt64MultiArray},
+                           publish_input_journal=True, **overrides) as rig:
         poses = []
         for k in range(STEPS):
             joints = joint_state(1.0 + 0.01 * k, np.full(8, 3.0), np.zeros(4))
@@ -39,7 +45,12 @@ def run(context, order, lag=0, **overrides):
             first.publish(joints if first is rig.joints else imu)
             second.publish(imu if second is rig.imu else joints)
             # Each step's odom before the next step: the order within a step is the test's.
-            assert wait_for(lambda: rig.rec.count['odom'] > k, 5.0), (order, k)
+            assert wait_for(lambda: rig.rec.count['odom'] > k
+                            and rig.rec.count[journal] > k, 5.0), (order, k)
+            entry = parse_journal(rig.rec.last[journal])  # DDS numbers its messages from 1
+            assert entry.trigger == ('/joint_states', k + 1), entry
+            # (The first joint state integrates nothing: it is taken at once.)
+            assert k == 0 or ('/imu/data', k + 1) in entry.inputs, entry
             odom = rig.rec.last['odom'].pose.pose
             poses.append((odom.position.x, odom.position.y,
                           2.0 * math.atan2(odom.orientation.z, odom.orientation.w)))

@@ -34,6 +34,12 @@ class InputJournal:
     and ``ros:<topic>``, the two clocks in ns when the last message on each topic was
     taken, which no recorder can see either (its log time is its own clock).
 
+    A node that holds a trigger's computation until another input comes (the odometry
+    waits for the IMU sample of its joint state's stamp) calls :meth:`defer` in the
+    trigger's callback and :meth:`computed` once it has computed: the entry then comes at
+    the computation, with what was taken by then, so a replay gives the node its trigger
+    after those inputs.
+
     :param node: The node.
     :param enabled: Publish the journal (parameter ``publish_input_journal``); when False the
         subscriptions are plain ones.
@@ -51,6 +57,9 @@ class InputJournal:
         self._steady: list[int] = []  # ns at the last take, per topic
         self._ros: list[int] = []
         self._dims: Optional[list] = None  # the layout, built once per set of topics
+        self._trigger_slot = 0
+        self._held: Optional[int] = None  # the deferred trigger's sequence number
+        self._deferring = False  # the running trigger callback deferred its computation
         self._pub = node.create_publisher(UInt64MultiArray, self.TOPIC, QoSProfile(depth=100)) \
             if enabled else None
 
@@ -63,6 +72,8 @@ class InputJournal:
         if not self.enabled:
             return self.node.create_subscription(msg_type, topic, callback, qos)
         slot = len(self._seq)
+        if trigger:
+            self._trigger_slot = slot
         name = self.node.resolve_topic_name(topic)
         self._labels.append(f'{"trigger" if trigger else "input"}:{name}')
         self._seq.append(0)
@@ -78,9 +89,27 @@ class InputJournal:
                 self._ros[slot] = max(0, round(self._clocks.ros() * 1e9))
             callback(msg)
             if trigger:
-                self._publish()
+                if self._deferring:
+                    self._deferring = False
+                else:
+                    self._publish()
 
         return self.node.create_subscription(msg_type, topic, journaled, qos)
+
+    def defer(self) -> None:
+        """Say, in the trigger's callback, that its computation comes later."""
+        if self.enabled:
+            self._held, self._deferring = self._seq[self._trigger_slot], True
+
+    def computed(self) -> None:
+        """Publish the entry of the deferred computation that has just run."""
+        if not self.enabled or self._held is None:
+            return
+        slot = self._trigger_slot
+        # A later trigger may be in its callback (it flushed this one): its number back after.
+        current, self._seq[slot] = self._seq[slot], self._held
+        self._publish()
+        self._seq[slot], self._held = current, None
 
     def _publish(self) -> None:
         if self._dims is None:

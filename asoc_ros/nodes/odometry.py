@@ -108,7 +108,7 @@ class OdometryNode(Node):
             self._imu = (force, attitude, stamp, math.radians(1.0) ** 2 if variance == 0.0
                          else float(variance) if variance > 0.0 else 1e3)
         if self._pending_joints is not None and stamp >= self._pending_joints[1]:
-            self._integrate(*self._pending_joints)
+            self._integrate_pending()
 
     def _imu_at(self, stamp: float) -> tuple:
         # The IMU sample only while it is recent in sensor time: a dead IMU must not be
@@ -152,7 +152,7 @@ class OdometryNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         stamp = time_of(msg.header.stamp)
         if self._pending_joints is not None:  # its IMU sample never came: the latest one
-            self._integrate(*self._pending_joints)
+            self._integrate_pending()
         # An IMU stamped as the joint states (the sim's, a ros2_control loop's) whose
         # sample of this stamp is still on its way: integrated when it comes, as the
         # headless trial pairs them.  With the previous step's sample instead, the Kalman
@@ -160,8 +160,13 @@ class OdometryNode(Node):
         if self._gyro is not None and self._last_stamp is not None \
                 and self._gyro[1] == self._last_stamp < stamp:
             self._pending_joints = (msg, stamp)
+            self.journal.defer()
             return
         self._integrate(msg, stamp)
+
+    def _integrate_pending(self) -> None:
+        self._integrate(*self._pending_joints)
+        self.journal.computed()  # a replay gives it its joint state after this IMU sample
 
     def _integrate(self, msg: JointState, stamp: float) -> None:
         self._pending_joints = None
