@@ -4,7 +4,6 @@ Tier 3: the installed `bringup` (the main job) tracks the square on rough terrai
 In a module of its own so that no other graph shares the domain or the two cores with it.
 """
 import json
-import math
 import re
 import subprocess
 
@@ -191,81 +190,19 @@ def test_replay_over_dds_into_live_nodes_reproduces_the_commands_closely(
     assert live.p99_abs < 10.0, live.summary()
 
 
-def tilt_truth(poses) -> float:
-    """Return the mean tilt (deg) of MuJoCo's base over ``(stamp, matrix)`` poses."""
-    import numpy as np
-    return float(np.degrees(np.mean([math.acos(min(1.0, m[2, 2])) for _, m in poses])))
-
-
 def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run):
     """REP-105 frames in the bag: map -> odom -> base_link -> asoc_1_wheel_1, latched URDF."""
-    from asoc_ros.bag.format import import_message
-    from asoc_ros.bag.reader import read_messages
-    from asoc_ros.tf_buffer import matrix_of, TfBuffer
-    from asoc_ros.tilt import pose_quaternion
     import numpy as np
-    from rclpy.serialization import deserialize_message
-
-    def pose_matrix(p):
-        return matrix_of((p.position.x, p.position.y, p.position.z),
-                         (p.orientation.w, p.orientation.x, p.orientation.y, p.orientation.z))
-
+    from recorded_frames import compose_wheel
     bag, _ = recorded_run
-    tf, odom, truth, latched = TfBuffer(), [], [], {}
-    for m in read_messages(bag):
-        if m.topic == '/terrain_marker':
-            latched[m.topic] = m.qos.durability
-        if m.topic not in ('/tf', '/tf_static', '/odom', '/ground_truth/odom',
-                           '/robot_description'):
-            continue
-        msg = deserialize_message(m.data, import_message(m.type_name))
-        if m.topic in ('/tf', '/tf_static'):
-            tf.add_message(msg, static=m.topic == '/tf_static')
-        if m.topic in ('/tf_static', '/robot_description'):
-            latched[m.topic] = m.qos.durability
-        elif m.topic in ('/odom', '/ground_truth/odom'):
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            (odom if m.topic == '/odom' else truth).append((stamp, pose_matrix(msg.pose.pose)))
-    assert latched == {'/tf_static': 'transient_local', '/robot_description': 'transient_local',
-                       '/terrain_marker': 'transient_local'}
-    assert len(odom) > 1000 and len(truth) > 1000
-    start, end = odom[0][0], odom[-1][0]
-    true_pose = dict(truth)
-    errors, planar, tilts, heights = [], [], [], []
-    for stamp, map_base in odom[::25]:  # every 0.25 s of the run
-        assert start <= stamp <= end
-        wheel = tf.lookup('map', 'asoc_1_wheel_1', stamp)  # raises if any link is missing
-        tf.lookup('base_link', 'asoc_4_axle', stamp)  # the axle wrenches' frame is on /tf
-        # The plumbing is exact: the /tf chain is the fused odom pose, then the URDF.
-        np.testing.assert_allclose(tf.lookup('map', 'base_link', stamp), map_base, atol=1e-9)
-        np.testing.assert_allclose(
-            tf.lookup('odom', 'base_link', stamp) @ np.linalg.inv(map_base)
-            @ tf.lookup('map', 'odom', stamp), np.eye(4), atol=1e-9)
-        # MuJoCo's wheel: the sim's true base pose, then the same joints.
-        ghost = tf.lookup('map', 'base_link_ground_truth', stamp)
-        np.testing.assert_allclose(ghost, true_pose[stamp], atol=1e-9)
-        true_wheel = ghost @ tf.lookup('base_link', 'asoc_1_wheel_1', stamp)
-        errors.append(float(np.hypot(*(wheel[:2, 3] - true_wheel[:2, 3]))))
-        # The same run's baseline: the wheel from the fused pose without its tilt.
-        heading = math.atan2(map_base[1, 0], map_base[0, 0])
-        level = matrix_of(map_base[:3, 3], pose_quaternion(heading)) @ tf.lookup(
-            'base_link', 'asoc_1_wheel_1', stamp)
-        planar.append(float(np.hypot(*(level[:2, 3] - true_wheel[:2, 3]))))
-        # The base tilts as MuJoCo's does (the IMU's roll and pitch): the angle between
-        # the two z axes.
-        tilts.append(math.degrees(math.acos(min(1.0, float(map_base[:3, 2] @ ghost[:3, 2])))))
-        heights.append(abs(map_base[2, 3] - ghost[2, 3]))
-    errors, tilts = np.array(errors), np.array(tilts)
-    print(f'estimated vs MuJoCo wheel position (horizontal): mean {errors.mean() * 100:.1f} cm, '
-          f'p95 {np.percentile(errors, 95) * 100:.1f} cm, max {errors.max() * 100:.1f} cm '
-          f'over {errors.size} samples (the fused pose untilted: mean {np.mean(planar) * 100:.2f} '
-          f'against {errors.mean() * 100:.2f} cm); base tilt off by {tilts.mean():.2f} deg mean '
-          f'(MuJoCo tilted {tilt_truth(truth):.2f}), height {np.mean(heights) * 100:.1f} cm')
-    assert np.percentile(tilts, 95) < 0.5, tilts  # planar poses: the terrain's 2-4 degrees
-    assert max(heights) < 0.15, heights  # held at the start's on terrain of sigma = 3 cm
-    # The estimate's own error (0.5 Hz fixes on sigma = 3 cm): a sanity bound that a frame
-    # mix-up (map vs odom, a missing fix correction) exceeds by metres.
-    assert np.median(errors) < 0.15, errors
+    frames = compose_wheel(bag)  # asserts the chain exact and complete at every sample
+    print(frames.summary())
+    assert np.percentile(frames.tilts, 95) < 0.5, frames.tilts  # the terrain's 2-4 degrees
+    assert max(frames.heights) < 0.15, frames.heights  # the start's, on sigma = 3 cm
+    # The estimate's own error (2 cm fixes on sigma = 3 cm, 4 cm mean: doc/status.md): a
+    # sanity bound that a frame mix-up (map vs odom, a missing fix correction) exceeds by
+    # metres.  test_frames_e2e holds the paper's sensors to 2 cm.
+    assert np.median(frames.errors) < 0.15, frames.errors
 
 
 def test_render_turns_the_recorded_run_into_a_video_of_the_robot_moving(
