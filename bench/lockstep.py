@@ -13,7 +13,12 @@ For each configuration (terrain sigma, seed) in one run:
   the lean runs above (this VM's speed drifts within minutes): the same graph on rclpy's
   own SingleThreadedExecutor instead of bringup's lean one, the executor's baseline: the
   same RMS to the last bit, and its real-time factor beside the lean one's;
-* ``bringup`` in real time once (the baseline: the graph as it runs today).
+* ``bringup`` in real time once (the baseline: the graph as it runs today);
+* the odometry's Kalman IMU velocity with exact fixes (``--accelerometer 0.05
+  --fix-noise 0``), sigma 3 cm, seed 0: headless, lockstep, and real time in both orders
+  twice, where the odometry must pair each joint state with the IMU sample of its stamp
+  (the sim publishes ``/joint_states`` first at real time; paired with the previous
+  step's sample it tracked 14.6 % against 3.3 % headless, 2026-12-24).
 
 Targets (issue 11, item 5): lockstep identical in 3 runs, within 1 % relative of the
 headless RMS, faster than real time.  Run: ``./run.sh bench lockstep``.
@@ -26,6 +31,7 @@ import tempfile
 import time
 
 from asoc_ros.closed_loop import run_trial, TrialConfig
+from asoc_ros.experiments import with_accelerometer
 from asoc_ros.planning import PlannerConfig
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -82,7 +88,32 @@ def main() -> int:
         ok &= same and abs(diff) <= 1.0 and rtf > 1.0 and plain_same
     print('targets (identical, |diff| <= 1 %, rtf > 1, the same on either executor):',
           'met' if ok else 'NOT met')
-    return 0
+    print()
+    return 0 if imu_velocity(planner) and ok else 1
+
+
+def imu_velocity(planner: float) -> bool:
+    """Run the Kalman IMU velocity at real time beside its headless trial; True if close."""
+    sigma, seed, flags = 3.0, 0, ('--accelerometer', '0.05', '--fix-noise', '0')
+    headless = run_trial(with_accelerometer(TrialConfig(
+        sigma_cm=sigma, seed=seed, planner_acceleration=planner, fix_noise=0.0),
+        0.05)).metrics.rms_pct_body
+    lockstep = bringup(sigma, seed, '--lockstep', *flags)[0]
+    print(f'Kalman IMU velocity, exact fixes, sigma {sigma} cm, seed {seed}: headless '
+          f'{headless:.4f} % (the baseline), lockstep {lockstep:.4f} % '
+          f'({"same" if lockstep == headless else "diff"})')
+    diffs = {}
+    for order in ('chain', 'sensor'):
+        live = [bringup(sigma, seed, '--rtf', '1.0', '--order', order, *flags)[0]
+                for _ in range(2)]
+        diffs[order] = [(r - headless) / headless * 100.0 for r in live]
+        print(f'  real time, --order {order}: ' + ', '.join(
+            f'{r:.4f} % ({d:+.1f} %)' for r, d in zip(live, diffs[order])))
+    # Issue 11's "within 15 % of headless", for the chain: the sensor order answers with
+    # the last command, a step's latency, so it is printed, not held to it.
+    close = max(diffs['chain']) <= 15.0
+    print(f'  real time (chain) within 15 % of headless: {"yes" if close else "NO"}')
+    return close and lockstep == headless
 
 
 if __name__ == '__main__':
