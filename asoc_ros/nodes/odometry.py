@@ -26,6 +26,7 @@ from asoc_ros.nodes.messages import (
     checked, inclination_from_msg, JointStateView, throttled, time_of, transform_message,
     yaw_from_quaternion
 )
+from asoc_ros.nodes.pairing import PairedTrigger
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.odometry import OdometryEstimator
 from asoc_ros.tilt import pose_quaternion
@@ -64,11 +65,12 @@ class OdometryNode(Node):
         self._imu_stale = False
         self._rates_missing = False  # said once: joint_states without alpha's/beta's rates
         self._pending_fix: Optional[tuple] = None  # a fix stamped after the last joint state
-        self._pending_joints: Optional[tuple] = None  # (msg, stamp) awaiting its IMU sample
         self._last_diag = -1e9
         self._slip_max = 0.0
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.journal = InputJournal(self, params.publish_input_journal)
+        # Each joint state with the IMU sample of its stamp, as the headless trial.
+        self.pairing = PairedTrigger(('imu',), self._integrate, self.journal)
         sub = self.journal.subscribe
         sub(Float64MultiArray, 'terrain_inclination', self._on_terrain, any_qos)
         sub(Imu, '/imu/data', self._on_imu, any_qos)
@@ -107,8 +109,7 @@ class OdometryNode(Node):
             # 0 is an unknown covariance (then a degree's), -1 no orientation at all.
             self._imu = (force, attitude, stamp, math.radians(1.0) ** 2 if variance == 0.0
                          else float(variance) if variance > 0.0 else 1e3)
-        if self._pending_joints is not None and stamp >= self._pending_joints[1]:
-            self._integrate_pending()
+        self.pairing.arrived('imu', stamp)
 
     def _imu_at(self, stamp: float) -> tuple:
         # The IMU sample only while it is recent in sensor time: a dead IMU must not be
@@ -150,26 +151,9 @@ class OdometryNode(Node):
             self._correct(msg)
 
     def _on_joints(self, msg: JointState) -> None:
-        stamp = time_of(msg.header.stamp)
-        if self._pending_joints is not None:  # its IMU sample never came: the latest one
-            self._integrate_pending()
-        # An IMU stamped as the joint states (the sim's, a ros2_control loop's) whose
-        # sample of this stamp is still on its way: integrated when it comes, as the
-        # headless trial pairs them.  With the previous step's sample instead, the Kalman
-        # IMU velocity tracked 14.6 % RMS live against 3.3 % headless (2026-12-24).
-        if self._gyro is not None and self._last_stamp is not None \
-                and self._gyro[1] == self._last_stamp < stamp:
-            self._pending_joints = (msg, stamp)
-            self.journal.defer()
-            return
-        self._integrate(msg, stamp)
-
-    def _integrate_pending(self) -> None:
-        self._integrate(*self._pending_joints)
-        self.journal.computed()  # a replay gives it its joint state after this IMU sample
+        self.pairing.trigger(msg, time_of(msg.header.stamp))
 
     def _integrate(self, msg: JointState, stamp: float) -> None:
-        self._pending_joints = None
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         if self._last_stamp is not None and stamp == self._last_stamp:

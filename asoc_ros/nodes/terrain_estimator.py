@@ -18,6 +18,7 @@ from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
     checked, inclination_from_msg, inclination_to_msg, JointStateView, throttled, time_of
 )
+from asoc_ros.nodes.pairing import PairedTrigger
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.robot_description import JointNames
 from asoc_ros.safety import unit_quaternion
@@ -47,6 +48,10 @@ class TerrainEstimatorNode(Node):
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.pub = self.create_publisher(Float64MultiArray, 'terrain_inclination', 10)
         self.journal = InputJournal(self, params.publish_input_journal)
+        # Each joint state with the wrenches and IMU sample of its stamp, as the headless
+        # trial: at real time they come after it (asoc_ros/nodes/pairing.py).
+        self.pairing = PairedTrigger([f'wrench_{k}' for k in range(n)] + ['imu'],
+                                     self._estimate, self.journal)
         sub = self.journal.subscribe
         if self.source is TerrainSource.GROUND_TRUTH:
             sub(Float64MultiArray, '/ground_truth/terrain_inclination', self._relay, any_qos,
@@ -70,17 +75,22 @@ class TerrainEstimatorNode(Node):
     def _on_wrench(self, k: int, msg: WrenchStamped) -> None:
         f = msg.wrench.force
         force = np.array([f.x, f.y, f.z])
+        stamp = time_of(msg.header.stamp)
         if np.all(np.isfinite(force)):
-            self._wrench[k] = (force, time_of(msg.header.stamp))
+            self._wrench[k] = (force, stamp)
+        self.pairing.arrived(f'wrench_{k}', stamp)
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation
         quat = checked(self, 'imu orientation', unit_quaternion, q.w, q.x, q.y, q.z)
         if quat is not None:
             self._orientation = quat
+        self.pairing.arrived('imu', time_of(msg.header.stamp))
 
     def _on_joints(self, msg: JointState) -> None:
-        stamp = time_of(msg.header.stamp)
+        self.pairing.trigger(msg, time_of(msg.header.stamp))
+
+    def _estimate(self, msg: JointState, stamp: float) -> None:
         if not checked(self, 'joint_states', self.joints.update, msg, stamp):
             return
         dt = 0.01 if self._last_stamp is None else stamp - self._last_stamp
