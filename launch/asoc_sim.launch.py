@@ -2,7 +2,9 @@
 Full-Jazzy mirror of ``ros2 run asoc_ros bringup``: the same nodes and parameters.
 
     ros2 launch asoc_ros asoc_sim.launch.py sigma:=0.03 seed:=0 terrain_source:=ground_truth \
-        fix_noise:=0.02
+        fix_noise:=0.0 accelerometer:=0.05
+
+The sensors are bringup's defaults, the paper's (``accelerometer:=off``: the wheels alone).
 
 Kept thin on purpose: bringup (asoc_ros/nodes/bringup.py) is the reference, tested in CI; this
 file only starts the same executables with the same parameters.
@@ -10,8 +12,8 @@ file only starts the same executables with the same parameters.
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from asoc_ros.nodes.bringup_options import ACCELEROMETER_BIAS, FIX_NOISE
 from asoc_ros.robot_description import load_robot_description
-from asoc_ros.sim.noise import FixConfig
 from asoc_ros.sim.start import trial_parameters
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
@@ -25,9 +27,13 @@ def generate_launch_description():
         DeclareLaunchArgument('seed', default_value='0', description='terrain seed'),
         DeclareLaunchArgument('terrain_source', default_value='ground_truth',
                               description='ground_truth or force'),
-        DeclareLaunchArgument('fix_noise', default_value=str(FixConfig.position_noise),
+        DeclareLaunchArgument('fix_noise', default_value=str(FIX_NOISE),
                               description="std of each position fix's x and y, m "
                                           "(0: exact, as the paper's updates)"),
+        DeclareLaunchArgument('accelerometer', default_value=str(ACCELEROMETER_BIAS),
+                              description="std of the accelerometer's bias, m/s^2, with the "
+                                          "odometry's velocity carried by the IMU; off: the "
+                                          'wheels alone'),
         OpaqueFunction(function=_nodes),
     ])
 
@@ -45,15 +51,18 @@ def _nodes(context):
                              float(LaunchConfiguration('sigma').perform(context)),
                              int(LaunchConfiguration('seed').perform(context)))
     source = LaunchConfiguration('terrain_source').perform(context)
-    fixes = {'fix_position_noise': float(LaunchConfiguration('fix_noise').perform(context))}
+    sensors = {'fix_position_noise': float(LaunchConfiguration('fix_noise').perform(context))}
+    bias = LaunchConfiguration('accelerometer').perform(context)
+    imu = bias.strip().lower() != 'off'
+    sensors['accel_bias_noise'] = float(bias) if imu else 0.0
     sim_time = {'use_sim_time': True}
     return [
         Node(package='asoc_ros', executable='sim', name='sim',
-             parameters=[robot, trial['sim'], fixes]),
+             parameters=[robot, trial['sim'], sensors]),
         Node(package='asoc_ros', executable='controller', name='controller',
              parameters=[robot, controller_yaml, sim_time, {'trigger': 'joint_states'}]),
         Node(package='asoc_ros', executable='odometry', name='odometry',
-             parameters=[robot, sim_time, trial['odometry']]),
+             parameters=[robot, sim_time, trial['odometry'], {'use_accelerometer': imu}]),
         Node(package='asoc_ros', executable='terrain_estimator', name='terrain_estimator',
              parameters=[robot, sim_time, {'source': source}]),
         Node(package='asoc_ros', executable='path_follower', name='path_follower',

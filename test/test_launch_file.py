@@ -78,9 +78,10 @@ def test_the_launch_file_starts_the_trial_of_its_seed_where_the_robot_settles(la
     from asoc_ros.sim.world import SimConfig, World
     from asoc_ros.terrain import TerrainConfig
     declared, nodes = _launch(launch_file, sigma='0.045', seed='3', terrain_source='force',
-                              fix_noise='0.01')
+                              fix_noise='0.01', accelerometer='0.1')
+    # bringup's defaults (the paper's sensors: exact updates, the IMU's velocity)
     assert declared == {'sigma': '0.03', 'seed': '0', 'terrain_source': 'ground_truth',
-                        'fix_noise': '0.02'}
+                        'fix_noise': '0.0', 'accelerometer': '0.05'}
     built = {}
     for name, (executable, values) in nodes.items():
         if executable == 'robot_state_publisher':
@@ -95,6 +96,7 @@ def test_the_launch_file_starts_the_trial_of_its_seed_where_the_robot_settles(la
     # The headless trial's sensors: closed_loop.run_trial draws from the same seeds.
     assert (sim.noise_seed, sim.fix_seed) == sensor_seeds(3) == (1003, 2003)
     assert sim.fixes.position_noise == 0.01  # bringup's --fix-noise
+    assert sim.sensors.accel_bias == 0.1 and odometry.estimator.use_accelerometer
     assert built['terrain_estimator'].source.value == 'force'
     # The odometry starts where a world of the launch's terrain settles, height included
     # (its default of 0 drew the base in the ground: the wheels' radius plus h below it).
@@ -115,4 +117,9 @@ def test_the_launch_file_passes_only_what_its_arguments_say(launch_file):
     assert first['sim'][1]['terrain.seed'] == 0 and second['sim'][1]['terrain.seed'] == 1
     assert first['odometry'][1]['initial_z'] != second['odometry'][1]['initial_z']
     assert first['sim'][1]['terrain.sigma'] == 0.03
-    assert first['sim'][1]['fix_position_noise'] == 0.02  # the sim's own default
+    assert first['sim'][1]['fix_position_noise'] == 0.0  # bringup's default
+    assert first['sim'][1]['accel_bias_noise'] == 0.05
+    assert first['odometry'][1]['use_accelerometer'] is True
+    _, wheels = _launch(launch_file, accelerometer='off')  # bringup's --no-accelerometer
+    assert wheels['sim'][1]['accel_bias_noise'] == 0.0
+    assert wheels['odometry'][1]['use_accelerometer'] is False

@@ -6,8 +6,8 @@ In a module of its own so that no other graph shares the domain or the two cores
 import json
 import subprocess
 
-from asoc_ros.closed_loop import run_trial, TrialConfig
-from asoc_ros.planning import PlannerConfig
+from asoc_ros.closed_loop import run_trial
+from asoc_ros.nodes.bringup_options import parse_args, trial_config
 from conftest import sourced_env
 import pytest
 
@@ -16,10 +16,18 @@ pytestmark = pytest.mark.e2e
 SIGMA_CM, SEED = 3.0, 0
 
 
-def lockstep_run(colcon_ws, out, *options, sigma_cm=SIGMA_CM, seed=SEED) -> dict:
+def options(*extra, sigma_cm=SIGMA_CM, seed=SEED) -> list:
+    return ['--lockstep', '--sigma-cm', str(sigma_cm), '--seed', str(seed), *extra]
+
+
+def headless(argv):
+    """Return the metrics of the headless trial bringup's options ``argv`` say it is."""
+    return run_trial(trial_config(parse_args(argv)[0])).metrics
+
+
+def lockstep_run(colcon_ws, out, argv) -> dict:
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    result = subprocess.run([str(exe), '--lockstep', '--sigma-cm', str(sigma_cm), '--seed',
-                             str(seed), '--out-dir', str(out), *options],
+    result = subprocess.run([str(exe), *argv, '--out-dir', str(out)],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
@@ -28,8 +36,8 @@ def lockstep_run(colcon_ws, out, *options, sigma_cm=SIGMA_CM, seed=SEED) -> dict
 
 
 def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_path):
-    first = lockstep_run(colcon_ws, tmp_path / 'a')
-    second = lockstep_run(colcon_ws, tmp_path / 'b')
+    first = lockstep_run(colcon_ws, tmp_path / 'a', options())
+    second = lockstep_run(colcon_ws, tmp_path / 'b', options())
     # The same seed, the same run: every digit (a graph paced by the scheduler differs
     # from run to run by several percent); every joint state answered (the count is read
     # while the graph runs on: one step either way).
@@ -44,25 +52,20 @@ def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_p
     assert 0.5 * first['wall_s'] < first['cpu_s'] < 2.1 * first['wall_s'], first
     # The same configuration headless: the same seeds, the same nodes' cores, the same
     # rounding of stamps and headings on the wire: the same numbers to the last digit.
-    headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
-                                     planner_acceleration=PlannerConfig().acceleration))
-    assert first['rms_pct_body'] == headless.metrics.rms_pct_body, \
-        (first, headless.metrics.rms_pct_body)
-    assert first['contour_rms_pct_body'] == headless.metrics.contour_rms_pct_body
+    # The defaults are the paper's sensors: exact fixes, the Kalman IMU velocity.
+    trial = headless(options())
+    assert first['rms_pct_body'] == trial.rms_pct_body, (first, trial.rms_pct_body)
+    assert first['contour_rms_pct_body'] == trial.contour_rms_pct_body
 
 
-def test_lockstep_with_the_imu_velocity_is_the_headless_trial_with_it(colcon_ws, tmp_path):
-    """``--accelerometer 0.05``: the sim's biased accelerometer, the odometry's Kalman filter."""
-    from asoc_ros.ablation import KALMAN
-    run = lockstep_run(colcon_ws, tmp_path / 'imu', '--accelerometer', '0.05')
-    headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED, odometry=KALMAN,
-                                     accel_bias=0.05,
-                                     planner_acceleration=PlannerConfig().acceleration))
-    wheels = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
-                                   planner_acceleration=PlannerConfig().acceleration))
-    assert run['rms_pct_body'] == headless.metrics.rms_pct_body, \
-        (run, headless.metrics.rms_pct_body)
-    assert headless.metrics.rms_pct_body != wheels.metrics.rms_pct_body  # the option acts
+def test_lockstep_with_the_wheels_and_2_cm_fixes_is_the_headless_trial_with_them(
+        colcon_ws, tmp_path):
+    """The sim's own fixes and the odometry's own default: the wheels alone."""
+    argv = options('--no-accelerometer', '--fix-noise', '0.02')
+    run = lockstep_run(colcon_ws, tmp_path / 'wheels', argv)
+    trial, paper = headless(argv), headless(options())
+    assert run['rms_pct_body'] == trial.rms_pct_body, (run, trial.rms_pct_body)
+    assert trial.rms_pct_body != paper.rms_pct_body  # the options act
 
 
 def test_lockstep_refuses_a_terrain_edge_as_the_headless_trial_does(colcon_ws, tmp_path):
@@ -72,8 +75,7 @@ def test_lockstep_refuses_a_terrain_edge_as_the_headless_trial_does(colcon_ws, t
     The nodes refuse that terrain_inclination message (beyond max_tilt, 60 deg) and keep
     the last one; the trial must do the same to compute the same numbers.
     """
-    run = lockstep_run(colcon_ws, tmp_path / 'edge', sigma_cm=4.5, seed=1)
-    headless = run_trial(TrialConfig(sigma_cm=4.5, seed=1,
-                                     planner_acceleration=PlannerConfig().acceleration))
-    assert run['rms_pct_body'] == headless.metrics.rms_pct_body, \
-        (run, headless.metrics.rms_pct_body)
+    argv = options(sigma_cm=4.5, seed=1)
+    run = lockstep_run(colcon_ws, tmp_path / 'edge', argv)
+    trial = headless(argv)
+    assert run['rms_pct_body'] == trial.rms_pct_body, (run, trial.rms_pct_body)

@@ -186,7 +186,9 @@ def report_square(follower, args: argparse.Namespace, sim=None) -> int:
           f'(contour {scored["contour_rms_pct_body"]:.2f} %, max '
           f'{scored["max_pct_body"]:.1f} %), sigma {args.sigma_cm} cm, terrain '
           f'{"off" if args.no_terrain else args.terrain_source}, position fix '
-          f'{"off" if args.no_position_fix else f"0.5 Hz, {args.fix_noise * 100:g} cm std"}')
+          f'{"off" if args.no_position_fix else f"0.5 Hz, {args.fix_noise * 100:g} cm std"}, '
+          'velocity ' + ('from the wheels' if args.accelerometer is None else
+                         f'wheels and IMU (accelerometer bias {args.accelerometer:g} m/s^2)'))
     simulated = report['trace']['t'][-1] if report['trace']['t'] else 0.0
     print(f'{simulated:.1f} s of sim time in {wall:.1f} s of wall time, {cpu:.1f} s of CPU '
           f'({simulated / max(wall, 1e-9):.2f}x real time'

@@ -20,6 +20,17 @@ from asoc_ros.planning import PlannerConfig
 #: The first line of bringup's help.
 DESCRIPTION = 'ros2 run asoc_ros bringup: the whole graph in one process (the main job).'
 
+# The main job's sensors are the paper's (§VI: "absolute position updates at 0.5 Hz",
+# given no noise) with the IMU allowed, as issue 11 counts them: the odometry's velocity
+# carried by an accelerometer biased as a MEMS part is, the bias learnt from the fixes.
+# The sim's own default fixes (2 cm per axis) and the wheels-only odometry are ours, and
+# the fused estimate they give is 2.5 cm from MuJoCo's base: more than issue 10's 2 cm for
+# the whole chain (doc/status.md).  The launch file takes these too.
+#: Std of each fix's x and y, m: the paper's exact updates.
+FIX_NOISE = 0.0
+#: Std of the sim accelerometer's constant bias, m/s^2, with the Kalman IMU velocity on.
+ACCELEROMETER_BIAS = 0.05
+
 
 def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[str]]:
     """Parse bringup's own options, and the ROS arguments after ``--ros-args``."""
@@ -50,14 +61,19 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
     parser.add_argument('--no-position-fix', action='store_true',
                         help='dead reckoning only (no 0.5 Hz absolute position)')
     parser.add_argument('--fix-noise', type=option_type(SimParameters, 'fix_position_noise'),
-                        default=SimParameters().fixes.position_noise, metavar='M',
-                        help="std of each fix's x and y, m (the sim's fix_position_noise, "
-                        "default %(default)s; 0: exact, as the paper's updates)")
-    parser.add_argument('--accelerometer', type=option_type(SimParameters, 'accel_bias_noise'),
-                        default=None, metavar='BIAS',
-                        help="the odometry's velocity carried by the IMU (use_accelerometer, "
-                        'the Kalman filter), the sim giving its accelerometer a bias of std '
-                        'BIAS m/s^2 (0.05: a MEMS part)')
+                        default=FIX_NOISE, metavar='M',
+                        help="std of each fix's x and y, m (the sim's fix_position_noise; "
+                        "default %(default)s, the paper's exact updates; the sim node's own "
+                        f'default is {SimParameters().fixes.position_noise})')
+    imu = parser.add_mutually_exclusive_group()
+    imu.add_argument('--accelerometer', type=option_type(SimParameters, 'accel_bias_noise'),
+                     default=ACCELEROMETER_BIAS, metavar='BIAS',
+                     help="the odometry's velocity carried by the IMU (use_accelerometer, "
+                     'the Kalman filter), the sim giving its accelerometer a bias of std '
+                     'BIAS m/s^2 (default %(default)s: a MEMS part)')
+    imu.add_argument('--no-accelerometer', action='store_true',
+                     help="the wheels' odometry alone (the odometry node's default), the "
+                     "sim's accelerometer unbiased")
     parser.add_argument('--planner', default=PlannerConfig().acceleration, metavar='A',
                         type=option_type(PathFollowerParameters, 'planner.acceleration'),
                         help='plan the reference with |a| <= A m/s^2 '
@@ -81,6 +97,8 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)
     args = parser.parse_args(own)
+    if args.no_accelerometer:
+        args.accelerometer = None  # what every use reads: None is the wheels alone
     if args.sched_fifo and not 1 <= args.sched_fifo <= 99:
         parser.error(f'--sched-fifo must be 0 (off) or a priority in [1, 99], got '
                      f'{args.sched_fifo}')
@@ -102,3 +120,19 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
         # real time it could miss messages of a run that would not wait for it.
         parser.error('--lockstep runs the path alone: not with --teleop or --record')
     return args, ros_args
+
+
+def trial_config(args: argparse.Namespace):
+    """
+    Return the headless trial that bringup's path run of ``args`` is.
+
+    Its terrain, seeds, sensors, estimators and follower: what ``--lockstep`` reproduces
+    to the last digit and what the real-time graph is measured against (benchmarks,
+    tests).
+    """
+    from asoc_ros.closed_loop import TrialConfig
+    from asoc_ros.experiments import with_accelerometer
+    return with_accelerometer(TrialConfig(
+        sigma_cm=args.sigma_cm, seed=args.seed, absolute_position=not args.no_position_fix,
+        terrain=not args.no_terrain, terrain_source=TerrainSource(args.terrain_source),
+        fix_noise=args.fix_noise, planner_acceleration=args.planner), args.accelerometer)
