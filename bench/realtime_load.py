@@ -39,9 +39,10 @@ import tempfile
 import threading
 import time
 
-from asoc_ros.closed_loop import run_trial, TAIL_S, TrialConfig
+from asoc_ros.closed_loop import run_trial, TAIL_S
+from asoc_ros.nodes.bringup_options import (ACCELEROMETER_BIAS, FIX_NOISE, parse_args,
+                                            trial_config)
 from asoc_ros.path import square
-from asoc_ros.planning import PlannerConfig
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
@@ -203,11 +204,15 @@ def launch_layout() -> dict:
     with tempfile.TemporaryDirectory() as out:
         report = os.path.join(out, 'report.json')
         nodes = {
+            # bringup's sensors, as the launch file gives them
             'sim': [*trial['sim'], '-p', 'real_time_factor:=1.0',
-                    '-p', 'publish_ground_truth_tf:=false', '-p', 'start_paused:=true'],
+                    '-p', 'publish_ground_truth_tf:=false', '-p', 'start_paused:=true',
+                    '-p', f'fix_position_noise:={FIX_NOISE}',
+                    '-p', f'accel_bias_noise:={ACCELEROMETER_BIAS}'],
             # bringup's default order for the path (--order chain)
             'controller': [*sim_time, '-p', 'trigger:=cmd_vel'],
-            'odometry': [*sim_time, '-p', 'publish_tf:=false', *trial['odometry']],
+            'odometry': [*sim_time, '-p', 'publish_tf:=false', '-p', 'use_accelerometer:=true',
+                         *trial['odometry']],
             # bringup's terrain source (the node's default is the force sensors)
             'terrain_estimator': [*sim_time, '-p', 'source:=ground_truth'],
             'path_follower': [*sim_time, '-p', 'origin_at_start:=false', '-p', 'origin_x:=0.0',
@@ -273,10 +278,9 @@ def _verdict(reports: list, headless: float) -> str:
 
 
 def main() -> int:
-    planned = PlannerConfig().acceleration
     start = time.monotonic()
-    headless = run_trial(TrialConfig(sigma_cm=SIGMA_CM, seed=SEED,
-                                     planner_acceleration=planned)).metrics.rms_pct_body
+    args, _ = parse_args(['--sigma-cm', str(SIGMA_CM), '--seed', str(SEED)])
+    headless = run_trial(trial_config(args)).metrics.rms_pct_body  # bringup's own trial
     # The same Python and physics without ROS: how fast the VM is in this run (it varies
     # 2-3x between spells, and a graph that takes 5 ms a period in one takes 9 in another).
     headless_s = time.monotonic() - start
