@@ -200,7 +200,7 @@ def test_recorded_tf_composes_map_odom_base_link_wheel_at_any_time(recorded_run)
     assert np.percentile(frames.tilts, 95) < 0.5, frames.tilts  # the terrain's 2-4 degrees
     assert max(frames.heights) < 0.15, frames.heights  # the start's, on sigma = 3 cm
     # The estimate's own error (the main job's sensors, 1.0-1.1 cm mean on this seed; 4 cm
-    # with 2 cm fixes and the wheels alone: doc/status.md): a sanity bound that a frame
+    # with 2 cm fixes and the wheels alone: doc/frames.md): a sanity bound that a frame
     # mix-up (map vs odom, a missing fix correction) exceeds by metres.  test_frames_e2e
     # holds the main job to 2 cm.
     assert np.median(frames.errors) < 0.15, frames.errors

@@ -7,7 +7,7 @@ axis, ours) and the odometry's Kalman IMU velocity (an accelerometer biased as a
 part's, 0.05 m/s^2, the bias learnt from the fixes).  ``map -> odom -> base_link ->
 asoc_1_wheel_1`` composed from the recorded /tf against MuJoCo's wheel.  With 2 cm fixes
 and the wheels alone the same chain is 4 cm off, the fused estimate's error
-(doc/status.md).  In a module of its own so that no other graph shares the domain or the
+(doc/frames.md).  In a module of its own so that no other graph shares the domain or the
 two cores with it.
 """
 import subprocess
