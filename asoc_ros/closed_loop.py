@@ -109,6 +109,16 @@ class TrialConfig:
             object.__setattr__(self, 'terrain_source', source)
 
 
+def with_accelerometer(base: TrialConfig, bias: Optional[float]) -> TrialConfig:
+    """
+    Return ``base`` with the odometry's velocity carried by the IMU (``use_accelerometer``).
+
+    Its accelerometer has a bias of std ``bias``, m/s^2; None: ``base`` (the wheels').
+    """
+    return base if bias is None else dataclasses.replace(
+        base, odometry=(*base.odometry, ('use_accelerometer', True)), accel_bias=bias)
+
+
 @dataclasses.dataclass
 class TrialResult:
     """Metrics and the logged trace of one run."""

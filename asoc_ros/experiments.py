@@ -19,7 +19,7 @@ import sys
 import time
 from typing import Optional, Sequence
 
-from asoc_ros.closed_loop import run_many, TrialConfig, TrialResult
+from asoc_ros.closed_loop import run_many, TrialConfig, TrialResult, with_accelerometer
 from asoc_ros.code_version import physics_versions
 from asoc_ros.node_parameters import PathFollowerParameters, SimParameters, TerrainSource
 from asoc_ros.params import option_type
@@ -39,16 +39,6 @@ SETTINGS = ('planner_acceleration', 'fix_noise')
 
 def _settings(base: TrialConfig) -> dict:
     return {name: getattr(base, name) for name in SETTINGS}
-
-
-def with_accelerometer(base: TrialConfig, bias: Optional[float]) -> TrialConfig:
-    """
-    Return ``base`` with the odometry's velocity carried by the IMU (``use_accelerometer``).
-
-    Its accelerometer has a bias of std ``bias``, m/s^2; None: ``base`` (the wheels').
-    """
-    return base if bias is None else dataclasses.replace(
-        base, odometry=(*base.odometry, ('use_accelerometer', True)), accel_bias=bias)
 
 
 def table_three(seeds: int, workers: int = 0, progress: bool = True,

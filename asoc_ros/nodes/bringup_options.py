@@ -130,8 +130,7 @@ def trial_config(args: argparse.Namespace):
     to the last digit and what the real-time graph is measured against (benchmarks,
     tests).
     """
-    from asoc_ros.closed_loop import TrialConfig
-    from asoc_ros.experiments import with_accelerometer
+    from asoc_ros.closed_loop import TrialConfig, with_accelerometer
     return with_accelerometer(TrialConfig(
         sigma_cm=args.sigma_cm, seed=args.seed, absolute_position=not args.no_position_fix,
         terrain=not args.no_terrain, terrain_source=TerrainSource(args.terrain_source),
