@@ -192,7 +192,7 @@ def _stop(procs: list) -> int:
     return killed
 
 
-def launch_layout() -> dict:
+def launch_layout(headless: float) -> dict:
     """Return the follower's report of the graph run as the launch file runs it."""
     from asoc_ros.robot_description import load_robot_description
     from asoc_ros.sim.start import trial_parameters
@@ -241,8 +241,8 @@ def launch_layout() -> dict:
             stuck = _stop(procs)
             for log in logs.values():
                 log.close()
-        if result['ground_truth']['rms_pct_body'] > STILL_PCT:
-            _print_logs(result['ground_truth']['rms_pct_body'], out, nodes)
+        if result['ground_truth']['rms_pct_body'] > SUSPECT * headless:
+            _print_logs(result['ground_truth']['rms_pct_body'], headless, out, nodes)
     if stuck:
         print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
               "DDS's participant teardown and were killed (as ros2 launch escalates)")
@@ -252,15 +252,16 @@ def launch_layout() -> dict:
     return result
 
 
-#: An RMS above this (% of the body) is a robot that hardly left the start: one that never
-#: moves scores about 410 % on the square.
-STILL_PCT = 100.0
+#: A launch-layout run this many times the headless RMS is said with its nodes' logs: one
+#: that never moves scores about 410 % on the square (once, 2026-12-24 02:16), and one
+#: scored 39.2 % where 19 of 20 scored 1.2-1.7x headless (2026-12-24 14:20, scratch).
+SUSPECT = 3.0
 
 
-def _print_logs(rms: float, folder: str, nodes) -> None:
+def _print_logs(rms: float, headless: float, folder: str, nodes) -> None:
     """Print what each node of a launch-layout run warned of (else its last lines)."""
-    print(f'note: the launch layout scored {rms:.1f} %: the robot hardly moved; its nodes '
-          'said:')
+    print(f'note: the launch layout scored {rms:.1f} %, {rms / headless:.1f}x the headless '
+          'trial; its nodes said:')
     for name in nodes:
         with open(os.path.join(folder, f'{name}.log')) as f:
             lines = f.read().splitlines()
@@ -311,7 +312,7 @@ def main() -> int:
     finally:
         stop.set()
         hog.join(timeout=5)
-    layout = [launch_layout() for _ in range(RUNS)]
+    layout = [launch_layout(headless) for _ in range(RUNS)]
     rows.append(('real time, idle, every node its own process', layout))
     simulated = (ticks - 1) * 0.01
     print(f'sigma {SIGMA_CM} cm seed {SEED}; headless trial RMS {headless:.3f} % (baseline), '
