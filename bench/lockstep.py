@@ -13,6 +13,9 @@ For each configuration (terrain sigma, seed) in one run:
   the lean runs above (this VM's speed drifts within minutes): the same graph on rclpy's
   own SingleThreadedExecutor instead of bringup's lean one, the executor's baseline: the
   same RMS to the last bit, and its real-time factor beside the lean one's;
+* ``bringup --lockstep --typed-messages`` three times, alternated the same way: every
+  message taken as rclpy builds it instead of read from its bytes
+  (asoc_ros/nodes/views.py), that reader's baseline: the same RMS to the last bit;
 * ``bringup`` in real time once (the baseline: the graph as it runs today);
 * sigma 3 cm, seed 0, with the main job's sensors (the paper's: exact fixes, the Kalman
   IMU velocity) and with the sim's own 2 cm fixes and the wheels alone
@@ -72,13 +75,15 @@ def main() -> int:
     print(f'lockstep vs headless vs real time ({RUNS} lockstep runs per row; RMS % body)')
     print(f'{"sigma":>6} {"seed":>4} | {"lockstep RMS (each run)":>28} {"same":>5} '
           f'{"rtf":>5} | {"headless":>8} {"diff":>7} {"bits":>5} | {"lean rtf":>14} '
-          f'{"rclpy exec rtf":>14} {"same":>5} | {"real time":>9} {"diff":>7}')
+          f'{"rclpy exec rtf":>14} {"typed msgs rtf":>14} {"same":>5} | {"real time":>9} '
+          f'{"diff":>7}')
     ok = True
     for sigma, seed in CONFIGS:
-        runs, plain = [], []
+        runs, plain, typed = [], [], []
         for _ in range(RUNS):
             runs.append(bringup(sigma, seed, '--lockstep'))
             plain.append(bringup(sigma, seed, '--lockstep', '--executor', 'rclpy'))
+            typed.append(bringup(sigma, seed, '--lockstep', '--typed-messages'))
         rms = [r[0] for r in runs]
         same = len(set(rms)) == 1
         trial = headless(sigma, seed)
@@ -86,15 +91,17 @@ def main() -> int:
         diff = (rms[0] - trial) / trial * 100.0
         live_diff = (live - trial) / trial * 100.0
         rtf = min(r[2] for r in runs)
-        plain_same = all(p[0] == rms[0] for p in plain)
+        plain_same = all(p[0] == rms[0] for p in plain + typed)
         print(f'{sigma:6.1f} {seed:4d} | {" ".join(f"{v:8.4f}" for v in rms):>28} '
               f'{"yes" if same else "NO":>5} {rtf:5.2f} | {trial:8.4f} {diff:+6.2f}% '
               f'{"same" if rms[0] == trial else "diff":>5} | '
               f'{"/".join(f"{r[2]:.2f}" for r in runs):>14} '
               f'{"/".join(f"{p[2]:.2f}" for p in plain):>14} '
+              f'{"/".join(f"{p[2]:.2f}" for p in typed):>14} '
               f'{"yes" if plain_same else "NO":>5} | {live:9.4f} {live_diff:+6.2f}%')
         ok &= same and abs(diff) <= 1.0 and rtf > 1.0 and plain_same
-    print('targets (identical, |diff| <= 1 %, rtf > 1, the same on either executor):',
+    print('targets (identical, |diff| <= 1 %, rtf > 1, the same on either executor and '
+          'with typed messages):',
           'met' if ok else 'NOT met')
     print()
     close = [sensors("the main job's sensors (exact fixes, the Kalman IMU velocity)", ()),

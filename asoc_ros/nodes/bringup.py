@@ -29,6 +29,7 @@ import time
 from typing import Optional, Sequence
 
 from asoc_ros.node_parameters import FollowerTrigger, Trigger
+from asoc_ros.nodes import views
 from asoc_ros.nodes.bringup_options import parse_args
 from asoc_ros.nodes.graph_start import (
     odometry_start_of, Recorder, start_when_recording, unpause, wait_for_graph
@@ -220,6 +221,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     executor = spinner = None
     status = 0
     try:
+        views.ENABLED = not args.typed_messages  # read when the nodes subscribe
         graph = make_graph(args)
         args.out_dir.mkdir(parents=True, exist_ok=True)
         params_file = write_parameters(graph.estimators, args.out_dir / 'parameters.yaml')

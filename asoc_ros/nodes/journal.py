@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple, Optional
 
+from asoc_ros.nodes import views
 from asoc_ros.safety import Clocks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -65,12 +66,12 @@ class InputJournal:
 
     def subscribe(self, msg_type, topic: str, callback: Callable, qos, trigger: bool = False):
         """
-        Call ``node.create_subscription`` and keep the journal.
+        Subscribe (:func:`asoc_ros.nodes.views.subscribe`) and keep the journal.
 
         With ``trigger``, this topic's callbacks are the node's computations.
         """
         if not self.enabled:
-            return self.node.create_subscription(msg_type, topic, callback, qos)
+            return views.subscribe(self.node, msg_type, topic, callback, qos)
         slot = len(self._seq)
         if trigger:
             self._trigger_slot = slot
@@ -94,7 +95,7 @@ class InputJournal:
                 else:
                     self._publish()
 
-        return self.node.create_subscription(msg_type, topic, journaled, qos)
+        return views.subscribe(self.node, msg_type, topic, journaled, qos, with_info=True)
 
     def defer(self) -> None:
         """Say, in the trigger's callback, that its computation comes later."""

@@ -18,6 +18,7 @@ from asoc_ros.node_parameters import FollowerTrigger, PathFollowerParameters
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import LATCHED, time_of, yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.nodes.views import subscribe
 from asoc_ros.path import PathFollower, square, tracking_errors, Trajectory
 from asoc_ros.planning import plan_reference, PlannedFollower
 from geometry_msgs.msg import PoseStamped, Twist
@@ -62,9 +63,9 @@ class PathFollowerNode(Node):
                                               params.planner.acceleration, params.planner.dt,
                                               limit=params.planner.limit)
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(Odometry, 'odom', self._on_odom, any_qos)
+        subscribe(self, Odometry, 'odom', self._on_odom, any_qos)
         if gt_topic:
-            self.create_subscription(Odometry, gt_topic, self._on_truth, any_qos)
+            subscribe(self, Odometry, gt_topic, self._on_truth, any_qos)
         self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
         self.pub_plan = self.create_publisher(Path, 'plan', LATCHED)
         if not self._on_odom_stamp:

@@ -37,6 +37,7 @@ from asoc_ros.nodes.parameters import declare_parameters, declare_robot
 from asoc_ros.nodes.sim_lockstep import LockstepStepping
 from asoc_ros.nodes.sim_outputs import SimOutputs
 from asoc_ros.nodes.sim_paced import PacedStepping
+from asoc_ros.nodes.views import subscribe
 from asoc_ros.realtime import AnswerLatency
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.lockstep import LockstepGate
@@ -98,8 +99,8 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         self._off_terrain: Optional[str] = None  # why the robot was stopped, until ~/reset
 
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(Float64MultiArray, '/wheel_velocity_controller/commands',
-                                 self._on_command, reliable)
+        subscribe(self, Float64MultiArray, '/wheel_velocity_controller/commands',
+                  self._on_command, reliable)
         self.out = SimOutputs(self, wheel_joints, self.robot.suspension_travel > 0.0)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)

@@ -22,6 +22,7 @@ from asoc_ros.node_parameters import StatePublisherParameters
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import checked, LATCHED, throttled, time_of, transform_message
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
+from asoc_ros.nodes.views import subscribe
 from asoc_ros.tf_tree import fixed_transforms, moving_transforms, parse_joints
 from asoc_ros.urdf import build_urdf
 from geometry_msgs.msg import TransformStamped
@@ -54,8 +55,8 @@ class StatePublisherNode(Node):
         static = [self._message(joint, xyz, q, stamp)
                   for joint, xyz, q in fixed_transforms(self.joints)]
         self.pub_static.publish(TFMessage(transforms=static))
-        self.create_subscription(JointState, '/joint_states', self._on_joints,
-                                 QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        subscribe(self, JointState, '/joint_states', self._on_joints,
+                  QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
         moving = sum(j.kind != 'fixed' for j in self.joints)
         self.get_logger().info(f'robot_description: {len(self.joints)} joints ({moving} on /tf, '
                                f'{len(static)} on /tf_static)')

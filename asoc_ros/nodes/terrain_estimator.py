@@ -66,11 +66,12 @@ class TerrainEstimatorNode(Node):
 
     def _relay(self, msg: Float64MultiArray) -> None:
         try:
-            inclination_from_msg(msg, self.robot.num_modules)
+            beta, gamma = inclination_from_msg(msg, self.robot.num_modules)
         except ValueError as exc:
             throttled(self, 'error', f'ignored ground truth: {exc}', 5.0)
             return
-        self.pub.publish(msg)
+        # Built again, not passed on: what came in is a view (asoc_ros/nodes/views.py).
+        self.pub.publish(inclination_to_msg(beta, gamma))
 
     def _on_wrench(self, k: int, msg: WrenchStamped) -> None:
         f = msg.wrench.force
