@@ -14,8 +14,9 @@ For each configuration (terrain sigma, seed) in one run:
   own SingleThreadedExecutor instead of bringup's lean one, the executor's baseline: the
   same RMS to the last bit, and its real-time factor beside the lean one's;
 * ``bringup --lockstep --typed-messages`` three times, alternated the same way: every
-  message taken as rclpy builds it instead of read from its bytes
-  (asoc_ros/nodes/views.py), that reader's baseline: the same RMS to the last bit;
+  message taken and published as rclpy builds it instead of read from its bytes and
+  written as bytes (asoc_ros/nodes/views.py), their baseline: the same RMS to the last
+  bit;
 * ``bringup`` in real time once (the baseline: the graph as it runs today);
 * sigma 3 cm, seed 0, with the main job's sensors (the paper's: exact fixes, the Kalman
   IMU velocity) and with the sim's own 2 cm fixes and the wheels alone

@@ -12,10 +12,10 @@ many states the sim skipped catching up after it was held up (it sends no bursts
 A row runs the loaded case again with bringup at a real-time priority (``--sched-fifo
 50``, what ros2_control's controller manager asks for; the bench says when the system
 refuses it), and one on rclpy's SingleThreadedExecutor instead of bringup's lean one
-(``--executor rclpy``, the executor's baseline), and one taking every message as rclpy
-builds it (``--typed-messages``, the baseline of asoc_ros/nodes/views.py; its runs
-alternate with the default row's).  The last row is the launch file's
-layout instead of bringup's one process: every node a process of its own, started
+(``--executor rclpy``, the executor's baseline), and one taking and publishing every
+message as rclpy builds it (``--typed-messages``, the baseline of
+asoc_ros/nodes/views.py; its runs alternate with the default row's).  The last row is
+the launch file's layout instead of bringup's one process: every node a process of its own, started
 together (issue 11 item 6 asks which wins; the sim's counts are not reported across
 processes).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the

@@ -9,7 +9,13 @@ takes it from both, timing each take (and the read) alone; the message is the si
 graph sends (20 joints, the labelled terrain angles).  Also printed: publishing the same
 message typed and as its bytes.  Median and best of 5 batches of 2 000 rounds; every
 view is checked field by field against the message it was read from (a reader that
-dropped a field would be fast and wrong).  Run: ``./run.sh bench views``.
+dropped a field would be fast and wrong).
+
+Then one step of the sim's sensors, as the sim sends them: two sim nodes in the process,
+one filling views and publishing their bytes (asoc_ros/cdr_write.py, the default), one
+filling and publishing rclpy's messages (``--typed-messages``), a reader on every topic;
+the rounds alternate between them, and each reader checks the two nodes' messages equal
+field by field.  Run: ``./run.sh bench views``.
 """
 import os
 import statistics
@@ -96,9 +102,66 @@ def main() -> int:
               f'{statistics.median(both):8.1f} ({min(both):4.1f}) {ratio:5.2f}x | '
               f'{fig("pub"):>14} {fig("pub_raw"):>14}')
     print('every view equal to its message field by field:', 'yes' if ok else 'NO')
+    ok &= sim_step(node)
     node.destroy_node()
     rclpy.shutdown()
     return 0 if ok else 1
+
+
+def sim_step(reader) -> bool:
+    """Time one step of the sim's messages, built and published, bytes against typed."""
+    from asoc_ros.cdr import view_equals
+    from asoc_ros.nodes import views
+    from asoc_ros.nodes.sim import SimNode
+    from rclpy.parameter import Parameter
+    sims = {}
+    for label, enabled in (('bytes', True), ('typed', False)):
+        views.ENABLED = enabled  # read when the sim makes its publishers
+        sims[label] = SimNode(namespace=label,
+                              parameter_overrides=[Parameter('lockstep', value=True)])
+    views.ENABLED = True
+    # One step from each (the sensor noise draws in step with each other from here on).
+    outbox = [sim._messages(sim.world) for sim in sims.values()][-1]
+    readers = [reader.create_subscription(pub.msg_type, pub.topic_name, lambda m: None, 10)
+               for pub, _ in outbox]
+    t = {label: {'build': [], 'publish': []} for label in sims}
+    for _ in range(BATCHES):
+        acc = {(label, k): 0.0 for label in sims for k in ('build', 'publish')}
+        for _ in range(ROUNDS // 4):
+            for label, sim in sims.items():
+                a = time.perf_counter()
+                box = last = sim._messages(sim.world)
+                b = time.perf_counter()
+                sim._publish(box)
+                acc[label, 'publish'] += time.perf_counter() - b
+                acc[label, 'build'] += b - a
+        for (label, key), value in acc.items():
+            t[label][key].append(value / (ROUNDS // 4) * 1e6)
+    ok = True
+    steady = {pub.topic_name for pub, _ in last}  # the first step has a position fix too
+    for (pub, _), sub in zip(outbox, readers):  # the last round: bytes first, then typed
+        if pub.topic_name not in steady:
+            continue
+        taken = []
+        while (got := sub.handle.take_message(pub.msg_type, False)) is not None:
+            taken.append(got[0])
+        ok &= len(taken) >= 2 and view_equals(taken[-2], taken[-1])
+    print(f"\none step of the sim's messages ({len(last)} messages), us: median (best) "
+          f'of {BATCHES} batches of {ROUNDS // 4}')
+    print(f'{"sim publishes":<16} {"build":>14} {"publish":>14} {"step":>14}')
+    for label in sims:
+        step = [b + p for b, p in zip(t[label]['build'], t[label]['publish'])]
+        print(f'{label:<16} ' + ' '.join(
+            f'{statistics.median(v):6.1f} ({min(v):5.1f})'
+            for v in (t[label]['build'], t[label]['publish'], step)))
+    ratio = statistics.median([b + p for b, p in zip(t['bytes']['build'],
+                                                     t['bytes']['publish'])]) / \
+        statistics.median([b + p for b, p in zip(t['typed']['build'], t['typed']['publish'])])
+    print(f"bytes / typed: {ratio:.2f}x; both sims' messages equal field by field:",
+          'yes' if ok else 'NO')
+    for sim in sims.values():
+        sim.destroy_node()
+    return ok
 
 
 if __name__ == '__main__':

@@ -123,3 +123,65 @@ def test_the_journal_passes_the_message_info_with_the_view(pair):
     pub.publish(_joint_state(1.0))
     assert wait_for(lambda: got, 10.0)
     assert got[0].position[0] == 1.0 and journal._seq[0] >= 1
+
+
+def test_a_published_view_reaches_an_rclpy_subscriber_as_the_message(pair):
+    from asoc_ros.cdr import View, view_equals
+    from asoc_ros.nodes import views
+    from nav_msgs.msg import Odometry
+    talker, listener, spinner = pair
+    got = []
+    listener.create_subscription(Odometry, 'odom', got.append, 10)  # rclpy's own
+    pub = talker.create_publisher(Odometry, 'odom', 10)
+    spinner.append(Spinner(talker.context, talker, listener))
+    assert wait_for(lambda: pub.get_subscription_count() == 1, 10.0)
+    msg = views.message(Odometry)
+    assert type(msg) is View
+    expected = Odometry()
+    for m in (msg, expected):
+        m.header.frame_id, m.child_frame_id = 'odom', 'base_link'
+        m.pose.pose.position.x, m.twist.twist.angular.z = 1.25, -0.5
+        m.pose.covariance[7] = m.twist.covariance[35] = 0.01
+    views.publish(pub, msg)
+    views.publish(pub, expected)  # rclpy's message goes as it is
+    assert wait_for(lambda: len(got) == 2, 10.0)
+    assert view_equals(got[0], expected) and view_equals(got[1], expected)
+
+
+def test_off_or_uncovered_a_node_fills_rclpy_messages(monkeypatch):
+    from asoc_ros.nodes import views
+    from geometry_msgs.msg import PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+    assert type(views.message(PoseWithCovarianceStamped)) is PoseWithCovarianceStamped
+    monkeypatch.setattr(views, 'ENABLED', False)
+    assert type(views.message(Odometry)) is Odometry
+
+
+def test_the_sims_bytes_are_its_typed_messages(ros_context, monkeypatch):
+    # Two sims, one publishing bytes and one rclpy's messages: each step's outbox, read
+    # back, is the same message field by field (the noise draws alike from one seed).
+    from asoc_ros.cdr import view_equals
+    from asoc_ros.nodes import views
+    from asoc_ros.nodes.sim import SimNode
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import deserialize_message
+    sims = []
+    for label, enabled in (('bytes', True), ('typed', False)):
+        monkeypatch.setattr(views, 'ENABLED', enabled)
+        sims.append(SimNode(context=ros_context, namespace=label, parameter_overrides=[
+            Parameter('lockstep', value=True), Parameter('terrain.sigma', value=0.03),
+            Parameter('fix_rate', value=50.0)]))
+    try:
+        for step in range(5):
+            boxes = [sim._messages(sim.world) for sim in sims]
+            assert [p.topic_name for p, _ in boxes[0]] == [p.topic_name for p, _ in boxes[1]]
+            for (pub, data), (_, msg) in zip(*boxes):
+                if type(data) is bytes:
+                    data = deserialize_message(data, pub.msg_type)
+                assert view_equals(data, msg), pub.topic_name
+            assert sum(type(d) is bytes for _, d in boxes[0]) >= 9
+            for sim in sims:
+                sim.world.step()
+    finally:
+        for sim in sims:
+            sim.destroy_node()

@@ -221,7 +221,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     executor = spinner = None
     status = 0
     try:
-        views.ENABLED = not args.typed_messages  # read when the nodes subscribe
+        views.ENABLED = not args.typed_messages  # read as the nodes subscribe and publish
         graph = make_graph(args)
         args.out_dir.mkdir(parents=True, exist_ok=True)
         params_file = write_parameters(graph.estimators, args.out_dir / 'parameters.yaml')

@@ -94,8 +94,9 @@ def parse_args(argv: Optional[Sequence[str]]) -> tuple[argparse.Namespace, list[
                              "(asoc_ros/nodes/lean_executor.py); rclpy is rclpy's "
                              'SingleThreadedExecutor (default lean)')
     parser.add_argument('--typed-messages', action='store_true',
-                        help='take every message as rclpy builds it, not as bytes read by '
-                        "asoc_ros/cdr.py (the benchmarks' baseline; the same fields)")
+                        help='take and publish every message as rclpy builds it, not as '
+                        'bytes read by asoc_ros/cdr.py and written by asoc_ros/cdr_write.py '
+                        "(the benchmarks' baseline; the same fields)")
     parser.add_argument('--timeout', type=float, default=120.0,
                         help='wall-clock limit for the path run, s')
     own, ros_args = split_ros_args(argv)

@@ -19,6 +19,7 @@ from typing import Optional
 
 from asoc_ros.control import AsocController, Command, Frame, update_interval
 from asoc_ros.node_parameters import ControllerParameters, Trigger
+from asoc_ros.nodes import views
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (  # noqa: F401 - is_watchdog: for the bag tools
@@ -98,8 +99,8 @@ class ControllerNode(Node):
         self.pub_out = self.create_publisher(TwistStamped, '~/cmd_vel_out', 10)
         # Filled and sent every update: building them anew costs more than the control law
         # (rclpy serialises on publish, so reusing them is safe).
-        self._wheels_msg = Float64MultiArray()
-        self._out_msg = TwistStamped()
+        self._wheels_msg = views.message(Float64MultiArray)
+        self._out_msg = views.message(TwistStamped)
         self._out_msg.header.frame_id = 'base_link'
         if params.trigger is Trigger.TIMER:
             self.create_timer(1.0 / params.update_rate, self._update)
@@ -227,13 +228,13 @@ class ControllerNode(Node):
     def _publish(self, wheels: np.ndarray, twist: np.ndarray) -> None:
         # An array.array is taken as it is; a list is checked value by value in Python.
         self._wheels_msg.data = array.array('d', wheels[self._order].tobytes())
-        self.pub_wheels.publish(self._wheels_msg)
+        views.publish(self.pub_wheels, self._wheels_msg)
         out = self._out_msg
         out.header.stamp = (stamp_to_msg(self._sensor_time) if self._sensor_clock
                             and self._sensor_time is not None
                             else self.get_clock().now().to_msg())
         out.twist.linear.x, out.twist.linear.y, out.twist.angular.z = twist.tolist()
-        self.pub_out.publish(out)
+        views.publish(self.pub_out, out)
 
     def _stop(self) -> None:
         self.controller.reset()

@@ -25,7 +25,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 INCLINATION_LABELS = ('beta', 'gamma')
 
 
-def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray:
+def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray, msg=None,
+                       dimension=MultiArrayDimension) -> Float64MultiArray:
     """
     Terrain angles as a labelled ``std_msgs/Float64MultiArray``.
 
@@ -37,13 +38,16 @@ def inclination_to_msg(beta: np.ndarray, gamma: np.ndarray) -> Float64MultiArray
     measures.  Its beta is the axle roll the estimate was made with (for logs and
     plots); the controller and the odometry take beta from ``/joint_states``, the axle
     roll encoder itself, which is fresher and never estimated.
+
+    ``msg`` and ``dimension``: a view to fill and the view type of its dimensions
+    (:func:`asoc_ros.cdr_write.blank`, for publishing bytes) instead of the message.
     """
     beta = np.asarray(beta, dtype=float).reshape(-1)
     gamma = np.asarray(gamma, dtype=float).reshape(-1)
-    msg = Float64MultiArray()
+    msg = Float64MultiArray() if msg is None else msg
     msg.layout.dim = [
-        MultiArrayDimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
-        MultiArrayDimension(label='gamma', size=gamma.size, stride=gamma.size)]
+        dimension(label='beta', size=beta.size, stride=beta.size + gamma.size),
+        dimension(label='gamma', size=gamma.size, stride=gamma.size)]
     msg.data = np.concatenate([beta, gamma]).tolist()
     return msg
 

@@ -20,6 +20,7 @@ from typing import Optional
 from asoc_ros.control import ControllerConfig
 from asoc_ros.geometry import yaw_quaternion
 from asoc_ros.node_parameters import OdometryParameters
+from asoc_ros.nodes import views
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
@@ -78,7 +79,7 @@ class OdometryNode(Node):
             sub(PoseWithCovarianceStamped, '/position_fix', self._on_fix, any_qos)
         sub(JointState, '/joint_states', self._on_joints, any_qos, trigger=True)
         self.pub_odom = self.create_publisher(Odometry, 'odom', 10)
-        self._odom = Odometry()
+        self._odom = views.message(Odometry)
         self._pose_covariance = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0]).ravel()
         self._twist_covariance = np.diag([0.0, 0.0, 1e3, 1e3, 1e3, 0.0]).ravel()
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -225,7 +226,7 @@ class OdometryNode(Node):
         twist_cov[6], twist_cov[7] = velocity[1]
         twist_cov[35] = (slip / self.robot.body_radius) ** 2
         msg.twist.covariance = twist_cov
-        self.pub_odom.publish(msg)
+        views.publish(self.pub_odom, msg)
         if self.pub_tf is not None and self.pub_tf.get_subscription_count() > 0:
             p = self.params  # (nobody subscribed: a volatile topic, nobody misses it)
             self.pub_tf.publish(TFMessage(transforms=[

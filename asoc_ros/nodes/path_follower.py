@@ -15,6 +15,7 @@ import json
 from typing import Optional
 
 from asoc_ros.node_parameters import FollowerTrigger, PathFollowerParameters
+from asoc_ros.nodes import views
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import LATCHED, time_of, yaw_from_quaternion
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
@@ -67,6 +68,7 @@ class PathFollowerNode(Node):
         if gt_topic:
             subscribe(self, Odometry, gt_topic, self._on_truth, any_qos)
         self.pub = self.create_publisher(Twist, 'cmd_vel_inertial', 10)
+        self._cmd = views.message(Twist)
         self.pub_plan = self.create_publisher(Path, 'plan', LATCHED)
         if not self._on_odom_stamp:
             self.create_timer(1.0 / rate, self._tick)
@@ -175,9 +177,9 @@ class PathFollowerNode(Node):
         # they no longer depend on how the executor orders the tick against the odom.
         t = self._stamp - self._t0
         v, omega = self.follower.command(t, self._pose)
-        cmd = Twist()
+        cmd = self._cmd  # refilled each time: publish() serialises it before it returns
         cmd.linear.x, cmd.linear.y, cmd.angular.z = float(v[0]), float(v[1]), float(omega)
-        self.pub.publish(cmd)
+        views.publish(self.pub, cmd)
         self.trace['t'].append(t)
         self.trace['estimated'].append(self._pose[:2].tolist())
 

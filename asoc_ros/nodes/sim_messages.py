@@ -7,7 +7,7 @@ node state).
 
 from __future__ import annotations
 
-from typing import Optional, Sequence
+from typing import Sequence
 
 from asoc_ros.geometry import quat_to_matrix, yaw_quaternion
 from asoc_ros.sim.world import Reading
@@ -42,15 +42,14 @@ def fill_joint_state(msg: JointState, r: Reading, stamp: Time, order: np.ndarray
 
 
 def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str],
-                  into: Optional[list[WrenchStamped]] = None) -> list[WrenchStamped]:
+                  out: list[WrenchStamped]) -> list[WrenchStamped]:
     """
-    One WrenchStamped per module, in its axle frame: the load the axle carries.
+    Fill one WrenchStamped per module, in its axle frame: the load the axle carries.
 
-    ``into``: the messages of the last step, filled again (a publisher serialises a message
+    ``out``: the messages of the last step, filled again (a publisher serialises a message
     when it publishes it, so a sim can reuse its messages: building them cost more than
-    filling them).
+    filling them), or views of them (:func:`asoc_ros.cdr_write.blank`).
     """
-    out = into if into is not None else [WrenchStamped() for _ in frames]
     force, torque = r.axle_force.tolist(), r.axle_torque.tolist()
     for w, frame, f, t in zip(out, frames, force, torque):
         w.header.stamp, w.header.frame_id = stamp, frame
@@ -59,13 +58,13 @@ def axle_wrenches(r: Reading, stamp: Time, frames: Sequence[str],
     return out
 
 
-def imu(r: Reading, stamp: Time, frame: str, std: dict, into: Optional[Imu] = None) -> Imu:
+def imu(r: Reading, stamp: Time, frame: str, std: dict, msg: Imu) -> Imu:
     """
-    Return the IMU, diagonal covariances from the noise std (orientation, gyro, accel).
+    Fill ``msg`` with the IMU, diagonal covariances from the noise std.
 
-    ``into``: the last step's message, filled again (as in :func:`axle_wrenches`).
+    The std are the orientation's, the gyro's and the accelerometer's.  ``msg``: the last
+    step's message or view, filled again (as in :func:`axle_wrenches`).
     """
-    msg = into if into is not None else Imu()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     o = msg.orientation
     o.w, o.x, o.y, o.z = r.imu_orientation.tolist()
@@ -82,18 +81,21 @@ def _diagonal3(v: float) -> list[float]:
     return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
 
 
-def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str,
-                      into: Optional[Odometry] = None) -> Odometry:
-    """
-    Return the true pose and twist (twist in the body frame, as nav_msgs/Odometry has it).
+def ground_truth_template(msg: Odometry) -> Odometry:
+    """Set the covariances of a ground-truth ``msg`` (exact: 1e-9 on the diagonals), once."""
+    msg.pose.covariance = np.eye(6).ravel() * 1e-9
+    msg.twist.covariance = np.eye(6).ravel() * 1e-9
+    return msg
 
-    ``into``: the last step's message, filled again (as in :func:`axle_wrenches`).
+
+def ground_truth_odom(raw: Reading, stamp: Time, frame: str, child_frame: str,
+                      msg: Odometry) -> Odometry:
     """
-    if into is None:
-        into = Odometry()
-        into.pose.covariance = (np.eye(6) * 1e-9).ravel().tolist()
-        into.twist.covariance = (np.eye(6) * 1e-9).ravel().tolist()
-    msg = into
+    Fill ``msg`` with the true pose and twist (twist in the body frame, as Odometry has it).
+
+    ``msg``: from :func:`ground_truth_template`, filled again step after step (as in
+    :func:`axle_wrenches`).
+    """
     msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, frame, child_frame
     pos, quat = raw.base_position, raw.base_orientation
     pose = msg.pose.pose

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from typing import Optional, Sequence
 
+from asoc_ros import cdr_write
+from asoc_ros.cdr import View
 from asoc_ros.nodes import sim_messages as msgs
 from asoc_ros.nodes.messages import (
     inclination_to_msg, LATCHED, stamp_to_msg, transform_message
 )
+from asoc_ros.nodes.views import type_name
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import SensorNoise
 from asoc_ros.sim.world import World
@@ -18,7 +21,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker
 
@@ -35,7 +38,8 @@ class SimOutputs:
     :param suspension: The robot has suspension joints (they go into /joint_states).
     """
 
-    def __init__(self, node: Node, wheel_joints: Sequence[str], suspension: bool) -> None:
+    def __init__(self, node: Node, wheel_joints: Sequence[str], suspension: bool,
+                 as_bytes: bool = True) -> None:
         names = JointNames(len(wheel_joints) // 2)
         self.names = names
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -50,12 +54,32 @@ class SimOutputs:
         self.clock = pub(Clock, '/clock', QoSProfile(depth=1))
         self.tf = pub(TFMessage, '/tf', 100)
         self.terrain = pub(Marker, '/terrain_marker', LATCHED)
-        self._joint_msg = JointState()
+        # The per-step messages are filled step after step, not built (building cost more
+        # than filling): views written as bytes (asoc_ros.cdr_write: a third of rclpy's
+        # cost to publish), or rclpy's messages (``as_bytes`` False, the baseline).
+        self.as_bytes = as_bytes
+        self._type_names: dict = {}
+        new = self._new
+        self._joint_msg = new(JointState)
         self._joint_msg.name = (list(wheel_joints) + names.alpha + names.beta
                                 + (names.suspension if suspension else []))
-        # Reused step after step (filled, not built): see sim_messages.axle_wrenches.
-        self._wrench_msgs: Optional[list] = None
-        self._imu_msg = self._odom_msg = None
+        self._wrench_msgs = [new(WrenchStamped) for _ in self.wrench]
+        self._imu_msg = new(Imu)
+        self._odom_msg = msgs.ground_truth_template(new(Odometry))
+        self._incl_msg = new(Float64MultiArray)
+        self._clock_msg = new(Clock)
+
+    def _new(self, msg_type):
+        return cdr_write.blank(type_name(msg_type)) if self.as_bytes else msg_type()
+
+    def _out(self, pub, msg) -> tuple:
+        # What goes into the outbox: the bytes of a view, written now (the view is filled
+        # again next step; lockstep may send this step's outbox twice), or the message.
+        if self.as_bytes:
+            name = self._type_names.get(pub) or self._type_names.setdefault(
+                pub, type_name(pub.msg_type))
+            return pub, cdr_write.encode(name, msg)
+        return pub, msg
 
     def messages(self, world: World, raw, noise: SensorNoise, fix: Optional[tuple], params,
                  order: np.ndarray, joints_last: bool) -> list:
@@ -68,23 +92,25 @@ class SimOutputs:
         """
         r = noise(raw)
         stamp = stamp_to_msg(r.stamp)
-        out = [(self.clock, Clock(clock=stamp))]
-        joints = (self.joints, msgs.fill_joint_state(self._joint_msg, r, stamp, order))
+        out, put = [], self._out
+        self._clock_msg.clock = stamp
+        out.append(put(self.clock, self._clock_msg))
+        joints = put(self.joints, msgs.fill_joint_state(self._joint_msg, r, stamp, order))
         if not joints_last:
             out.append(joints)
-        self._wrench_msgs = msgs.axle_wrenches(r, stamp, self.names.axle, self._wrench_msgs)
-        out += zip(self.wrench, self._wrench_msgs)
+        msgs.axle_wrenches(r, stamp, self.names.axle, self._wrench_msgs)
+        out += map(put, self.wrench, self._wrench_msgs)
         std = noise.std if noise.enabled else QUIET
-        self._imu_msg = msgs.imu(r, stamp, params.base_frame, std, self._imu_msg)
-        out.append((self.imu, self._imu_msg))
-        self._odom_msg = msgs.ground_truth_odom(raw, stamp, params.map_frame,
-                                                params.ground_truth_frame, self._odom_msg)
-        out.append((self.odom, self._odom_msg))
+        out.append(put(self.imu, msgs.imu(r, stamp, params.base_frame, std, self._imu_msg)))
+        out.append(put(self.odom, msgs.ground_truth_odom(
+            raw, stamp, params.map_frame, params.ground_truth_frame, self._odom_msg)))
         if params.publish_ground_truth_tf and self.tf.get_subscription_count() > 0:
             out.append((self.tf, TFMessage(transforms=[transform_message(
                 params.map_frame, params.ground_truth_frame, raw.base_position,
                 raw.base_orientation, stamp)])))
-        out.append((self.incl, inclination_to_msg(*world.terrain_inclination())))
+        beta, gamma = world.terrain_inclination()
+        dimension = View if self.as_bytes else MultiArrayDimension
+        out.append(put(self.incl, inclination_to_msg(beta, gamma, self._incl_msg, dimension)))
         if fix is not None:
             out.append((self.fix, msgs.position_fix(fix, float(raw.base_position[2]), stamp,
                                                     params.map_frame)))

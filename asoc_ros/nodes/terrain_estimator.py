@@ -13,10 +13,11 @@ from __future__ import annotations
 from typing import Optional
 
 from asoc_ros.node_parameters import TerrainEstimatorParameters, TerrainSource
+from asoc_ros.nodes import views
 from asoc_ros.nodes.journal import InputJournal
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import (
-    checked, inclination_from_msg, inclination_to_msg, JointStateView, throttled, time_of
+    checked, inclination_from_msg, JointStateView, throttled, time_of
 )
 from asoc_ros.nodes.pairing import PairedTrigger
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
@@ -47,6 +48,7 @@ class TerrainEstimatorNode(Node):
         self._last_stamp: Optional[float] = None
         any_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.pub = self.create_publisher(Float64MultiArray, 'terrain_inclination', 10)
+        self._out = views.message(Float64MultiArray)  # filled, not built, step after step
         self.journal = InputJournal(self, params.publish_input_journal)
         # Each joint state with the wrenches and IMU sample of its stamp, as the headless
         # trial: at real time they come after it (asoc_ros/nodes/pairing.py).
@@ -71,7 +73,7 @@ class TerrainEstimatorNode(Node):
             throttled(self, 'error', f'ignored ground truth: {exc}', 5.0)
             return
         # Built again, not passed on: what came in is a view (asoc_ros/nodes/views.py).
-        self.pub.publish(inclination_to_msg(beta, gamma))
+        views.publish(self.pub, views.inclination(beta, gamma, self._out))
 
     def _on_wrench(self, k: int, msg: WrenchStamped) -> None:
         f = msg.wrench.force
@@ -113,8 +115,7 @@ class TerrainEstimatorNode(Node):
             except ValueError as exc:
                 throttled(self, 'error', f'estimate failed: {exc}', 5.0)
                 return
-        msg_out = inclination_to_msg(self.joints.beta, gamma)
-        self.pub.publish(msg_out)
+        views.publish(self.pub, views.inclination(self.joints.beta, gamma, self._out))
 
 
 def main(args=None) -> int:

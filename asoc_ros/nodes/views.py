@@ -1,31 +1,68 @@
 """
-Subscriptions that take their messages as bytes and read them with :mod:`asoc_ros.cdr`.
+Messages taken and sent as bytes, read by :mod:`asoc_ros.cdr`, written by ``cdr_write``.
 
 The graph's per-step topics (joint states, odometry, IMU, wrenches, terrain angles,
-commands) cost a node most of its take when rclpy builds the Python message; read from
-the bytes the same fields cost a tenth (doc/sim.md, "What taking a message costs").  The
-topic, its type and its QoS are unchanged, so the node still matches any publisher of
-that type on any host; only how this process turns bytes into fields differs.
+commands) cost a node most of its take when rclpy builds the Python message, and most of
+a publish when rclpy converts it; read from the bytes the same fields cost a tenth, and
+written as bytes a third (doc/sim.md, "What taking a message costs").  The topic, its
+type and its QoS are unchanged, so the node still matches any publisher or subscriber of
+that type on any host; only how this process turns bytes into fields and back differs.
 """
 
 from __future__ import annotations
 
 from typing import Callable
 
-from asoc_ros import cdr
-from asoc_ros.nodes.messages import throttled
+from asoc_ros import cdr, cdr_write
+from asoc_ros.cdr import View
+from asoc_ros.nodes.messages import inclination_to_msg, throttled
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import MultiArrayDimension
 
-#: False: every subscription takes rclpy's messages (``bringup --typed-messages``, the
-#: benchmarks' baseline).  Read when a subscription is made.
+#: False: every subscription takes rclpy's messages and every node publishes them
+#: (``bringup --typed-messages``, the benchmarks' baseline).  Read when a subscription
+#: is made, and when a node makes the messages it fills (:func:`message`).
 ENABLED = True
+
+
+_NAMES: dict = {}
 
 
 def type_name(msg_type) -> str:
     """``package/msg/Name`` of a generated message class."""
-    return f'{msg_type.__module__.split(".", 1)[0]}/msg/{msg_type.__name__}'
+    name = _NAMES.get(msg_type)
+    if name is None:
+        name = _NAMES[msg_type] = \
+            f'{msg_type.__module__.split(".", 1)[0]}/msg/{msg_type.__name__}'
+    return name
+
+
+def message(msg_type):
+    """
+    Return a message of ``msg_type`` to fill and send with :func:`publish`.
+
+    A view (:func:`asoc_ros.cdr_write.blank`) for the types written as bytes, rclpy's
+    message with the views off or for any other type.  A node makes it once and fills it
+    before each publish (building costs more than filling).
+    """
+    name = type_name(msg_type)
+    return cdr_write.blank(name) if ENABLED and name in cdr_write.TYPES else msg_type()
+
+
+def inclination(beta, gamma, msg):
+    """Fill ``msg`` (from :func:`message`) with the terrain angles, as inclination_to_msg."""
+    return inclination_to_msg(beta, gamma, msg,
+                              View if type(msg) is View else MultiArrayDimension)
+
+
+def publish(pub, msg) -> None:
+    """Publish ``msg`` on ``pub``: a view as its CDR bytes, rclpy's message as it is."""
+    if type(msg) is View:
+        pub.publish(cdr_write.encode(type_name(pub.msg_type), msg))
+    else:
+        pub.publish(msg)
 
 
 def subscribe(node: Node, msg_type, topic: str, callback: Callable, qos,
