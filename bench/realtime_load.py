@@ -14,10 +14,12 @@ A row runs the loaded case again with bringup at a real-time priority (``--sched
 refuses it), and one on rclpy's SingleThreadedExecutor instead of bringup's lean one
 (``--executor rclpy``, the executor's baseline), and one taking and publishing every
 message as rclpy builds it (``--typed-messages``, the baseline of
-asoc_ros/nodes/views.py; its runs alternate with the default row's).  The last row is
-the launch file's layout instead of bringup's one process: every node a process of its own, started
-together (issue 11 item 6 asks which wins; the sim's counts are not reported across
-processes).  Every run starts at t = 0, as the
+asoc_ros/nodes/views.py; its runs alternate with the default row's).  Two rows run the
+default and the typed messages at twice real time beside the process, alternated: a
+5 ms budget a step, a proxy for a VM twice as slow (headroom, not a target).  The last
+row is the launch file's layout instead of bringup's one process: every node a process
+of its own, started together (issue 11 item 6 asks which wins; the sim's counts are not
+reported across processes).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the
 launch layout's once every edge is discovered.  Rows compare bringup's default order for
 the path (lockstep's, ``--order chain``) with the controller answering each joint state
@@ -161,6 +163,14 @@ def main() -> int:
             loaded.append(rows[-1])
         rows.append(('  the same, typed messages (alternated)', typed))
         loaded.append(rows[-1])
+        # Headroom, not a target: twice real time halves a step's budget, as a VM twice as
+        # slow would (the spells in which the default has missed item 6).
+        fast, fast_typed = [], []
+        for _ in range(RUNS):
+            fast.append(bringup('--rtf', '2.0'))
+            fast_typed.append(bringup('--rtf', '2.0', '--typed-messages'))
+        rows.append(('  the same at twice real time (5 ms a step)', fast))
+        rows.append(('    typed messages (alternated)', fast_typed))
         probes.append(('beside the CPU-bound process', vm_stalls(seconds)))
         probes.append(('beside it, SCHED_FIFO 50', vm_stalls(seconds, fifo=True)))
     finally:

@@ -7,7 +7,8 @@ topic in one process: one taking rclpy's messages (the baseline), one taking byt
 :func:`asoc_ros.cdr.decode` reads into a view.  Each round publishes one message and
 takes it from both, timing each take (and the read) alone; the message is the size the
 graph sends (20 joints, the labelled terrain angles).  Also printed: publishing the same
-message typed and as its bytes.  Median and best of 5 batches of 2 000 rounds; every
+message typed, and writing the view as bytes (asoc_ros/cdr_write.py) and publishing
+them.  Median and best of 5 batches of 2 000 rounds; every
 view is checked field by field against the message it was read from (a reader that
 dropped a field would be fast and wrong).
 
@@ -52,13 +53,15 @@ def messages():
 def main() -> int:
     import rclpy
     from asoc_ros.cdr import decode, view_equals
+    from asoc_ros.cdr_write import encode
     from builtin_interfaces.msg import Time
     from rclpy.serialization import serialize_message
     rclpy.init()
     node = rclpy.create_node('views_bench')
     print(f'take per message, us: median (best) of {BATCHES} batches of {ROUNDS}')
     print(f'{"type":<32} {"rclpy take":>14} {"bytes take":>14} {"read":>12} '
-          f'{"bytes + read":>14} {"ratio":>6} | {"publish typed":>14} {"publish bytes":>14}')
+          f'{"bytes + read":>14} {"ratio":>6} | {"publish typed":>14} {"write":>12} '
+          f'{"publish bytes":>14}')
     ok = True
     for i, (name, msg) in enumerate(messages()):
         topic = f'views_bench_{i}'
@@ -66,7 +69,7 @@ def main() -> int:
         typed = node.create_subscription(type(msg), topic, lambda m: None, 10)
         raw = node.create_subscription(type(msg), topic, lambda m: None, 10, raw=True)
         data = serialize_message(msg)
-        batches = {'typed': [], 'raw': [], 'read': [], 'pub': [], 'pub_raw': []}
+        batches = {'typed': [], 'raw': [], 'read': [], 'write': [], 'pub': [], 'pub_raw': []}
         for _ in range(BATCHES):
             t = dict.fromkeys(batches, 0.0)
             for _ in range(ROUNDS):
@@ -84,13 +87,15 @@ def main() -> int:
                     c = time.perf_counter()
                     view = decode(name, taken[0], Time)
                     d = time.perf_counter()
+                    encode(name, view)  # what a node publishing the view writes
+                    t['write'] += time.perf_counter() - d
                     if got is None or taken is None:
                         raise RuntimeError(f'{name}: a take found no message')
                     t['typed'] += b - a
                     t['raw'] += c - b
                     t['read'] += d - c
             for key in batches:
-                per = 2 * ROUNDS if key in ('typed', 'raw', 'read') else ROUNDS
+                per = 2 * ROUNDS if key in ('typed', 'raw', 'read', 'write') else ROUNDS
                 batches[key].append(t[key] / per * 1e6)
         ok &= view_equals(view, got[0])
 
@@ -100,7 +105,7 @@ def main() -> int:
         ratio = statistics.median(both) / statistics.median(batches['typed'])
         print(f'{name:<32} {fig("typed"):>14} {fig("raw"):>14} {fig("read"):>12} '
               f'{statistics.median(both):8.1f} ({min(both):4.1f}) {ratio:5.2f}x | '
-              f'{fig("pub"):>14} {fig("pub_raw"):>14}')
+              f'{fig("pub"):>14} {fig("write"):>12} {fig("pub_raw"):>14}')
     print('every view equal to its message field by field:', 'yes' if ok else 'NO')
     ok &= sim_step(node)
     node.destroy_node()
