@@ -156,28 +156,27 @@ def _imu(m) -> bytes:
                           'linear_acceleration_covariance'))
 
 
-def _wrench_stamped(m) -> bytes:
-    h, f, t = m.header, m.wrench.force, m.wrench.torque
+def _header_and_two_vectors(h, a, b) -> bytes:
+    # WrenchStamped (force, torque) and TwistStamped (linear, angular): the same layout.
     frame = _text(h.frame_id)
-    s = _layout(('wrench', frame), lambda lay: (
+    s = _layout(('header, 6d', frame), lambda lay: (
         lay.stamp(), lay.string(frame), lay.doubles(6)))
     return s.pack(_HEADER, h.stamp.sec, h.stamp.nanosec, len(frame), frame,
-                  f.x, f.y, f.z, t.x, t.y, t.z)
+                  a.x, a.y, a.z, b.x, b.y, b.z)
+
+
+def _wrench_stamped(m) -> bytes:
+    return _header_and_two_vectors(m.header, m.wrench.force, m.wrench.torque)
+
+
+def _twist_stamped(m) -> bytes:
+    return _header_and_two_vectors(m.header, m.twist.linear, m.twist.angular)
 
 
 def _twist(m) -> bytes:
     s = _layout(('twist',), lambda lay: lay.doubles(6))
     v, w = m.linear, m.angular
     return s.pack(_HEADER, v.x, v.y, v.z, w.x, w.y, w.z)
-
-
-def _twist_stamped(m) -> bytes:
-    h, v, w = m.header, m.twist.linear, m.twist.angular
-    frame = _text(h.frame_id)
-    s = _layout(('twist_stamped', frame), lambda lay: (
-        lay.stamp(), lay.string(frame), lay.doubles(6)))
-    return s.pack(_HEADER, h.stamp.sec, h.stamp.nanosec, len(frame), frame,
-                  v.x, v.y, v.z, w.x, w.y, w.z)
 
 
 def _float64_multi_array(m) -> bytes:

@@ -169,7 +169,7 @@ def main() -> int:
         for _ in range(RUNS):
             fast.append(bringup('--rtf', '2.0'))
             fast_typed.append(bringup('--rtf', '2.0', '--typed-messages'))
-        rows.append(('  the same at twice real time (5 ms a step)', fast))
+        rows.append(('  the same at 2x real time (5 ms a step)', fast))
         rows.append(('    typed messages (alternated)', fast_typed))
         probes.append(('beside the CPU-bound process', vm_stalls(seconds)))
         probes.append(('beside it, SCHED_FIFO 50', vm_stalls(seconds, fifo=True)))

@@ -161,13 +161,20 @@ def test_caught_publications_are_snapshots_of_a_reused_message():
     """A node that fills one message object again and again: each publish is kept as sent."""
     from asoc_ros.bag.regression import _Replayed
     from std_msgs.msg import Float64MultiArray
+    from asoc_ros.cdr_write import encode
+    from asoc_ros.nodes import views
     store = []
-    publish = _Replayed._catcher(store)
+    publish = _Replayed._catcher(store, Float64MultiArray)
     msg = Float64MultiArray()
     for value in (1.0, 2.0):
         msg.data = [value, -value]
         publish(msg)
-    assert [list(m.data) for m in store] == [[1.0, -1.0], [2.0, -2.0]]
+    # A view is published as its bytes (asoc_ros/cdr_write.py): kept as the message.
+    view = views.message(Float64MultiArray)
+    view.data = [3.0, -3.0]
+    publish(encode('std_msgs/msg/Float64MultiArray', view))
+    assert [list(m.data) for m in store] == [[1.0, -1.0], [2.0, -2.0], [3.0, -3.0]]
+    assert all(type(m) is Float64MultiArray for m in store)
 
 
 def test_a_player_by_publish_time_undoes_a_recorders_bursts(ros_context):

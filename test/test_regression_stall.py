@@ -52,7 +52,7 @@ class Recording:
         self.sequence: dict[str, int] = {}
         self.messages: list[BagMessage] = []
         for pub in self.node.publishers:
-            pub.publish = self._recorder(pub.topic_name)
+            pub.publish = self._recorder(pub)
 
     def _keep(self, topic: str, msg) -> int:
         seq = self.sequence[topic] = self.sequence.get(topic, 0) + 1
@@ -61,8 +61,12 @@ class Recording:
                                         log_time, log_time, QosProfile(), seq))
         return seq
 
-    def _recorder(self, topic: str):
-        return lambda msg: self._keep(topic, msg)
+    def _recorder(self, pub):
+        def keep(msg):
+            if isinstance(msg, bytes):  # a view the node wrote as bytes (cdr_write)
+                msg = deserialize_message(msg, pub.msg_type)
+            return self._keep(pub.topic_name, msg)
+        return keep
 
     def take(self, topic: str, msg) -> None:
         """Publish the message and have the controller take it at the steady time now."""

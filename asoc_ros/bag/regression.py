@@ -105,19 +105,21 @@ class _Replayed:
             if topic in NOT_COMPARED:
                 continue
             self.outputs[topic] = []
-            pub.publish = self._catcher(self.outputs[topic])
+            pub.publish = self._catcher(self.outputs[topic], pub.msg_type)
         self.journal: list[JournalEntry] = []
         self.done = 0
         self.watchdog_stops = 0  # replayed, among the outputs on WHEELS
         self.delivered: dict[str, int] = {}
 
     @staticmethod
-    def _catcher(store: list):
+    def _catcher(store: list, msg_type):
         # Caught, never sent, but taken as publish takes it: serialised at the call.  A
         # node may fill one message object again and again (the controller does), so
-        # keeping the object would keep only its last contents.
+        # keeping the object would keep only its last contents.  What a node publishes as
+        # bytes (asoc_ros/cdr_write.py) is kept as the message the bytes hold.
         def catch(msg) -> None:
-            store.append(deserialize_message(serialize_message(msg), type(msg)))
+            data = msg if isinstance(msg, bytes) else serialize_message(msg)
+            store.append(deserialize_message(data, msg_type))
         return catch
 
     def deliver(self, topic: str, msg) -> None:
