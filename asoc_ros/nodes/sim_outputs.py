@@ -5,12 +5,9 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 from asoc_ros import cdr_write
-from asoc_ros.cdr import View
 from asoc_ros.nodes import sim_messages as msgs
-from asoc_ros.nodes.messages import (
-    inclination_to_msg, LATCHED, stamp_to_msg, transform_message
-)
-from asoc_ros.nodes.views import type_name
+from asoc_ros.nodes.messages import LATCHED, stamp_to_msg, transform_message
+from asoc_ros.nodes.views import inclination, type_name
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import SensorNoise
 from asoc_ros.sim.world import World
@@ -21,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import Marker
 
@@ -58,7 +55,6 @@ class SimOutputs:
         # than filling): views written as bytes (asoc_ros.cdr_write: a third of rclpy's
         # cost to publish), or rclpy's messages (``as_bytes`` False, the baseline).
         self.as_bytes = as_bytes
-        self._type_names: dict = {}
         new = self._new
         self._joint_msg = new(JointState)
         self._joint_msg.name = (list(wheel_joints) + names.alpha + names.beta
@@ -76,9 +72,7 @@ class SimOutputs:
         # What goes into the outbox: the bytes of a view, written now (the view is filled
         # again next step; lockstep may send this step's outbox twice), or the message.
         if self.as_bytes:
-            name = self._type_names.get(pub) or self._type_names.setdefault(
-                pub, type_name(pub.msg_type))
-            return pub, cdr_write.encode(name, msg)
+            return pub, cdr_write.encode(type_name(pub.msg_type), msg)
         return pub, msg
 
     def messages(self, world: World, raw, noise: SensorNoise, fix: Optional[tuple], params,
@@ -108,9 +102,7 @@ class SimOutputs:
             out.append((self.tf, TFMessage(transforms=[transform_message(
                 params.map_frame, params.ground_truth_frame, raw.base_position,
                 raw.base_orientation, stamp)])))
-        beta, gamma = world.terrain_inclination()
-        dimension = View if self.as_bytes else MultiArrayDimension
-        out.append(put(self.incl, inclination_to_msg(beta, gamma, self._incl_msg, dimension)))
+        out.append(put(self.incl, inclination(*world.terrain_inclination(), self._incl_msg)))
         if fix is not None:
             out.append((self.fix, msgs.position_fix(fix, float(raw.base_position[2]), stamp,
                                                     params.map_frame)))
