@@ -31,7 +31,6 @@ from typing import Optional
 from asoc_ros.geometry import yaw_of
 from asoc_ros.node_parameters import SimParameters
 from asoc_ros.nodes import sim_messages as msgs
-from asoc_ros.nodes import views
 from asoc_ros.nodes.main import run_node
 from asoc_ros.nodes.messages import is_watchdog, stamp_to_msg, throttled
 from asoc_ros.nodes.parameters import declare_parameters, declare_robot
@@ -102,8 +101,7 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         subscribe(self, Float64MultiArray, '/wheel_velocity_controller/commands',
                   self._on_command, reliable)
-        self.out = SimOutputs(self, wheel_joints, self.robot.suspension_travel > 0.0,
-                              as_bytes=views.ENABLED)
+        self.out = SimOutputs(self, wheel_joints, self.robot.suspension_travel > 0.0)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_service(SetBool, '~/pause', self._on_pause)
 

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from typing import Optional, Sequence
 
-from asoc_ros import cdr_write
 from asoc_ros.nodes import sim_messages as msgs
+from asoc_ros.nodes import views
 from asoc_ros.nodes.messages import LATCHED, stamp_to_msg, transform_message
-from asoc_ros.nodes.views import inclination, type_name
 from asoc_ros.robot_description import JointNames
 from asoc_ros.sim.noise import SensorNoise
 from asoc_ros.sim.world import World
@@ -35,8 +34,7 @@ class SimOutputs:
     :param suspension: The robot has suspension joints (they go into /joint_states).
     """
 
-    def __init__(self, node: Node, wheel_joints: Sequence[str], suspension: bool,
-                 as_bytes: bool = True) -> None:
+    def __init__(self, node: Node, wheel_joints: Sequence[str], suspension: bool) -> None:
         names = JointNames(len(wheel_joints) // 2)
         self.names = names
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -53,9 +51,8 @@ class SimOutputs:
         self.terrain = pub(Marker, '/terrain_marker', LATCHED)
         # The per-step messages are filled step after step, not built (building cost more
         # than filling): views written as bytes (asoc_ros.cdr_write: a third of rclpy's
-        # cost to publish), or rclpy's messages (``as_bytes`` False, the baseline).
-        self.as_bytes = as_bytes
-        new = self._new
+        # cost to publish), or rclpy's messages with the views off (the baseline).
+        new = views.message
         self._joint_msg = new(JointState)
         self._joint_msg.name = (list(wheel_joints) + names.alpha + names.beta
                                 + (names.suspension if suspension else []))
@@ -65,15 +62,11 @@ class SimOutputs:
         self._incl_msg = new(Float64MultiArray)
         self._clock_msg = new(Clock)
 
-    def _new(self, msg_type):
-        return cdr_write.blank(type_name(msg_type)) if self.as_bytes else msg_type()
-
-    def _out(self, pub, msg) -> tuple:
+    @staticmethod
+    def _out(pub, msg) -> tuple:
         # What goes into the outbox: the bytes of a view, written now (the view is filled
         # again next step; lockstep may send this step's outbox twice), or the message.
-        if self.as_bytes:
-            return pub, cdr_write.encode(type_name(pub.msg_type), msg)
-        return pub, msg
+        return pub, views.wire(pub, msg)
 
     def messages(self, world: World, raw, noise: SensorNoise, fix: Optional[tuple], params,
                  order: np.ndarray, joints_last: bool) -> list:
@@ -102,7 +95,8 @@ class SimOutputs:
             out.append((self.tf, TFMessage(transforms=[transform_message(
                 params.map_frame, params.ground_truth_frame, raw.base_position,
                 raw.base_orientation, stamp)])))
-        out.append(put(self.incl, inclination(*world.terrain_inclination(), self._incl_msg)))
+        beta, gamma = world.terrain_inclination()
+        out.append(put(self.incl, views.inclination(beta, gamma, self._incl_msg)))
         if fix is not None:
             out.append((self.fix, msgs.position_fix(fix, float(raw.base_position[2]), stamp,
                                                     params.map_frame)))

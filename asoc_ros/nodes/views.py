@@ -57,12 +57,21 @@ def inclination(beta, gamma, msg):
                               View if type(msg) is View else MultiArrayDimension)
 
 
+def wire(pub, msg):
+    """
+    Return what ``pub.publish`` takes for ``msg``: a view's CDR bytes, or the message.
+
+    Written now: a view filled again before it is sent (the sim's outbox) keeps this
+    contents.
+    """
+    if type(msg) is View:
+        return cdr_write.encode(type_name(pub.msg_type), msg)
+    return msg
+
+
 def publish(pub, msg) -> None:
     """Publish ``msg`` on ``pub``: a view as its CDR bytes, rclpy's message as it is."""
-    if type(msg) is View:
-        pub.publish(cdr_write.encode(type_name(pub.msg_type), msg))
-    else:
-        pub.publish(msg)
+    pub.publish(wire(pub, msg))
 
 
 def subscribe(node: Node, msg_type, topic: str, callback: Callable, qos,
