@@ -14,12 +14,14 @@ A row runs the loaded case again with bringup at a real-time priority (``--sched
 refuses it), and one on rclpy's SingleThreadedExecutor instead of bringup's lean one
 (``--executor rclpy``, the executor's baseline), and one taking and publishing every
 message as rclpy builds it (``--typed-messages``, the baseline of
-asoc_ros/nodes/views.py; its runs alternate with the default row's).  Two rows run the
-default and the typed messages at twice real time beside the process, alternated: a
-5 ms budget a step, a proxy for a VM twice as slow (headroom, not a target).  The last
-row is the launch file's layout instead of bringup's one process: every node a process
-of its own, started together (issue 11 item 6 asks which wins; the sim's counts are not
-reported across processes).  Every run starts at t = 0, as the
+asoc_ros/nodes/views.py; its runs alternate with the default row's), and, idle and loaded,
+one with every CPU kept out of idle by a SCHED_IDLE spinner (a halted vCPU wakes cold:
+why real time costs more CPU than lockstep; alternated with the default row's runs).
+Two rows run the default and the typed messages at twice real time beside the process,
+alternated: a 5 ms budget a step, a proxy for a VM twice as slow (headroom, not a
+target).  The last row is the launch file's layout instead of bringup's one process:
+every node a process of its own, started together (issue 11 item 6 asks which wins; the
+sim's counts are not reported across processes).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the
 launch layout's once every edge is discovered.  Rows compare bringup's default order for
 the path (lockstep's, ``--order chain``) with the controller answering each joint state
@@ -57,6 +59,40 @@ LOADED_RUNS = 5  # issue 11 item 6: the RMS over 5 runs
 def _spin(stop) -> None:
     while not stop.is_set():
         sum(i * i for i in range(10_000))
+
+
+def _idle_spin(cpu: int, stop) -> None:
+    # Runs only when the CPU has nothing else to run (SCHED_IDLE: any other task preempts
+    # it at once), so the VM never halts that vCPU (what "idle=poll" does in the kernel).
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    while not stop.is_set():
+        for _ in range(100_000):
+            pass
+
+
+class KeptAwake:
+    """One SCHED_IDLE spinner per CPU while in the block: no CPU of the machine idles."""
+
+    def __enter__(self):
+        self.stop = multiprocessing.Event()
+        self.spinners = [multiprocessing.Process(target=_idle_spin, args=(cpu, self.stop),
+                                                 daemon=True)
+                         for cpu in sorted(os.sched_getaffinity(0))]
+        for spinner in self.spinners:
+            spinner.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop.set()
+        for spinner in self.spinners:
+            spinner.join(timeout=5)
+
+
+def awake(*extra: str) -> dict:
+    """Return :func:`bringup`'s report of a run with every CPU kept out of idle."""
+    with KeptAwake():
+        return bringup(*extra)
 
 
 def _sleeper(seconds: float, fifo: bool, stall: float, conn) -> None:
@@ -140,9 +176,16 @@ def main() -> int:
     if control[1] < 3.0:
         raise RuntimeError(f'the VM probe missed a 50 ms stall it was given: {control}')
     probes = [('idle', vm_stalls(seconds))]
-    for order, extra in (('', ()), (', --order sensor', ('--order', 'sensor'))):
-        rows.append((f'real time, idle{order}', [bringup('--rtf', '1.0', *extra)
-                                                 for _ in range(RUNS)]))
+    # Idle, the graph's CPU goes up by half against lockstep's for the same work: the VM
+    # halts a vCPU that idles, and the next period starts cold (doc/sim.md). The runs with
+    # every CPU kept busy at SCHED_IDLE alternate with the default's.
+    idle, kept = [], []
+    for _ in range(RUNS):
+        idle.append(bringup('--rtf', '1.0'))
+        kept.append(awake('--rtf', '1.0'))
+    rows += [('real time, idle', idle), ('  the same, the CPUs kept awake (alternated)', kept)]
+    rows.append(('real time, idle, --order sensor', [bringup('--rtf', '1.0', '--order', 'sensor')
+                                                     for _ in range(RUNS)]))
     loaded = []
     stop = multiprocessing.Event()
     hog = multiprocessing.Process(target=_spin, args=(stop,), daemon=True)
@@ -150,10 +193,11 @@ def main() -> int:
     try:
         # The default and its baseline of typed messages alternate run by run, so that the
         # VM's drift between spells falls on both alike.
-        default, typed = [], []
+        default, typed, kept = [], [], []
         for _ in range(LOADED_RUNS):
             default.append(bringup('--rtf', '1.0'))
             typed.append(bringup('--rtf', '1.0', '--typed-messages'))
+            kept.append(awake('--rtf', '1.0'))
         rows.append(('real time, one CPU-bound process beside', default))
         loaded.append(rows[-1])
         for name, extra in (('  the same, --order sensor', ('--order', 'sensor')),
@@ -162,6 +206,8 @@ def main() -> int:
             rows.append((name, [bringup('--rtf', '1.0', *extra) for _ in range(LOADED_RUNS)]))
             loaded.append(rows[-1])
         rows.append(('  the same, typed messages (alternated)', typed))
+        loaded.append(rows[-1])
+        rows.append(('  the same, the CPUs kept awake (alternated)', kept))
         loaded.append(rows[-1])
         # Headroom, not a target: twice real time halves a step's budget, as a VM twice as
         # slow would (the spells in which the default has missed item 6).
