@@ -28,7 +28,8 @@ from asoc_ros.bag.format import BagError, BagWriter, import_message, QosProfile
 from asoc_ros.bag.repair import reindex
 from asoc_ros.cli import split_ros_args
 from asoc_ros.nodes.lean_executor import LeanExecutor
-from asoc_ros.nodes.main import drop_qos_event_handlers, freeze_startup_objects
+from asoc_ros.nodes.main import drop_qos_event_handlers, freeze_startup_objects, \
+    warm_log_callers
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -278,6 +279,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         executor = LeanExecutor() if args.executor == 'lean' else SingleThreadedExecutor()
         drop_qos_event_handlers(node)  # its publishers' (/rosout ...), as run_node does
         executor.add_node(node)
+        warm_log_callers()
         freeze_startup_objects()
         end = node.get_clock().now().nanoseconds + int(args.duration * 1e9)
         # A write failure (a full disk) ends the recording at once: nothing more can be

@@ -36,7 +36,8 @@ from asoc_ros.nodes.graph_start import (
 )
 from asoc_ros.nodes.lean_executor import LeanExecutor
 from asoc_ros.nodes.main import (
-    drop_qos_event_handlers, freeze_startup_objects, share_clock, teardown_deadline
+    drop_qos_event_handlers, freeze_startup_objects, share_clock, teardown_deadline,
+    warm_log_callers
 )
 from asoc_ros.plots import plot_paths
 from asoc_ros.realtime import sched_fifo
@@ -245,6 +246,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         missing = wait_for_graph(graph.nodes)
         if missing:
             raise RuntimeError(f'{missing} not matched after 10 s')
+        warm_log_callers()  # the sim logs at start, but the graph must not rely on it
         freeze_startup_objects()  # before the run: no full collection pauses it
         if recorder is not None:
             start_when_recording(graph.sim, graph.pause_client, recorder.process)

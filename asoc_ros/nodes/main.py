@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import inspect
 import os
 import signal
 import sys
@@ -59,6 +60,7 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
             return 1
         drop_qos_event_handlers(node)
         executor.add_node(node)
+        warm_log_callers()
         freeze_startup_objects()
         # Wakes every 0.1 s to see the stop flag.
         executor.spin_while(lambda: not stop.is_set() and rclpy.ok(), timeout_sec=0.1)
@@ -73,6 +75,19 @@ def run_node(node_factory: Callable[..., Node], args: Optional[Sequence[str]] = 
                 node.destroy_node()
             rclpy.try_shutdown()
     return 0
+
+
+def warm_log_callers() -> None:
+    """
+    Fill the caches rclpy's logger needs to name a log call's caller, at start-up.
+
+    rclpy names the caller of each log call with ``inspect.getframeinfo``, whose first
+    call in a process looks up every loaded module's file (about 700, 6 000 ``lstat``
+    calls): 50-100 ms.  A node whose first log came in a callback (the path follower's
+    start) answered nothing for that long; in a process of its own the robot started 5-10
+    steps behind its path (2026-12-24).  Later calls look up only new modules.
+    """
+    inspect.getframeinfo(sys._getframe())
 
 
 def freeze_startup_objects() -> int:
