@@ -131,3 +131,35 @@ def test_with_trigger_odom_every_ground_truth_sample_is_scored_even_after_its_ti
         assert 'odom' in node.result
     finally:
         spinner.stop()
+
+
+def test_the_path_starts_only_once_something_takes_its_commands(ros_context):
+    # A follower of its own process can see odom before the controller has matched its
+    # commands (once 0.94 s before): a path started then runs ahead of a robot that
+    # cannot follow it yet.
+    import rclpy
+    from asoc_ros.nodes.path_follower import PathFollowerNode
+    node = PathFollowerNode(context=ros_context, parameter_overrides=[
+        Parameter('use_sim_time', value=True), Parameter('start_delay', value=0.0),
+        Parameter('trigger', value='odom'), Parameter('origin_at_start', value=False),
+        Parameter('planner.acceleration', value=0.0)])
+    rig = rclpy.create_node('follower_rig', context=ros_context)
+    pub_odom = rig.create_publisher(Odometry, 'odom', 10)
+    spinner = Spinner(ros_context, node, rig)
+    try:
+        assert wait_for(lambda: pub_odom.get_subscription_count())
+        assert node.pub.get_subscription_count() == 0
+        for k in range(5):  # nobody on cmd_vel_inertial: the path holds
+            pub_odom.publish(odometry(S0 + k * DT, 0.0, 0.0))
+            assert wait_for(lambda: near(node._stamp, S0 + k * DT))
+        assert node.follower is None and node._t0 is None
+        commands = []
+        rig.create_subscription(Twist, 'cmd_vel_inertial', commands.append, 100)
+        assert wait_for(lambda: node.pub.get_subscription_count() == 1)
+        start = S0 + 5 * DT
+        pub_odom.publish(odometry(start, 0.0, 0.0))
+        assert wait_for(lambda: commands), 'no command once a subscriber came'
+        assert node.follower is not None
+        assert near(node._t0, start)  # the path's time counts from the first pose heard
+    finally:
+        spinner.stop()

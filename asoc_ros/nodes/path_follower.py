@@ -3,10 +3,12 @@
 
 Feed-forward of the path velocity plus proportional feedback on ``odom``, published as an
 inertial-frame velocity on ``cmd_vel_inertial`` (the controller's Fig. 8 input) at ``rate``
-or, with ``trigger: odom``, once per odom (the lockstep chain); the path
-goes out once on ``plan`` (nav_msgs/Path, latched, in the odom pose's frame).  At the
-end it stops, logs the RMS tracking error (against ``/ground_truth/odom`` when that topic
-exists, and against ``odom``) and optionally writes the trace to ``report_file`` (JSON).
+or, with ``trigger: odom``, once per odom (the lockstep chain); the path goes out once on
+``plan`` (nav_msgs/Path, latched, in the odom pose's frame).  The path starts once
+something subscribes to ``cmd_vel_inertial``, ``start_delay`` after the first odom at the
+soonest, and holds still before.  At the end it stops, logs the RMS tracking error
+(against ``/ground_truth/odom`` when that topic exists, and against ``odom``) and
+optionally writes the trace to ``report_file`` (JSON).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ class PathFollowerNode(Node):
         self._truth: Optional[np.ndarray] = None
         self._truth_stamp: Optional[float] = None
         self._first_odom: Optional[float] = None
+        self._waiting_said = False
         self._t0: Optional[float] = None
         self._frame = 'map'
         self._on_odom_stamp = params.trigger is FollowerTrigger.ODOM
@@ -118,6 +121,19 @@ class PathFollowerNode(Node):
             return Trajectory(pts, self.speed)
         return square(self.side, self.speed, origin=(x0, y0))
 
+    def _listened_to(self) -> bool:
+        # The path's clock starts only once a controller takes the commands: started before,
+        # the reference runs ahead of a robot that cannot follow it yet.  In a process of
+        # its own the follower's subscriber once matched 0.94 s after its first odom
+        # (2026-12-24, the launch layout).
+        if self.pub.get_subscription_count() > 0:
+            return True
+        if not self._waiting_said:
+            self._waiting_said = True
+            self.get_logger().info(f'waiting for a subscriber on {self.pub.topic_name} '
+                                   '(the controller) before starting the path')
+        return False
+
     def _start(self, now: float) -> None:
         params = self.params
         x0, y0 = self._pose[:2] if params.origin_at_start else (params.origin_x, params.origin_y)
@@ -162,7 +178,7 @@ class PathFollowerNode(Node):
             return
         now = self._now()
         if self.follower is None:
-            if now - self._first_odom < self.start_delay:
+            if now - self._first_odom < self.start_delay or not self._listened_to():
                 if self._on_odom_stamp:
                     self.pub.publish(Twist())
                 return
