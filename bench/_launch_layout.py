@@ -2,10 +2,12 @@
 The launch file's layout for ``bench realtime``: every node a process of its own.
 
 ``launch`` is not on PyPI, so the nodes are started as the launch file starts them, with
-bringup's parameters for the path; the sim starts once every edge is discovered.
+bringup's parameters for the path; the sim starts once every edge is discovered.  The
+sim's counts of answered joint states come from what it logs when it stops.
 """
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -143,15 +145,36 @@ def launch_layout(sigma_cm: float, seed: int, headless: float) -> dict:
             stuck = _stop(procs)
             for log in logs.values():
                 log.close()
+        with open(os.path.join(out, 'sim.log')) as f:
+            summary = _answers(f.read())
         if result['ground_truth']['rms_pct_body'] > SUSPECT * headless:
             _print_logs(result['ground_truth']['rms_pct_body'], headless, out, nodes)
     if stuck:
         print(f'note: the launch layout: {stuck} of {len(procs)} node processes hung in Fast '
               "DDS's participant teardown and were killed (as ros2 launch escalates)")
     result['wall_s'] = time.monotonic() - start
-    result['summary'] = {'answered_pct': None, 'joint_states_skipped': None,
-                         'answer_ms_p50': None, 'answer_ms_p99': None}
+    result['summary'] = summary
     return result
+
+
+#: What the sim says of the graph's answers when it stops (SimNode.answer_summary).
+_SAID = re.compile(r'([\d.]+) % of (\d+) joint states answered by a wheel command before the '
+                   r'next one \((\d+) skipped\); the command came ([\d.]+|None) ms after its '
+                   r'joint state \(median\), ([\d.]+|None) ms')
+
+
+def _answers(sim_log: str) -> dict:
+    """Return the sim's counts as bringup reports them, from its log (None: not said)."""
+    said = _SAID.search(sim_log)
+    if said is None:
+        print("note: the launch layout's sim did not say how its states were answered")
+        return {'answered_pct': None, 'joint_states_skipped': None, 'answer_ms_p50': None,
+                'answer_ms_p99': None}
+    pct, sent, skipped, p50, p99 = said.groups()
+    return {'answered_pct': float(pct), 'joint_states_sent': int(sent),
+            'joint_states_skipped': int(skipped),
+            'answer_ms_p50': None if p50 == 'None' else float(p50),
+            'answer_ms_p99': None if p99 == 'None' else float(p99)}
 
 
 #: A launch-layout run this many times the headless RMS is said with its nodes' logs: one

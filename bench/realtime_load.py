@@ -19,9 +19,10 @@ one with every CPU kept out of idle by a SCHED_IDLE spinner (a halted vCPU wakes
 why real time costs more CPU than lockstep; alternated with the default row's runs).
 Two rows run the default and the typed messages at twice real time beside the process,
 alternated: a 5 ms budget a step, a proxy for a VM twice as slow (headroom, not a
-target).  The last row is the launch file's layout instead of bringup's one process:
-every node a process of its own, started together (issue 11 item 6 asks which wins; the
-sim's counts are not reported across processes).  Every run starts at t = 0, as the
+target).  Two rows run the launch file's layout instead of bringup's one process, idle
+(the last row) and beside the CPU-bound process: every node a process of its own,
+started together (issue 11 item 6 asks which wins; the sim says its counts when it
+stops).  Every run starts at t = 0, as the
 headless trial: bringup starts its sim once its graph is matched, and the bench starts the
 launch layout's once every edge is discovered.  Rows compare bringup's default order for
 the path (lockstep's, ``--order chain``) with the controller answering each joint state
@@ -155,7 +156,10 @@ def bringup(*extra: str) -> dict:
 def _verdict(reports: list, headless: float) -> str:
     answered = [r['summary']['answered_pct'] for r in reports]
     mean = sum(r['ground_truth']['rms_pct_body'] for r in reports) / len(reports)
-    misses = [] if min(answered) >= 99.0 else [f'{min(answered):.1f} % answered']
+    if None in answered:
+        misses = ['answers not reported']
+    else:
+        misses = [] if min(answered) >= 99.0 else [f'{min(answered):.1f} % answered']
     if mean > 1.15 * headless:
         misses.append(f'RMS {(mean - headless) / headless * 100:+.1f} %')
     return 'met' if not misses else 'not met (' + ', '.join(misses) + ')'
@@ -217,6 +221,9 @@ def main() -> int:
             fast_typed.append(bringup('--rtf', '2.0', '--typed-messages'))
         rows.append(('  the same at 2x real time (5 ms a step)', fast))
         rows.append(('    typed messages (alternated)', fast_typed))
+        rows.append(('  the same, every node its own process',
+                     [launch_layout(SIGMA_CM, SEED, headless) for _ in range(LOADED_RUNS)]))
+        loaded.append(rows[-1])
         probes.append(('beside the CPU-bound process', vm_stalls(seconds)))
         probes.append(('beside it, SCHED_FIFO 50', vm_stalls(seconds, fifo=True)))
     finally:

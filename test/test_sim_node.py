@@ -310,6 +310,11 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         assert sum(sim.answer_latency.counts) > 40
         p50, p99 = sim.answer_latency.percentiles((50, 99))
         assert 0.0 < p50 <= p99 < 1000.0, (p50, p99)
+        # Said at the sim's teardown, as bringup says it (a launch-file graph has no
+        # bringup to count for it).
+        summary = sim.answer_summary()
+        assert f'of {sim.joint_states_sent} joint states' in summary, summary
+        assert f'{p50} ms after' in summary and f'{p99} ms (99th' in summary, summary
         assert sim.command_timeouts == 0, f'braked at {speed:.2f}x real time'
         assert np.all(np.abs(sim.world.setpoints) > 0.1)  # and the wheels are driven
     finally:

@@ -308,10 +308,24 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         """How many wheel commands were rejected so far."""
         return self._commands_rejected
 
+    def answer_summary(self) -> Optional[str]:
+        """Return how well the graph answered the joint states sent so far (None: none)."""
+        sent = self.joint_states_sent
+        if not sent:
+            return None
+        p50, p99 = self.answer_latency.percentiles((50, 99))
+        return (f'{100.0 * self.answered_in_time / sent:.1f} % of {sent} joint states '
+                'answered by a wheel command before the next one '
+                f'({self.joint_states_skipped} skipped); the command came {p50} ms after its '
+                f'joint state (median), {p99} ms (99th percentile)')
+
     def destroy_node(self) -> None:
         self._running = False
         if self._thread is not None and self._thread.is_alive():
             self._thread.join(timeout=5.0)
+        summary = self.answer_summary()
+        if summary is not None:  # what bringup reports, for a sim of its own process too
+            self.get_logger().info(summary)
         if self._viewer is not None:
             self._viewer.close()
         super().destroy_node()
