@@ -58,3 +58,32 @@ def test_a_repeated_or_earlier_stamp_is_never_held():
     pairing.arrived('imu', 1.0)
     pairing.trigger('reset', 0.0)  # a reset or a replayed clock
     assert done == ['j0', 'again', 'reset'] and pairing.held is None
+
+
+def test_an_input_at_half_the_rate_is_not_in_step_so_never_waited_for():
+    # An IMU a ros2_control loop publishes every other cycle, stamped as that cycle's
+    # joint state and right after it: its last stamp is then the previous trigger's on
+    # every other trigger, which, taken for "in step", held each of those a whole period
+    # and then computed it on the sample it had waited past.
+    pairing, done, said = rig(('imu',))
+    for k in range(10):
+        stamp = 0.01 * k
+        pairing.trigger(f'j{k}', stamp)
+        # Computed when it comes, from the third on (the first two have no history).
+        assert k < 2 or done[-1] == f'j{k}', (k, done, said)
+        if k % 2 == 0:
+            pairing.arrived('imu', stamp)
+    assert done == [f'j{k}' for k in range(10)] and said == ['defer', 'computed']
+
+
+def test_an_input_back_in_step_after_a_loss_is_waited_for_again():
+    pairing, done, said = rig(('imu',))
+    for k in range(8):
+        stamp = 0.01 * k
+        pairing.trigger(f'j{k}', stamp)
+        if k != 3:  # step 3's sample is lost
+            pairing.arrived('imu', stamp)
+    # j3 is held until j4 comes; from j6 on (the sample's last two stamps the last two
+    # triggers' again) each is held and completed by its sample.
+    assert done == [f'j{k}' for k in range(8)] and pairing.held is None
+    assert said == ['defer', 'computed'] * 5  # j1, j2, j3, j6, j7
