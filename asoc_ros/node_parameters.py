@@ -243,7 +243,10 @@ def document() -> str:
              'do not edit. "runtime" parameters take effect at once when set (WARN: the '
              'change is logged as safety-relevant); read-only ones are refused with a '
              'reason. Every node also declares the read-only `robot.*` parameters of '
-             '`config/robot.yaml`.', '']
+             '`config/robot.yaml`, and for each topic it subscribes to the ROS 2 QoS '
+             'overrides `qos_overrides.<topic>.subscription.{depth,history,reliability}` '
+             '(read-only; the sensor topics default to depth 10, best effort), e.g. '
+             '`--ros-args -p qos_overrides./joint_states.subscription.depth:=1`.', '']
     for node, cls in NODE_PARAMETERS.items():
         what = cls.__doc__.split(':', 1)[1].strip()
         parts += [f'## `{node}`', '', what[0].upper() + what[1:], '', table(cls), '']

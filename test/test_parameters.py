@@ -36,7 +36,7 @@ def test_each_node_declares_exactly_its_dataclass(ros_context, name):
     try:
         declared = {n for n in node.get_parameters_by_prefix('')
                     if n not in ('use_sim_time', 'start_type_description_service')
-                    and not n.startswith('robot.')}
+                    and not n.startswith(('robot.', 'qos_overrides.'))}
         expected = {p.name: p for p in parameters(cls)}
         assert declared == set(expected), declared ^ set(expected)
         for descriptor in node.describe_parameters(sorted(declared)):

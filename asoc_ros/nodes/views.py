@@ -11,6 +11,7 @@ that type on any host; only how this process turns bytes into fields and back di
 
 from __future__ import annotations
 
+import copy
 from typing import Callable
 
 from asoc_ros import cdr, cdr_write
@@ -18,6 +19,9 @@ from asoc_ros.cdr import View
 from asoc_ros.nodes.messages import inclination_to_msg, throttled
 from builtin_interfaces.msg import Time
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile
+from rclpy.qos_overriding_options import (InvalidQosOverridesError, QosCallbackResult,
+                                          QoSOverridingOptions)
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import MultiArrayDimension
 
@@ -87,7 +91,7 @@ def subscribe(node: Node, msg_type, topic: str, callback: Callable, qos,
     """
     name = type_name(msg_type)
     if not ENABLED or name not in cdr.TYPES:
-        return node.create_subscription(msg_type, topic, callback, qos)
+        return _create(node, msg_type, topic, callback, qos, raw=False)
 
     def read(data):
         if not isinstance(data, bytes):
@@ -113,4 +117,32 @@ def subscribe(node: Node, msg_type, topic: str, callback: Callable, qos,
             msg = read(data)
             if msg is not None:
                 callback(msg)
-    return node.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+    return _create(node, msg_type, topic, on_bytes, qos, raw=True)
+
+
+def _valid_depth(qos) -> QosCallbackResult:
+    result = QosCallbackResult(successful=True)
+    if qos.history == HistoryPolicy.KEEP_LAST and qos.depth < 1:
+        result.successful, result.reason = False, f'depth {qos.depth} keeps nothing'
+    return result
+
+
+def _create(node: Node, msg_type, topic: str, callback: Callable, qos, raw: bool):
+    """
+    ``node.create_subscription`` with its QoS open to the ROS 2 overrides.
+
+    ``qos_overrides.<topic>.subscription.{depth,history,reliability}`` (read-only, e.g.
+    ``--ros-args -p qos_overrides./joint_states.subscription.depth:=1``), as rclcpp's and
+    rclpy's nodes take them.  An invalid one is a :class:`ValueError` naming the topic.
+    """
+    options = QoSOverridingOptions.with_default_policies(callback=_valid_depth)
+    # rclpy writes the overrides into the profile it is given: a node's subscriptions share one.
+    qos = copy.copy(qos) if isinstance(qos, QoSProfile) else QoSProfile(depth=qos)
+    try:
+        return node.create_subscription(msg_type, topic, callback, qos, raw=raw,
+                                        qos_overriding_options=options)
+    except (InvalidQosOverridesError, RuntimeError) as exc:
+        if isinstance(exc, RuntimeError) and 'QoS override' not in str(exc):
+            raise
+        raise ValueError(
+            f'invalid qos_overrides for {node.resolve_topic_name(topic)}: {exc}') from exc
