@@ -16,7 +16,9 @@ refuses it), and one on rclpy's SingleThreadedExecutor instead of bringup's lean
 message as rclpy builds it (``--typed-messages``, the baseline of
 asoc_ros/nodes/views.py; its runs alternate with the default row's), and, idle and loaded,
 one with every CPU kept out of idle by a SCHED_IDLE spinner (a halted vCPU wakes cold:
-why real time costs more CPU than lockstep; alternated with the default row's runs).
+why real time costs more CPU than lockstep; alternated with the default row's runs), and,
+loaded, one with every subscription of the step at QoS depth 1 instead of 10 (the ROS 2
+``qos_overrides`` parameters: a node behind takes the newest message, not a backlog).
 Two rows run the default and the typed messages at twice real time beside the process,
 alternated: a 5 ms budget a step, a proxy for a VM twice as slow (headroom, not a
 target).  Two rows run the launch file's layout instead of bringup's one process, idle
@@ -48,6 +50,7 @@ from _launch_layout import launch_layout
 from asoc_ros.closed_loop import run_trial, TAIL_S
 from asoc_ros.nodes.bringup_options import parse_args, trial_config
 from asoc_ros.path import square
+from asoc_ros.robot_description import JointNames, RobotDescription
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
@@ -153,6 +156,18 @@ def bringup(*extra: str) -> dict:
     return report
 
 
+def depth_one() -> tuple:
+    """``--ros-args`` giving every subscription of the chain's step depth 1 (default 10)."""
+    names = JointNames(RobotDescription().num_modules)
+    topics = ['/joint_states', '/imu/data', '/odom', '/terrain_inclination',
+              '/cmd_vel_inertial', '/wheel_velocity_controller/commands',
+              *(names.wrench_topic(k + 1) for k in range(names.num_modules))]
+    args = ['--ros-args']
+    for topic in topics:
+        args += ['-p', f'qos_overrides.{topic}.subscription.depth:=1']
+    return tuple(args)
+
+
 def _verdict(reports: list, headless: float) -> str:
     answered = [r['summary']['answered_pct'] for r in reports]
     mean = sum(r['ground_truth']['rms_pct_body'] for r in reports) / len(reports)
@@ -197,11 +212,12 @@ def main() -> int:
     try:
         # The default and its baseline of typed messages alternate run by run, so that the
         # VM's drift between spells falls on both alike.
-        default, typed, kept = [], [], []
+        default, typed, kept, shallow = [], [], [], []
         for _ in range(LOADED_RUNS):
             default.append(bringup('--rtf', '1.0'))
             typed.append(bringup('--rtf', '1.0', '--typed-messages'))
             kept.append(awake('--rtf', '1.0'))
+            shallow.append(bringup('--rtf', '1.0', *depth_one()))
         rows.append(('real time, one CPU-bound process beside', default))
         loaded.append(rows[-1])
         for name, extra in (('  the same, --order sensor', ('--order', 'sensor')),
@@ -212,6 +228,8 @@ def main() -> int:
         rows.append(('  the same, typed messages (alternated)', typed))
         loaded.append(rows[-1])
         rows.append(('  the same, the CPUs kept awake (alternated)', kept))
+        loaded.append(rows[-1])
+        rows.append(('  the same, subscription depth 1 (alternated)', shallow))
         loaded.append(rows[-1])
         # Headroom, not a target: twice real time halves a step's budget, as a VM twice as
         # slow would (the spells in which the default has missed item 6).
