@@ -27,12 +27,12 @@ def headless(argv):
 
 def lockstep_run(colcon_ws, out, argv) -> dict:
     exe = colcon_ws / 'install' / 'asoc_ros' / 'lib' / 'asoc_ros' / 'bringup'
-    result = subprocess.run([str(exe), *argv, '--out-dir', str(out)],
+    result = subprocess.run([str(exe), '--out-dir', str(out), *argv],
                             env=sourced_env(colcon_ws), capture_output=True, text=True,
                             timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert 'lockstep: no wheel command' not in result.stderr  # never braked on a timeout
-    return json.loads(result.stdout.strip().splitlines()[-1])
+    return {**json.loads(result.stdout.strip().splitlines()[-1]), 'stderr': result.stderr}
 
 
 def test_lockstep_bringup_repeats_itself_and_the_headless_trial(colcon_ws, tmp_path):
@@ -62,10 +62,16 @@ def test_lockstep_with_the_wheels_and_2_cm_fixes_is_the_headless_trial_with_them
         colcon_ws, tmp_path):
     """The sim's own fixes and the odometry's own default: the wheels alone."""
     argv = options('--no-accelerometer', '--fix-noise', '0.02')
-    run = lockstep_run(colcon_ws, tmp_path / 'wheels', argv)
+    # A --ros-args parameter bringup's options set is theirs, and bringup says so: a
+    # controller on its timer would not be lockstep's (nor the trial's) controller.
+    run = lockstep_run(colcon_ws, tmp_path / 'wheels', [
+        *argv, '--ros-args', '-p', 'controller:trigger:=timer'])
     trial, paper = headless(argv), headless(options())
     assert run['rms_pct_body'] == trial.rms_pct_body, (run, trial.rms_pct_body)
     assert trial.rms_pct_body != paper.rms_pct_body  # the options act
+    said = [line for line in run['stderr'].splitlines() if '--ros-args gave' in line]
+    assert said == ["bringup: controller: trigger is 'cmd_vel', as bringup's options set it; "
+                    "--ros-args gave 'timer', not used"], run['stderr']
 
 
 def test_lockstep_refuses_a_terrain_edge_as_the_headless_trial_does(colcon_ws, tmp_path):

@@ -32,7 +32,8 @@ from asoc_ros.node_parameters import FollowerTrigger, Trigger
 from asoc_ros.nodes import views
 from asoc_ros.nodes.bringup_options import parse_args
 from asoc_ros.nodes.graph_start import (
-    odometry_start_of, Recorder, start_when_recording, unpause, wait_for_graph
+    odometry_start_of, overruled_ros_args, Recorder, start_when_recording, unpause,
+    wait_for_graph
 )
 from asoc_ros.nodes.lean_executor import LeanExecutor
 from asoc_ros.nodes.main import (
@@ -224,6 +225,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         views.ENABLED = not args.typed_messages  # read as the nodes subscribe and publish
         graph = make_graph(args)
+        for line in (line for node in graph.nodes for line in overruled_ros_args(node)):
+            print(f'bringup: {line}', file=sys.stderr)
         args.out_dir.mkdir(parents=True, exist_ok=True)
         params_file = write_parameters(graph.estimators, args.out_dir / 'parameters.yaml')
         if args.record is not None:

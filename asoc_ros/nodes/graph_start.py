@@ -16,6 +16,7 @@ import time
 from typing import Sequence
 
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 
 def start_when_recording(sim, pause_client, recorder: subprocess.Popen,
@@ -141,3 +142,33 @@ class Recorder:
         except (BagError, OSError) as exc:
             print(f'bringup: the recorder ended with {code} and {self.bag} cannot be '
                   f'reindexed: {exc}', file=sys.stderr)
+
+
+def overruled_ros_args(node: Node) -> list[str]:
+    """
+    Return a line for each parameter ``--ros-args`` gave ``node`` that bringup overrules.
+
+    bringup configures its nodes from its own options through their constructors, and
+    rclpy applies those after ``--ros-args`` and params files: ``-p
+    controller:trigger:=timer`` beside ``--lockstep`` would be dropped without a word
+    (lockstep needs the controller on its velocity commands).  Any parameter bringup does
+    not set takes the ``--ros-args`` value as usual.
+    """
+    with node.handle:  # what the node's --ros-args and params files gave it
+        given = node.handle.get_parameters(Parameter)
+    lines = []
+    for name, param in sorted(given.items()):
+        if node.has_parameter(name):
+            used = node.get_parameter(name).value
+            if _plain(used) != _plain(param.value):
+                lines.append(f"{node.get_name()}: {name} is {_plain(used)!r}, as bringup's "
+                             f'options set it; --ros-args gave {_plain(param.value)!r}, '
+                             'not used')
+    return lines
+
+
+def _plain(value):
+    # rclpy gives arrays as array.array or numpy arrays: compared and printed as lists.
+    if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+        return value
+    return list(value)
