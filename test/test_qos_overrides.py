@@ -62,4 +62,4 @@ def test_an_invalid_override_is_one_error_naming_the_topic(override):
     assert result.returncode == 1, err
     lines = [line for line in err.splitlines() if 'cannot start' in line]
     assert len(lines) == 1 and 'qos_overrides for /joint_states' in lines[0], err
-    assert 'Traceback' not in err
+    assert 'Traceback' not in err and 'Warning' not in err, err

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 from typing import Callable
+import warnings
 
 from asoc_ros import cdr, cdr_write
 from asoc_ros.cdr import View
@@ -139,8 +140,11 @@ def _create(node: Node, msg_type, topic: str, callback: Callable, qos, raw: bool
     # rclpy writes the overrides into the profile it is given: a node's subscriptions share one.
     qos = copy.copy(qos) if isinstance(qos, QoSProfile) else QoSProfile(depth=qos)
     try:
-        return node.create_subscription(msg_type, topic, callback, qos, raw=raw,
-                                        qos_overriding_options=options)
+        with warnings.catch_warnings():
+            # rclpy warns of a zero depth before the check above refuses it: one error, once.
+            warnings.filterwarnings('ignore', 'A zero depth', UserWarning)
+            return node.create_subscription(msg_type, topic, callback, qos, raw=raw,
+                                            qos_overriding_options=options)
     except (InvalidQosOverridesError, RuntimeError) as exc:
         if isinstance(exc, RuntimeError) and 'QoS override' not in str(exc):
             raise
