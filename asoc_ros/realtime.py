@@ -88,6 +88,11 @@ class AnswerLatency:
             self.counts[min(last, max(0, int((now - t) / self.BIN_S)))] += 1
         self._pending.clear()
 
+    def forget_all_but_last(self) -> None:
+        """Drop the pending states but the newest: a graph's first command answers that one."""
+        while len(self._pending) > 1:
+            self._pending.popleft()
+
     def percentiles(self, ps, since: Optional[list] = None) -> list[Optional[float]]:
         """
         Return the latencies (ms) below which ``ps`` percent of the answers fell.

@@ -159,8 +159,9 @@ def launch_layout(sigma_cm: float, seed: int, headless: float) -> dict:
 
 #: What the sim says of the graph's answers when it stops (SimNode.answer_summary).
 _SAID = re.compile(r'([\d.]+) % of (\d+) joint states answered by a wheel command before the '
-                   r'next one \((\d+) skipped\); the command came ([\d.]+|None) ms after its '
-                   r'joint state \(median\), ([\d.]+|None) ms')
+                   r'next one \((\d+) skipped, (\d+) sent before the first command\); the '
+                   r'command came ([\d.]+|None) ms after its joint state \(median\), '
+                   r'([\d.]+|None) ms')
 
 
 def _answers(sim_log: str) -> dict:
@@ -170,9 +171,9 @@ def _answers(sim_log: str) -> dict:
         print("note: the launch layout's sim did not say how its states were answered")
         return {'answered_pct': None, 'joint_states_skipped': None, 'answer_ms_p50': None,
                 'answer_ms_p99': None}
-    pct, sent, skipped, p50, p99 = said.groups()
+    pct, sent, skipped, before, p50, p99 = said.groups()
     return {'answered_pct': float(pct), 'joint_states_sent': int(sent),
-            'joint_states_skipped': int(skipped),
+            'joint_states_skipped': int(skipped), 'states_before_command': int(before),
             'answer_ms_p50': None if p50 == 'None' else float(p50),
             'answer_ms_p99': None if p99 == 'None' else float(p99)}
 

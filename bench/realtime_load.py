@@ -24,11 +24,11 @@ alternated: a 5 ms budget a step, a proxy for a VM twice as slow (headroom, not 
 target).  Two rows run the launch file's layout instead of bringup's one process, idle
 (the last row) and beside the CPU-bound process: every node a process of its own,
 started together (issue 11 item 6 asks which wins; the sim says its counts when it
-stops).  Every run starts at t = 0, as the
-headless trial: bringup starts its sim once its graph is matched, and the bench starts the
-launch layout's once every edge is discovered.  Rows compare bringup's default order for
-the path (lockstep's, ``--order chain``) with the controller answering each joint state
-at once (``--order sensor``).
+stops, from the graph's first command: the states before it are printed apart).  Every
+run starts at t = 0, as the headless trial: bringup starts its sim once its graph is
+matched, and the bench starts the launch layout's once every edge is discovered.  Rows
+compare bringup's default order for the path (lockstep's, ``--order chain``) with the
+controller answering each joint state at once (``--order sensor``).
 The VM's own share comes from the same run: a process without ROS that sleeps 1 ms at a
 time for as long as a run takes, idle, beside the CPU-bound process, and at SCHED_FIFO 50
 beside it.  A gap between its wakes of more than 2 ms is time the machine gave it none;
@@ -278,6 +278,11 @@ def main() -> int:
         print(f'{name:<42} {" ".join(f"{v:7.3f}" for v in rms):>24} '
               f'{(mean - headless) / headless * 100:+16.1f}% {told} '
               f'{min(scored):8.1f}-{max(scored):.1f}% {skips} {late:>20} {cpu_s}')
+    for name, reports in rows:  # the launch layout's sim says it; bringup starts matched
+        before = [r['summary'].get('states_before_command') for r in reports]
+        if None not in before:
+            print(f'{name.strip()}: {" / ".join(map(str, before))} joint states sent before '
+                  'the first wheel command (the processes discovering one another), apart')
     print(f'the VM, a bare 1 kHz sleeper without ROS for {seconds:.1f} s (10 ms periods '
           'with < 3 ms left / with none; longest gap):')
     print(f'  {"its check, a 50 ms sleep in 1 s":<40} {control[0]:6.2f} % / {control[1]:5.2f} %; '

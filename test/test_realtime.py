@@ -64,3 +64,19 @@ def test_answer_latency_since_a_snapshot_and_its_negative_controls():
     latency.sent(2.0)
     latency.answered(5.0)  # later than the histogram reaches: its last bin
     assert latency.percentiles((100,)) == [1000.0]
+
+
+def test_a_graphs_first_command_answers_only_the_newest_state():
+    # Before the graph's first command its processes may still be discovering one another:
+    # those states are said apart, and only the newest is the first command's to answer.
+    latency = realtime.AnswerLatency()
+    for t in (1.0, 1.01, 1.02):
+        latency.sent(t)
+    latency.forget_all_but_last()
+    latency.answered(1.023)
+    assert sum(latency.counts) == 1 and latency.percentiles((100,)) == [3.0]
+    latency.forget_all_but_last()  # nothing pending: nothing to forget
+    latency.sent(1.03)
+    latency.sent(1.04)
+    latency.answered(1.045)  # without forgetting, both states count
+    assert sum(latency.counts) == 3 and latency.percentiles((100,)) == [15.0]

@@ -139,6 +139,25 @@ def test_commands_drive_the_robot_and_time_out_to_a_brake(sim):
     assert probe.clock() - t_stop >= 0.5
 
 
+def test_the_states_before_the_first_command_are_said_apart(sim):
+    node, probe = sim
+    assert node.answer_summary() is None or 'no wheel command came' in node.answer_summary()
+    assert wait_for(lambda: node.joint_states_sent > 20, 10.0)
+    assert 'no wheel command came for any of' in node.answer_summary()
+    probe.send([1.0] * 8)
+    assert wait_for(lambda: node.commands_received == 1, 10.0)
+    before = node.states_before_command
+    assert before >= 20
+    # Only the newest state before it is the first command's to answer.
+    assert sum(node.answer_latency.counts) == 1
+    assert wait_for(lambda: node.joint_states_sent > before + 10, 10.0)
+    low = node.joint_states_sent - before  # the sim runs on while the summary is read
+    summary = node.answer_summary()
+    high = node.joint_states_sent - before
+    assert f'{before} sent before the first command' in summary, summary
+    assert low <= int(summary.split(' % of ')[1].split()[0]) <= high, (low, summary, high)
+
+
 def test_bad_commands_are_rejected_while_publishing_continues(sim):
     node, probe = sim
     # A long timeout (a runtime parameter), so the good command is still held at the end
@@ -313,7 +332,8 @@ def test_a_free_running_sim_never_brakes_under_a_healthy_controller(ros_context)
         # Said at the sim's teardown, as bringup says it (a launch-file graph has no
         # bringup to count for it).
         summary = sim.answer_summary()
-        assert f'of {sim.joint_states_sent} joint states' in summary, summary
+        sent = int(summary.split(' % of ')[1].split()[0])
+        assert sent <= sim.joint_states_sent - sim.states_before_command, summary
         assert f'{p50} ms after' in summary and f'{p99} ms (99th' in summary, summary
         assert sim.command_timeouts == 0, f'braked at {speed:.2f}x real time'
         assert np.all(np.abs(sim.world.setpoints) > 0.1)  # and the wheels are driven

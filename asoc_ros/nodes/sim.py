@@ -88,6 +88,7 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         self.commands_received = 0  # good wheel commands (not the watchdog's)
         self.joint_states_sent = 0
         self.answered_in_time = 0  # joint states a command followed before the next one
+        self.states_before_command = 0  # sent before the first command (not counted above)
         self.answer_latency = AnswerLatency()  # and how long after them it came
         self.joint_states_skipped = 0  # paced: superseded before they were sent
         self._commands_at_send: Optional[int] = None
@@ -171,6 +172,11 @@ class SimNode(LockstepStepping, PacedStepping, Node):
             if self._off_terrain:
                 return  # stopped until ~/reset
             if not is_watchdog(msg):
+                if self.commands_received == 0:
+                    # The states before the graph's first command (its processes still
+                    # discovering one another) are not its misses: said apart.
+                    self.states_before_command = max(0, self.joint_states_sent - 1)
+                    self.answer_latency.forget_all_but_last()
                 self.commands_received += 1
                 self.answer_latency.answered(arrived)
             self._command = command
@@ -309,15 +315,22 @@ class SimNode(LockstepStepping, PacedStepping, Node):
         return self._commands_rejected
 
     def answer_summary(self) -> Optional[str]:
-        """Return how well the graph answered the joint states sent so far (None: none)."""
-        sent = self.joint_states_sent
-        if not sent:
-            return None
+        """
+        Return how well the graph answered the joint states since its first command.
+
+        None before any joint state.  The states sent before it are said apart: in the
+        launch file's layout the processes can take a second or more to discover one another.
+        """
+        if not self.commands_received:
+            sent = self.joint_states_sent
+            return f'no wheel command came for any of {sent} joint states' if sent else None
+        sent = self.joint_states_sent - self.states_before_command
         p50, p99 = self.answer_latency.percentiles((50, 99))
-        return (f'{100.0 * self.answered_in_time / sent:.1f} % of {sent} joint states '
+        return (f'{100.0 * self.answered_in_time / max(sent, 1):.1f} % of {sent} joint states '
                 'answered by a wheel command before the next one '
-                f'({self.joint_states_skipped} skipped); the command came {p50} ms after its '
-                f'joint state (median), {p99} ms (99th percentile)')
+                f'({self.joint_states_skipped} skipped, {self.states_before_command} sent '
+                f'before the first command); the command came {p50} ms after its joint state '
+                f'(median), {p99} ms (99th percentile)')
 
     def destroy_node(self) -> None:
         self._running = False
