@@ -88,10 +88,27 @@ class FollowerConfig:
     position_gain: float = param(3.0, 'position feedback gain, 1/s', 0.0, 100.0)
     yaw_gain: float = param(2.0, 'heading feedback gain, 1/s', 0.0, 100.0)
     lead_time: float = param(0.2, 'velocity feed-forward lead, s', 0.0, 5.0)
+    max_speed: float = param(3.0, "the commanded velocity's length is held to this, m/s (a "
+                             'robot far behind its path, e.g. under a controller that started '
+                             'late, is asked for what it can do, not more)', 0.01, 100.0)
 
     def __post_init__(self) -> None:
-        if not (self.position_gain >= 0.0 and self.yaw_gain >= 0.0 and self.lead_time >= 0.0):
-            raise ValueError('gains and lead_time must be >= 0')
+        if not (self.position_gain >= 0.0 and self.yaw_gain >= 0.0 and self.lead_time >= 0.0
+                and self.max_speed > 0.0):
+            raise ValueError('gains and lead_time must be >= 0, max_speed > 0')
+
+
+def held_to(v: np.ndarray, max_speed: float) -> np.ndarray:
+    """
+    Return velocity ``v`` scaled down to length ``max_speed`` if it is longer.
+
+    Feedback on a reference that runs on while the robot is held (a controller that got no
+    joint states for its first second) grows without bound: once past the controller's
+    ``command_reject_above`` every command was refused and the robot never moved (one
+    launch-layout run scored 410 %).  Held, the robot is asked to catch up at full speed.
+    """
+    speed = math.hypot(float(v[0]), float(v[1]))
+    return v if speed <= max_speed else v * (max_speed / speed)
 
 
 class PathFollower:
@@ -111,7 +128,7 @@ class PathFollower:
         p_d, _ = self.trajectory.sample(t)
         _, v_d = self.trajectory.sample(t + self.config.lead_time)
         pose = np.asarray(pose, dtype=float)
-        v = v_d + self.config.position_gain * (p_d - pose[:2])
+        v = held_to(v_d + self.config.position_gain * (p_d - pose[:2]), self.config.max_speed)
         omega = self.config.yaw_gain * wrap_angle(self.trajectory.yaw - pose[2])
         return v, omega
 

@@ -35,7 +35,7 @@ from typing import Optional
 from asoc_ros.control import FRICTION_ACCELERATION
 from asoc_ros.geometry import wrap_angle
 from asoc_ros.params import param
-from asoc_ros.path import Trajectory
+from asoc_ros.path import FollowerConfig, held_to, Trajectory
 import numpy as np
 
 
@@ -209,13 +209,16 @@ class PlannedFollower:
     :param config: The planner's settings (``acceleration`` > 0).
     :param yaw_gain: Heading feedback gain, 1/s.
     :param reference: Its plan, if already solved (else planned here).
+    :param max_speed: The command's length is held to this, m/s (:func:`path.held_to`).
     """
 
     def __init__(self, trajectory: Trajectory, config: PlannerConfig, yaw_gain: float = 2.0,
-                 reference: Optional[PlannedReference] = None):
+                 reference: Optional[PlannedReference] = None,
+                 max_speed: float = FollowerConfig.max_speed):
         self.trajectory = trajectory
         self.config = config
         self.yaw_gain = yaw_gain
+        self.max_speed = max_speed
         self.reference = reference if reference is not None else plan_reference(
             trajectory, config.acceleration, config.dt, limit=config.limit)
 
@@ -224,7 +227,7 @@ class PlannedFollower:
         p, _ = self.reference.sample(t)
         _, v = self.reference.sample(t + self.config.lead_time)
         pose = np.asarray(pose, dtype=float)
-        v = v + self.config.position_gain * (p - pose[:2])
+        v = held_to(v + self.config.position_gain * (p - pose[:2]), self.max_speed)
         return v, self.yaw_gain * wrap_angle(self.trajectory.yaw - pose[2])
 
     def done(self, t: float) -> bool:

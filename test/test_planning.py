@@ -1,6 +1,6 @@
 """The planned reference: limits held, optimal, and what it buys (tier 1: no rclpy)."""
 from asoc_ros.params import build
-from asoc_ros.path import square, tracking_errors, Trajectory
+from asoc_ros.path import FollowerConfig, PathFollower, square, tracking_errors, Trajectory
 from asoc_ros.planning import (
     _plan_axis, AccelerationLimit, plan_reference, PlannedFollower, PlannerConfig
 )
@@ -90,6 +90,34 @@ def test_planned_follower_feeds_the_plan_forward_and_back(planned):
     assert omega == 0.0
     _, v_end = plan.sample(plan.times[-1] + 1.0)
     assert np.all(v_end == 0.0)
+
+
+def test_both_followers_ask_a_robot_far_behind_for_its_top_speed_toward_the_path(planned):
+    # A controller that got no joint states for its first second left the robot at the
+    # start while the reference ran on: unheld, the feedback asked for 45 m/s, beyond the
+    # controller's command_reject_above (20), and every command was refused to the end.
+    trajectory, plan = planned
+    config = PlannerConfig(acceleration=5.0, limit=AccelerationLimit.BOX)
+    start = np.array([0.0, 0.0, 0.0])
+    for follower in (PlannedFollower(trajectory, config, reference=plan),
+                     PlannedFollower(trajectory, config, reference=plan, max_speed=2.0),
+                     PathFollower(trajectory), PathFollower(trajectory, FollowerConfig(
+                         max_speed=2.0))):
+        top = getattr(follower, 'max_speed', None) or follower.config.max_speed
+        p, _ = (plan.sample(4.0) if isinstance(follower, PlannedFollower)
+                else trajectory.sample(4.0))
+        v, _ = follower.command(4.0, start)
+        assert np.hypot(*v) == pytest.approx(top, rel=1e-12)
+        # Toward the reference (the feedback dominates 6 m away): within 15 degrees.
+        assert np.dot(v, p[:2]) / (np.hypot(*v) * np.hypot(*p[:2])) > np.cos(np.radians(15))
+        # Near the path, nothing is held: the command is feed-forward plus feedback.
+        near, _ = follower.command(4.0, np.array([p[0] - 0.01, p[1], 0.0]))
+        assert np.hypot(*near) < top
+
+
+def test_max_speed_must_be_positive():
+    with pytest.raises(ValueError, match='max_speed'):
+        FollowerConfig(max_speed=0.0)
 
 
 def _objective(plan, trajectory, smoothing=1e-3):

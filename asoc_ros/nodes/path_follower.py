@@ -143,7 +143,8 @@ class PathFollowerNode(Node):
             # Solved in __init__ and moved here: a callback that blocked for the solve would
             # see a stale sim clock when it returned (the executor updates it).
             self.follower = PlannedFollower(trajectory, planner, self.follower_config.yaw_gain,
-                                            self._shape_plan.shifted((x0, y0)))
+                                            self._shape_plan.shifted((x0, y0)),
+                                            self.follower_config.max_speed)
         else:
             self.follower = PathFollower(trajectory, self.follower_config)
         # Path time counts from the pose the path starts at (a timer tick sees the odom of
