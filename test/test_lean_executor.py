@@ -211,3 +211,33 @@ def test_a_task_waiting_on_a_future_does_not_keep_the_executor_awake(spun, monke
     never.set_result(None)
     executor.wake()  # a future without an executor wakes nobody by itself
     assert wait_for(task.done, 10.0)
+
+
+def test_parameter_services_are_answered_but_left_out_of_most_waits(spun, monkeypatch):
+    import time
+    from asoc_ros.nodes import lean_executor, wait_entities
+    from rcl_interfaces.srv import GetParameters
+    executor, a, b = spun
+    fills = []  # whether each wait set held rclpy's own services
+    fill = wait_entities.Entities.fill
+    monkeypatch.setattr(wait_entities.Entities, 'fill',
+                        lambda self, polled=True: (fills.append(polled), fill(self, polled)))
+    a.declare_parameter('answer', 42)
+    client = b.create_client(GetParameters, '/lean_a/get_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    # Idle, the executor waits on them too, and answers at once.
+    future = client.call_async(GetParameters.Request(names=['answer']))
+    assert wait_for(future.done, 10.0)
+    assert future.result().values[0].integer_value == 42
+    # Busy (a timer every 2 ms), most wakes leave them out, and they are still answered.
+    a.create_timer(0.002, lambda: None)
+    fills.clear()
+    start = time.monotonic()
+    assert wait_for(lambda: len(fills) >= 100, 20.0)
+    calls = [client.call_async(GetParameters.Request(names=['answer'])) for _ in range(3)]
+    assert wait_for(lambda: all(c.done() for c in calls), 10.0)
+    assert [c.result().values[0].integer_value for c in calls] == [42, 42, 42]
+    polled, elapsed = sum(fills), time.monotonic() - start
+    # At most one wait on them per SERVICE_POLL, plus the one a wake after it refills.
+    assert polled <= elapsed / lean_executor.SERVICE_POLL + 2, (polled, len(fills), elapsed)
+    assert len(fills) - polled >= 50

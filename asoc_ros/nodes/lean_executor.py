@@ -20,7 +20,13 @@ This executor waits on the same entities and calls the same callbacks, in the sa
   when the guard condition fires or ``spin`` returns; an entity destroyed since the lists
   were made, even by a callback of the same wake, is never called (rclpy skips it too);
 * it calls callbacks directly, since in one thread no two callbacks ever overlap and a
-  callback group has nothing to exclude.
+  callback group has nothing to exclude;
+* it waits on rclpy's own services of each node (parameters, type description) only when
+  its last wait on them ended ``SERVICE_POLL`` ago: they are most of its entities (seven a
+  node), every wait has rmw attach and detach each one, and nobody calls them at 100 Hz.
+  A wait without them ends by then at the latest, and waits again with them if nothing
+  else came, so a ``ros2 param`` call is answered within ``SERVICE_POLL`` however busy
+  or idle the graph is.
 
 Coroutine callbacks, waitables' ``execute`` (QoS event handlers, actions) and tasks
 (``create_task``, futures' done callbacks) run as tasks, as rclpy runs them.
@@ -29,118 +35,17 @@ Coroutine callbacks, waitables' ``execute`` (QoS event handlers, actions) and ta
 from __future__ import annotations
 
 import inspect
+import time
 from typing import Callable, Optional
 
+from asoc_ros.nodes.wait_entities import Entities
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
 from rclpy.utilities import timeout_sec_to_nsec
 
-
-#: Entity kinds in rclpy's order of dispatch within a node, by their wait-set name.
-KINDS = ('timer', 'subscription', 'guard_condition', 'client', 'service')
-
-
-class _Entities:
-    """What the executor waits on: its handles, its wait set, and the dispatch order."""
-
-    def __init__(self, executor: 'LeanExecutor') -> None:
-        self.context = executor._context
-        self.guard, self.sigint = executor._guard, executor._sigint_gc
-        nodes = executor.get_nodes()
-        # kind -> {handle pointer: (rank, entity)}: rank is rclpy's order of dispatch (node
-        # by node, KINDS in turn), so a wake dispatches only what is ready, in that order.
-        self.ranks = {kind: {} for kind in KINDS}
-        self.handles = {kind: [] for kind in KINDS}  # what fill adds, per kind
-        rank = 0
-        for node in nodes:
-            for kind, entities in zip(KINDS, (node.timers, node.subscriptions, node.guards,
-                                              node.clients, node.services)):
-                for entity in entities:
-                    self.ranks[kind][entity.handle.pointer] = (rank, entity)
-                    self.handles[kind].append(entity.handle)
-                    rank += 1
-        self.waitables = [w for n in nodes for w in n.waitables]
-        count = {kind: len(handles) for kind, handles in self.handles.items()}
-        events = 0
-        for w in self.waitables:  # QoS event handlers, action servers and clients
-            n = w.get_num_entities()
-            count['subscription'] += n.num_subscriptions
-            count['guard_condition'] += n.num_guard_conditions
-            count['timer'] += n.num_timers
-            count['client'] += n.num_clients
-            count['service'] += n.num_services
-            events += n.num_events
-        self.wait_set = _rclpy.WaitSet(
-            count['subscription'], count['guard_condition'] + 2, count['timer'],
-            count['client'], count['service'], events, self.context.handle)
-        ws = self.wait_set
-        self._adds = [(ws.add_timer, self.handles['timer']),
-                      (ws.add_subscription, self.handles['subscription']),
-                      (ws.add_guard_condition, self.handles['guard_condition']),
-                      (ws.add_client, self.handles['client']),
-                      (ws.add_service, self.handles['service'])]
-        self._held = []
-        self.held = False
-
-    def hold(self) -> bool:
-        """
-        Hold every handle (as rclpy holds them around a wait); False if one is gone.
-
-        A handle held cannot be destroyed: another thread's destroy waits for
-        :meth:`release`.  False means an entity was destroyed since the lists were made.
-        """
-        if self.guard is None or self.sigint is None:
-            return False  # the executor shut down meanwhile
-        try:
-            for handle in (self.context.handle, self.guard.handle, self.sigint.handle):
-                handle.__enter__()
-                self._held.append(handle)
-            for handles in self.handles.values():
-                for handle in handles:
-                    handle.__enter__()
-                    self._held.append(handle)
-            for waitable in self.waitables:
-                waitable.__enter__()
-                self._held.append(waitable)
-        except InvalidHandle:
-            self.release()
-            return False
-        self.held = True
-        return True
-
-    def fill(self) -> None:
-        """Put every entity into the (cleared) wait set."""
-        ws = self.wait_set
-        ws.clear_entities()
-        for add, handles in self._adds:
-            for handle in handles:
-                add(handle)
-        ws.add_guard_condition(self.guard.handle)
-        ws.add_guard_condition(self.sigint.handle)
-        for waitable in self.waitables:
-            waitable.add_to_wait_set(ws)
-
-    def ready(self, guards_ready) -> list:
-        """Return (rank, kind, entity, pointer) of every entity ready after a wait, in order."""
-        found = []
-        for kind in KINDS:
-            ranks = self.ranks[kind]
-            pointers = guards_ready if kind == 'guard_condition' \
-                else self.wait_set.get_ready_entities(kind)
-            for pointer in pointers:
-                hit = ranks.get(pointer)
-                if hit is not None:
-                    found.append((hit[0], kind, hit[1], pointer))
-        found.sort(key=lambda item: item[0])
-        return found
-
-    def release(self) -> None:
-        """Let go of every handle held (an entity destroyed meanwhile is destroyed now)."""
-        while self._held:
-            self._held.pop().__exit__(None, None, None)
-        self.held = False
+#: How long (s) a request to one of rclpy's own services may wait for a wake that takes it.
+SERVICE_POLL = 0.05
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -148,9 +53,10 @@ class LeanExecutor(SingleThreadedExecutor):
 
     def __init__(self, *, context=None) -> None:
         super().__init__(context=context)
-        self._entities: Optional[_Entities] = None
+        self._entities: Optional[Entities] = None
         self._keep_held = False  # in spin(): the handles stay held from wake to wake
         self._changed = False  # wake() was called since the last wait began
+        self._poll_due = 0.0  # monotonic time from which a wait takes rclpy's own services
 
     def spin(self) -> None:
         """Spin as rclpy's ``spin`` does, holding the handles from one wake to the next."""
@@ -187,14 +93,17 @@ class LeanExecutor(SingleThreadedExecutor):
         # Tasks first, then the wait, as rclpy: a task waiting on a future is resumed at the
         # next wake (create_task triggers the guard condition, so a new one runs at once).
         self._run_tasks()
-        entities = self._prepared()
+        polled = time.monotonic() >= self._poll_due
+        entities = self._prepared(polled)
         if entities is None:
             # An entity destroyed this very instant: rclpy's own way, this once.
             return super()._spin_once_impl(timeout_sec, wait_condition)
         try:
             timeout = getattr(timeout_sec, 'timeout', timeout_sec)  # a TimeoutObject's
             self._changed = False
-            entities.wait_set.wait(timeout_sec_to_nsec(timeout))
+            if not self._wait(entities, timeout, polled):
+                self._let_go()
+                return
             if self._is_shutdown:
                 self._entities = None
                 return
@@ -212,16 +121,16 @@ class LeanExecutor(SingleThreadedExecutor):
             if not self._keep_held or self._entities is not entities:
                 entities.release()
 
-    def _prepared(self) -> Optional[_Entities]:
+    def _prepared(self, polled: bool) -> Optional[Entities]:
         # The entities held and in the wait set: the lists kept, else new ones; None if an
         # entity is gone this very instant.
         for fresh in (False, True):
             if fresh:
-                self._entities = _Entities(self)
+                self._entities = Entities(self)
             entities = self._entities
             if entities is not None and (entities.held or entities.hold()):
                 try:
-                    entities.fill()
+                    entities.fill(polled)
                     return entities
                 except InvalidHandle:
                     # Held since an earlier wake, a handle whose destruction a callback has
@@ -229,6 +138,38 @@ class LeanExecutor(SingleThreadedExecutor):
                     pass
             self._let_go()
         return None
+
+    def _wait(self, entities: Entities, timeout: Optional[float], polled: bool) -> bool:
+        """
+        Wait up to ``timeout`` (None: for ever) for the wait set as filled; False if refused.
+
+        Filled without rclpy's own services, the wait ends when they are due at the latest;
+        if nothing else came by then, it waits the rest of ``timeout`` with them too.
+        """
+        ws = entities.wait_set
+        forever = timeout is None or timeout < 0
+        if not polled and entities.polled:
+            start = time.monotonic()
+            cap = self._poll_due - start
+            if not forever and timeout <= cap:
+                ws.wait(timeout_sec_to_nsec(timeout))
+                return True
+            ws.wait(timeout_sec_to_nsec(max(cap, 0.0)))
+            now = time.monotonic()
+            # A guard condition's trigger is spent by the wait that saw it; data and timers
+            # stay ready, so a second wait reports them again.
+            if now < self._poll_due or ws.get_ready_entities('guard_condition') \
+                    or any(w.is_ready(ws) for w in entities.waitables):
+                return True
+            try:
+                entities.fill(True)
+            except InvalidHandle:
+                return False  # a handle destroyed meanwhile: new lists at the next wake
+            timeout = None if forever else max(timeout - (now - start), 0.0)
+        ws.wait(timeout_sec_to_nsec(timeout))
+        if entities.polled:
+            self._poll_due = time.monotonic() + SERVICE_POLL
+        return True
 
     def _alive(self) -> set:
         # The handle pointers of every entity the executor's nodes have now.
@@ -255,7 +196,7 @@ class LeanExecutor(SingleThreadedExecutor):
         self._changed = True
         super().wake()
 
-    def _dispatch(self, entities: _Entities, ws, guards_ready, stale: bool) -> None:
+    def _dispatch(self, entities: Entities, ws, guards_ready, stale: bool) -> None:
         for waitable in entities.waitables:  # before the rest, as rclpy does
             if waitable.is_ready(ws):
                 for future in waitable._futures:  # an action's: done callbacks as tasks
