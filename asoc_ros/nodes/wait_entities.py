@@ -10,17 +10,12 @@ wait.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes
 from rcl_interfaces.srv import ListParameters, SetParameters, SetParametersAtomically
 from rclpy.exceptions import InvalidHandle
+from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from type_description_interfaces.srv import GetTypeDescription
-
-if TYPE_CHECKING:
-    from asoc_ros.nodes.lean_executor import LeanExecutor
-
 
 #: Entity kinds in rclpy's order of dispatch within a node, by their wait-set name.
 KINDS = ('timer', 'subscription', 'guard_condition', 'client', 'service')
@@ -33,7 +28,7 @@ POLLED = frozenset((DescribeParameters, GetParameters, GetParameterTypes, ListPa
 class Entities:
     """What the executor waits on: its handles, its wait set, and the dispatch order."""
 
-    def __init__(self, executor: 'LeanExecutor') -> None:
+    def __init__(self, executor: Executor) -> None:
         self.context = executor._context
         self.guard, self.sigint = executor._guard, executor._sigint_gc
         nodes = executor.get_nodes()
