@@ -241,3 +241,22 @@ def test_parameter_services_are_answered_but_left_out_of_most_waits(spun, monkey
     # At most one wait on them per SERVICE_POLL, plus the one a wake after it refills.
     assert polled <= elapsed / lean_executor.SERVICE_POLL + 2, (polled, len(fills), elapsed)
     assert len(fills) - polled >= 50
+
+
+def test_only_rclpy_s_own_services_are_left_out(spun):
+    from asoc_ros.nodes import wait_entities
+    from rcl_interfaces.srv import SetParameters
+    executor, a, b = spun
+    # The node's own server of a parameter service type (a parameter proxy) is not rclpy's.
+    proxy = a.create_service(SetParameters, 'proxy/set_parameters',
+                             lambda request, response: response)
+    entities = wait_entities.Entities(executor)
+    polled = {h.pointer for h in entities.polled}
+    waited = {h.pointer for h in entities.handles['service']}
+    assert proxy.handle.pointer in waited and proxy.handle.pointer not in polled
+    # Seven a node: six parameter services and the type description.
+    names = sorted(s.srv_name for n in (a, b) for s in n.services
+                   if s.handle.pointer in polled)
+    assert len(names) == 14, names
+    assert sum(name.endswith('/get_type_description') for name in names) == 2, names
+    assert sum(name.endswith('/set_parameters') for name in names) == 2, names

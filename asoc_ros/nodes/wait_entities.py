@@ -10,19 +10,24 @@ wait.
 
 from __future__ import annotations
 
-from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes
-from rcl_interfaces.srv import ListParameters, SetParameters, SetParametersAtomically
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-from type_description_interfaces.srv import GetTypeDescription
+from rclpy.parameter_service import ParameterService
+from rclpy.type_description_service import TypeDescriptionService
 
 #: Entity kinds in rclpy's order of dispatch within a node, by their wait-set name.
 KINDS = ('timer', 'subscription', 'guard_condition', 'client', 'service')
 
-#: rclpy's own services of every node: the parameter services and the type description.
-POLLED = frozenset((DescribeParameters, GetParameters, GetParameterTypes, ListParameters,
-                    SetParameters, SetParametersAtomically, GetTypeDescription))
+#: rclpy's own services of every node, by the object whose methods answer them: the six
+#: parameter services and the type description.  By owner, not by type: a node's own
+#: ``SetParameters`` server (a parameter proxy, say) is waited on at every wake.
+POLLED = (ParameterService, TypeDescriptionService)
+
+
+def is_rclpy_own(service) -> bool:
+    """Return whether ``service`` is one rclpy made for its node (see :data:`POLLED`)."""
+    return isinstance(getattr(service.callback, '__self__', None), POLLED)
 
 
 class Entities:
@@ -43,7 +48,7 @@ class Entities:
                                               node.clients, node.services)):
                 for entity in entities:
                     self.ranks[kind][entity.handle.pointer] = (rank, entity)
-                    polled = kind == 'service' and entity.srv_type in POLLED
+                    polled = kind == 'service' and is_rclpy_own(entity)
                     (self.polled if polled else self.handles[kind]).append(entity.handle)
                     rank += 1
         self.waitables = [w for n in nodes for w in n.waitables]
